@@ -11,8 +11,10 @@ which BLAS does far faster than accumulating outer products step by step.
 from __future__ import annotations
 
 import itertools
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 import torch
 
@@ -24,6 +26,19 @@ ENGINES = ("fast", "reference")
 """The two implementations: these kernels, or the reference on torch autograd."""
 DTYPES = {"float32": torch.float32, "float64": torch.float64}
 NP_DTYPES = {torch.float32: np.float32, torch.float64: np.float64}
+
+
+_HELPER: list[ThreadPoolExecutor] = []
+
+
+def helper_thread() -> ThreadPoolExecutor | None:
+    """One helper thread for the serial parts of a training epoch (weight gradients, the next
+    epoch's noise) while numba runs on more than one thread; None on one thread."""
+    if numba.get_num_threads() < 2:
+        return None
+    if not _HELPER:
+        _HELPER.append(ThreadPoolExecutor(1, thread_name_prefix="pvrnn-helper"))
+    return _HELPER[0]
 
 
 def kl_weights(cfg: PvrnnConfig, steps: int, w, beta, at_start: bool, dtype) -> np.ndarray:
@@ -94,31 +109,33 @@ class PackedNet:
             self.cfg.n_soft,
         )
 
-    def weight_grads(self, ws: Workspace) -> dict[str, np.ndarray]:
-        """The gradient of every parameter from the per-step gradients of a backward pass."""
+    def weight_grads(self, ws: Workspace, seqs: slice = slice(None)) -> dict[str, np.ndarray]:
+        """The gradient of every parameter from the per-step gradients of a backward pass, over
+        the sequences `seqs` of the batch."""
         cfg, n = self.cfg, len(self.cfg.layers)
-        rows = ws.B * ws.T
+        rows = len(range(ws.B)[seqs]) * ws.T
+        ones = ws.ones[:rows]
         out: dict[str, np.ndarray] = {}
         for i, la in enumerate(cfg.layers):
             p = f"layer{i + 1}."
-            gu = ws.GU[i].reshape(rows, la.d)
-            x = ws.X[i].reshape(rows, self.nin[i])
-            gap = ws.GAP[i].reshape(rows, 2 * la.z)
+            gu = ws.GU[i][seqs].reshape(rows, la.d)
+            x = ws.X[i][seqs].reshape(rows, self.nin[i])
+            gap = ws.GAP[i][seqs].reshape(rows, 2 * la.z)
             gwc = gu.T @ x
             gwp = (gap.T @ x)[:, : la.d]  # the whole x: a strided slice would be copied
             out[p + "W_dd"] = gwc[:, : la.d]
             out[p + "W_zd"] = gwc[:, la.d : la.d + la.z]
             if i < n - 1:
                 out[p + "W_td"] = gwc[:, la.d + la.z :]
-            out[p + "b_h"] = ws.ones @ gu  # sums over steps as BLAS products
+            out[p + "b_h"] = ones @ gu  # sums over steps as BLAS products
             out[p + "W_dmu"] = gwp[: la.z]
             out[p + "W_dsigma"] = gwp[la.z :]
-            gbp = ws.ones @ gap
+            gbp = ones @ gap
             out[p + "b_mu"] = gbp[: la.z]
             out[p + "b_sigma"] = gbp[la.z :]
-        go = ws.GO.reshape(rows, cfg.n_out)
-        out["output.W_o"] = go.T @ ws.D[0].reshape(rows, cfg.layers[0].d)
-        out["output.b_o"] = ws.ones @ go
+        go = ws.GO[seqs].reshape(rows, cfg.n_out)
+        out["output.W_o"] = go.T @ ws.D[0][seqs].reshape(rows, cfg.layers[0].d)
+        out["output.b_o"] = ones @ go
         return out
 
 
@@ -229,11 +246,27 @@ class FastTraining:
             ws.loss_outputs(),
             ws.backward_outputs(),
         )
-        grads = net.weight_grads(ws)
+        grads = self._weight_grads(ws)
         for i in range(len(self.cfg.layers)):
             grads[f"A_mu{i}"] = ws.gA_mu[i]
             grads[f"A_sigma{i}"] = ws.gA_ls[i]
         return F, grads
+
+    def _weight_grads(self, ws: Workspace) -> dict[str, np.ndarray]:
+        """The weight gradients as the sum of those of the batch's two halves: with more than
+        one numba thread the first half runs on a helper thread (BLAS releases the GIL), so
+        the cores share this serial part of the epoch too. Always two halves, so the sums and
+        the results do not depend on the thread count."""
+        half = ws.B // 2
+        first, second = slice(0, half), slice(half, ws.B)
+        pool = helper_thread()
+        if pool is not None:
+            pending = pool.submit(self.net.weight_grads, ws, first)
+            b = self.net.weight_grads(ws, second)
+            a = pending.result()
+        else:
+            a, b = self.net.weight_grads(ws, first), self.net.weight_grads(ws, second)
+        return {name: a[name] + b[name] for name in a}
 
 
 @dataclass

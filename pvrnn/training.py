@@ -10,6 +10,7 @@ uninterrupted one.
 from __future__ import annotations
 
 import time
+from concurrent.futures import Future
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -22,7 +23,7 @@ from pvrnn.config import PvrnnConfig
 from pvrnn.dataset import TeachingData
 from pvrnn.encoding import SoftmaxEncoding
 from pvrnn.errors import CheckpointError, ModelConfigError
-from pvrnn.fast import DTYPES, ENGINES, NP_DTYPES, FastTraining
+from pvrnn.fast import DTYPES, ENGINES, NP_DTYPES, FastTraining, helper_thread
 from pvrnn.model import forward, free_energy, init_params
 
 
@@ -107,6 +108,7 @@ class Trainer:
             self.adam.v = {k: v.to(dtype) for k, v in self.adam.v.items()}
             self.epoch = resume.epoch
         self.adam_settings = AdamSettings(lr=settings.lr)
+        self._next_noise: tuple[int, Future] | None = None
         self._fast = (
             FastTraining(cfg, self.targets.numpy(), self.mask.numpy(), NP_DTYPES[dtype])
             if settings.engine == "fast"
@@ -123,14 +125,16 @@ class Trainer:
     def run_epoch(self) -> EpochLog:
         """One forward pass over all sequences, one backward pass, one Adam update."""
         t0 = time.perf_counter()
-        rng = noise.epoch_rng(self.settings.seed, self.epoch)
-        eps = noise.draw(rng, self.cfg, self.data.n_sequences, self.data.n_steps)
+        eps = self._noise(self.epoch)
         leaves = self._trained()
         count = self.mask.sum()
         if self._fast is not None:
             loss, pred_error, kl, grads = self._fast_gradients(eps, leaves, float(count))
         else:
             loss, pred_error, kl, grads = self._reference_gradients(eps, leaves, count)
+        pool = helper_thread()  # draw the next epoch's noise while Adam runs
+        if pool is not None:
+            self._next_noise = (self.epoch + 1, pool.submit(self._draw, self.epoch + 1))
         adam_step(leaves, grads, self.adam, self.adam_settings)
         self.epoch += 1
         return EpochLog(
@@ -140,6 +144,17 @@ class Trainer:
             kl=kl,
             seconds=time.perf_counter() - t0,
         )
+
+    def _draw(self, epoch: int) -> np.ndarray:
+        rng = noise.epoch_rng(self.settings.seed, epoch)
+        return noise.draw(rng, self.cfg, self.data.n_sequences, self.data.n_steps)
+
+    def _noise(self, epoch: int) -> np.ndarray:
+        """Epoch `epoch`'s noise: the one drawn ahead on the helper thread, if it is that."""
+        ahead, self._next_noise = self._next_noise, None
+        if ahead is not None and ahead[0] == epoch:
+            return ahead[1].result()
+        return self._draw(epoch)
 
     def _reference_gradients(self, eps: np.ndarray, leaves: dict, count: torch.Tensor):
         dtype = DTYPES[self.settings.dtype]

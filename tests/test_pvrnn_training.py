@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 
+import numba
 import numpy as np
 import pytest
 import torch
@@ -67,6 +68,28 @@ def test_same_seed_same_result_other_seed_other_result(tiny):
     a, b, c = train(0), train(0), train(1)
     assert all(torch.equal(a[k], b[k]) for k in a)
     assert not torch.equal(a["output.W_o"], c["output.W_o"])
+
+
+@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs two numba threads")
+def test_result_does_not_depend_on_the_thread_count(tiny):
+    """Two threads (sequences in parallel, weight gradients and noise on the helper thread)
+    give bit for bit the weights, A and losses of one thread."""
+    _, data, cfg = tiny
+
+    def train(threads):
+        numba.set_num_threads(threads)
+        try:
+            t = Trainer(cfg, data, TrainSettings(lr=0.01, seed=4, dtype="float32"))
+            losses = [t.run_epoch().loss for _ in range(6)]
+        finally:
+            numba.set_num_threads(1)
+        return t, losses
+
+    (one, l1), (two, l2) = train(1), train(2)
+    assert l1 == l2
+    assert all(torch.equal(one.params[k], two.params[k]) for k in one.params)
+    pairs = zip(one.A_mu + one.A_sigma, two.A_mu + two.A_sigma, strict=True)
+    assert all(torch.equal(a, b) for a, b in pairs)
 
 
 def test_resumed_run_equals_uninterrupted_run(tmp_path, tiny):
