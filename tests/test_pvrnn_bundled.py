@@ -1,6 +1,7 @@
 """The bundled paper models: they load as the paper's network with their teaching spec, their
-error regression predicts unseen teaching data better than "the next step equals this one",
-and their prior generation plays the four patterns."""
+error regression predicts unseen teaching data better than "the next step equals this one"
+(model 1's does not: a strict expected failure records it), and their prior generation plays
+the four patterns."""
 
 from __future__ import annotations
 
@@ -33,10 +34,25 @@ def test_bundled_model_is_the_papers_network(name):
     assert (folder / "training.png").stat().st_size > 10_000
 
 
-def test_error_regression_beats_repeating_the_last_step():
-    """On unseen teaching data (another seed: A, then C, then D), the bundled model 1's
-    one-step predictions are closer to the movement than repeating the current posture."""
-    model = load_model(PAPER_MODELS["model1"])
+MODEL1_ER = (
+    "measured: model 1 (epoch 30,000) at w = 0.01 does not follow this sequence's switch from A "
+    "to C for four cycles (one-step RMS 2.1x that of repeating the posture; 1.7-2.4x on six "
+    "sequences); models 2 and 3 follow it. See the README's results."
+)
+
+
+@pytest.mark.parametrize(
+    "name",
+    [
+        pytest.param("model1", marks=pytest.mark.xfail(strict=True, reason=MODEL1_ER)),
+        "model2",
+        "model3",
+    ],
+)
+def test_error_regression_beats_repeating_the_last_step(name):
+    """On unseen teaching data (another seed: A, then C, then D), a bundled model's one-step
+    predictions are closer to the movement than repeating the current posture."""
+    model = load_model(PAPER_MODELS[name])
     x = dataset.generate(paper_spec(), sequences=1, cycles=40, seed=5).sequence(0)
     out = regress_sequence(model, x, RegressionSettings())
     er_rms = np.sqrt(np.mean((out["prediction"][:-1] - x[1:]) ** 2))
