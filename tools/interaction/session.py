@@ -69,9 +69,9 @@ class SessionSettings:
     condition: str = "trained"
     seed: int = 0
     schedule: Schedule = field(default_factory=Schedule)
-    window: int = 30
-    iterations: int = 30
-    lr: float = 0.1
+    window: int = RegressionSettings.window  # the error regression's own defaults
+    iterations: int = RegressionSettings.iterations
+    lr: float = RegressionSettings.lr
     stiffness: float = 300.0
     damping: float = 15.0
     force_limit: float = 40.0
