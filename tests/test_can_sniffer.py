@@ -19,8 +19,9 @@ from tests.can_bench_tools import (
     reference_motion,
 )
 from torobo_hal.can import CanRobot, Codec, VirtualTorobo
-from torobo_hal.can.bandwidth import bus_load, frame_time
+from torobo_hal.can.bandwidth import frame_time
 from torobo_hal.can.messages import CommandSet, Heartbeat, NodeControl, Status, Sync
+from torobo_hal.config import can_bus_loads
 from torobo_hal.robot import Command, CommandMode
 
 TICKS = 600
@@ -105,14 +106,7 @@ def test_every_frame_within_limits_and_traffic_as_designed(tmp_path):
         tick_wire = sum(
             frame_time(len(s.msg.data), can.bitrate, can.data_bitrate) for s in tick_frames
         )
-        design = bus_load(
-            len(bus.joints),
-            config.control.rate_hz,
-            can.heartbeat_hz,
-            can.bitrate,
-            can.data_bitrate,
-            codec,
-        )
+        design = can_bus_loads(config)[b]
         assert tick_wire / TICKS == pytest.approx(design.tick_s)  # what the load check counts
         assert (kinds[CommandSet] + TICKS * len(bus.joints)) / (TICKS / config.control.rate_hz) == (
             design.frames_per_s - len(bus.joints) * can.heartbeat_hz
