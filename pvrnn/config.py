@@ -7,7 +7,7 @@ Layer 1 is the bottom layer (next to the output), layer L the top. The paper's n
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 from pvrnn.errors import ModelConfigError
 
@@ -151,21 +151,6 @@ class PvrnnConfig:
             )
         except (KeyError, TypeError, ValueError) as exc:
             raise ModelConfigError(f"bad PV-RNN config {data!r}: {exc}") from exc
-
-    def with_meta_priors(
-        self, w: list[float] | None = None, beta: list[float] | None = None
-    ) -> PvrnnConfig:
-        """A copy with w and/or beta replaced (one value per layer, bottom first)."""
-        layers = list(self.layers)
-        for name, values in (("w", w), ("beta", beta)):
-            if values is None:
-                continue
-            if len(values) != len(layers):
-                raise ModelConfigError(
-                    f"{name}: give one value per layer ({len(layers)}), got {list(values)}"
-                )
-            layers = [replace(la, **{name: float(v)}) for la, v in zip(layers, values, strict=True)]
-        return replace(self, layers=tuple(layers))
 
 
 def paper_config(
