@@ -6,24 +6,24 @@ import datetime
 from collections.abc import Sequence
 from pathlib import Path
 
-from controllers.clock import Clock, DeviceClock, Lockstep, WallClock
-from controllers.errors import ControllerError
-from controllers.fusion import GainFusion
-from controllers.ground_truth import ExternalTorqueTruth
-from controllers.limiter import SafetyLimiter
-from controllers.loop import Controller, ControlLoop, TickHook
-from controllers.pid import Pid
-from controllers.planner import Planner
-from controllers.recorder import Recorder
-from estimators import (
+from torobo.controllers.clock import Clock, DeviceClock, Lockstep, WallClock
+from torobo.controllers.errors import ControllerError
+from torobo.controllers.fusion import GainFusion
+from torobo.controllers.ground_truth import ExternalTorqueTruth
+from torobo.controllers.limiter import SafetyLimiter
+from torobo.controllers.loop import Controller, ControlLoop, TickHook
+from torobo.controllers.pid import Pid
+from torobo.controllers.planner import Planner
+from torobo.controllers.recorder import Recorder
+from torobo.estimators import (
     ExcessFilter,
     ExcessTorquePipeline,
     MomentumObserver,
     RigidBodyDynamics,
     RneaResidual,
 )
-from torobo_hal.config import RobotConfig
-from torobo_hal.robot import CommandMode, Robot
+from torobo.hal.config import RobotConfig
+from torobo.hal.robot import CommandMode, Robot
 
 MODES = ("lockstep", "realtime")
 
@@ -128,7 +128,7 @@ def build_loop(
 
     Args:
         config: the robot config the robot was made from.
-        robot: the robot (`torobo_hal.factory.make_robot(config)`, connected).
+        robot: the robot (`torobo.hal.factory.make_robot(config)`, connected).
         planner: the planner of `config.planner_joints`.
         folder: run folder to record into (None: no recording).
         mode: `lockstep` or `realtime` (default: `default_mode(config)`).

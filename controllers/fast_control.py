@@ -16,12 +16,11 @@ import math
 
 import numba
 import numpy as np
-
-from controllers.errors import NonFiniteTargetError
-from controllers.fusion import GainFusion
-from controllers.limiter import LimiterStats, SafetyLimiter
-from controllers.pid import Pid
-from estimators.excess_filter import ExcessFilter
+from torobo.controllers.errors import NonFiniteTargetError
+from torobo.controllers.fusion import GainFusion
+from torobo.controllers.limiter import LimiterStats, SafetyLimiter
+from torobo.controllers.pid import Pid
+from torobo.estimators.excess_filter import ExcessFilter
 
 # Rows of the parameter matrix `par` (one column per joint, config order).
 _THRESHOLD, _E_MAX, _HOME, _K_R, _K_P, _PLANNER = 0, 1, 2, 3, 4, 5

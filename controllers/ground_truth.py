@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from controllers.loop import Tick
-from controllers.recorder import Signal
+from torobo.controllers.loop import Tick
+from torobo.controllers.recorder import Signal
 
 
 class ExternalTorqueTruth:

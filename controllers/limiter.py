@@ -6,8 +6,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-
-from controllers.errors import NonFiniteTargetError
+from torobo.controllers.errors import NonFiniteTargetError
 
 
 @dataclass

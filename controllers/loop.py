@@ -41,11 +41,10 @@ from pathlib import Path
 from typing import Protocol
 
 import numpy as np
-
-from controllers.clock import Clock, Lockstep
-from controllers.durations import summarize_durations
-from controllers.errors import ControllerError, NonFiniteTargetError
-from controllers.fast_control import (
+from torobo.controllers.clock import Clock, Lockstep
+from torobo.controllers.durations import summarize_durations
+from torobo.controllers.errors import ControllerError, NonFiniteTargetError
+from torobo.controllers.fast_control import (
     OUT_E,
     OUT_E_FILTERED,
     OUT_TARGET,
@@ -53,14 +52,14 @@ from controllers.fast_control import (
     OUT_TORQUE,
     FastControl,
 )
-from controllers.fusion import GainFusion
-from controllers.limiter import SafetyLimiter
-from controllers.pid import Pid
-from controllers.planner import Planner
-from controllers.planner_runner import InlineRunner, PlannerStep, ThreadedRunner
-from controllers.recorder import Recorder, Signal, Table
-from estimators.pipeline import ExcessTorque, ExcessTorquePipeline
-from torobo_hal.robot import Command, CommandMode, JointState, LifecycleState, Robot
+from torobo.controllers.fusion import GainFusion
+from torobo.controllers.limiter import SafetyLimiter
+from torobo.controllers.pid import Pid
+from torobo.controllers.planner import Planner
+from torobo.controllers.planner_runner import InlineRunner, PlannerStep, ThreadedRunner
+from torobo.controllers.recorder import Recorder, Signal, Table
+from torobo.estimators.pipeline import ExcessTorque, ExcessTorquePipeline
+from torobo.hal.robot import Command, CommandMode, JointState, LifecycleState, Robot
 
 PHASES = {"run": 0, "stop": 1, "fault": 2}
 """Codes of the `phase` column: run (normal control), stop (holding after a stop request),

@@ -3,8 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-
-from estimators.filters import FirstOrderLowpass
+from torobo.estimators.filters import FirstOrderLowpass
 
 
 class Pid:

@@ -6,11 +6,11 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import NamedTuple
 
-from controllers.errors import PlannerError
-from controllers.hold import HoldPlanner
-from controllers.planner import Planner
-from controllers.replay import ReplayPlanner
-from torobo_hal.config import RobotConfig
+from torobo.controllers.errors import PlannerError
+from torobo.controllers.hold import HoldPlanner
+from torobo.controllers.planner import Planner
+from torobo.controllers.replay import ReplayPlanner
+from torobo.hal.config import RobotConfig
 
 
 class PlannerEntry(NamedTuple):

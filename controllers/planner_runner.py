@@ -9,8 +9,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-
-from controllers.planner import Planner
+from torobo.controllers.planner import Planner
 
 
 @dataclass(frozen=True)

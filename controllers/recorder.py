@@ -37,8 +37,7 @@ from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
-
-from controllers.errors import RecordingError
+from torobo.controllers.errors import RecordingError
 
 FORMAT = "torobo-run/1"
 NUMPY_MAX_HEADER = 10000  # np.load refuses longer .npy headers unless told (numpy >= 1.24)

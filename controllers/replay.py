@@ -6,8 +6,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
-
-from controllers.errors import PlannerError
+from torobo.controllers.errors import PlannerError
 
 
 class ReplayPlanner:

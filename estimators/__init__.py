@@ -3,13 +3,13 @@
 Usable without any backend: estimators take plain arrays in joint order and a model file.
 """
 
-from estimators.dynamics import RigidBodyDynamics
-from estimators.errors import EstimatorError, ModelError
-from estimators.estimator import ExcessTorqueEstimator
-from estimators.excess_filter import ExcessFilter
-from estimators.momentum_observer import MomentumObserver
-from estimators.pipeline import ExcessTorque, ExcessTorquePipeline
-from estimators.rnea_residual import RneaResidual
+from torobo.estimators.dynamics import RigidBodyDynamics
+from torobo.estimators.errors import EstimatorError, ModelError
+from torobo.estimators.estimator import ExcessTorqueEstimator
+from torobo.estimators.excess_filter import ExcessFilter
+from torobo.estimators.momentum_observer import MomentumObserver
+from torobo.estimators.pipeline import ExcessTorque, ExcessTorquePipeline
+from torobo.estimators.rnea_residual import RneaResidual
 
 __all__ = [
     "EstimatorError",

@@ -12,8 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
-
-from estimators.errors import ModelError
+from torobo.estimators.errors import ModelError
 
 
 class RigidBodyDynamics:

@@ -5,9 +5,8 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-
-from estimators.estimator import ExcessTorqueEstimator
-from estimators.excess_filter import ExcessFilter
+from torobo.estimators.estimator import ExcessTorqueEstimator
+from torobo.estimators.excess_filter import ExcessFilter
 
 
 class ExcessTorque(NamedTuple):

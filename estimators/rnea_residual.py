@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import numpy as np
-
-from estimators.dynamics import RigidBodyDynamics
-from estimators.estimator import ExcessTorqueEstimator
-from estimators.filters import SecondOrderLowpass
+from torobo.estimators.dynamics import RigidBodyDynamics
+from torobo.estimators.estimator import ExcessTorqueEstimator
+from torobo.estimators.filters import SecondOrderLowpass
 
 
 class RneaResidual(ExcessTorqueEstimator):

@@ -22,9 +22,8 @@ import itertools
 from dataclasses import asdict, dataclass
 
 import numpy as np
-
-from pvrnn.errors import AnalysisError
-from pvrnn.spec import TeachingSpec
+from torobo.pvrnn.errors import AnalysisError
+from torobo.pvrnn.spec import TeachingSpec
 
 
 @dataclass(frozen=True)

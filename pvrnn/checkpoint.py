@@ -19,12 +19,11 @@ from pathlib import Path
 import torch
 from safetensors import SafetensorError
 from safetensors.torch import safe_open, save_file
-
-from pvrnn.adam import AdamState
-from pvrnn.config import PvrnnConfig
-from pvrnn.encoding import SoftmaxEncoding
-from pvrnn.errors import CheckpointError, ModelConfigError
-from pvrnn.model import Params, check_params, param_shapes
+from torobo.pvrnn.adam import AdamState
+from torobo.pvrnn.config import PvrnnConfig
+from torobo.pvrnn.encoding import SoftmaxEncoding
+from torobo.pvrnn.errors import CheckpointError, ModelConfigError
+from torobo.pvrnn.model import Params, check_params, param_shapes
 
 FORMAT_NAME = "torobo-pvrnn-checkpoint"
 FORMAT_VERSION = 1

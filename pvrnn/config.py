@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from pvrnn.errors import ModelConfigError
+from torobo.pvrnn.errors import ModelConfigError
 
 # The paper's planner joints (shoulder pitch and elbow of both arms) with their ranges [rad].
 PAPER_JOINTS = ("left_arm/joint_1", "left_arm/joint_4", "right_arm/joint_1", "right_arm/joint_4")

@@ -16,9 +16,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-
-from pvrnn.errors import DataError
-from pvrnn.spec import TeachingSpec
+from torobo.pvrnn.errors import DataError
+from torobo.pvrnn.spec import TeachingSpec
 
 DATA_FORMAT = "torobo-pvrnn-data"
 DATA_VERSION = 1

@@ -16,8 +16,7 @@ rounding error. A round trip is exact to about 1e-12 of the range.
 from __future__ import annotations
 
 import numpy as np
-
-from pvrnn.errors import DataError
+from torobo.pvrnn.errors import DataError
 
 REFERENCE_LO, REFERENCE_HI = -0.1, 1.1  # reference values in normalised units (LibPvrnn's)
 _GRID = 4097  # samples of E(x) on [0, 1] for the first guess of its inverse

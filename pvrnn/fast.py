@@ -1,7 +1,7 @@
-"""The fast path of the PV-RNN: the compiled kernels of `pvrnn.kernels` behind the reference's
-interfaces. `FastTraining` computes one training pass with all gradients; `FastWindow` runs the
-window operations of online error regression. The reference (`pvrnn.model`, torch autograd)
-stays beside it, and tests hold the two equal.
+"""The fast path of the PV-RNN: the compiled kernels of `torobo.pvrnn.kernels` behind the
+reference's interfaces. `FastTraining` computes one training pass with all gradients;
+`FastWindow` runs the window operations of online error regression. The reference
+(`torobo.pvrnn.model`, torch autograd) stays beside it, and tests hold the two equal.
 
 Weight gradients are formed after the time loop as matrix products over all steps of the
 per-step input gradients the backward kernel stores (e.g. dW_dd = sum_t dF/du_t d_{t-1}^T),
@@ -17,10 +17,9 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 import torch
-
-from pvrnn import kernels
-from pvrnn.config import PvrnnConfig
-from pvrnn.model import Params
+from torobo.pvrnn import kernels
+from torobo.pvrnn.config import PvrnnConfig
+from torobo.pvrnn.model import Params
 
 ENGINES = ("fast", "reference")
 """The two implementations: these kernels, or the reference on torch autograd."""
@@ -74,7 +73,7 @@ class PackedNet:
         self.inv_tau = np.array([1.0 / la.tau for la in cfg.layers])
 
     def load(self, params: Params) -> PackedNet:
-        """Copy the values of `params` (names of `pvrnn.model.param_shapes`) in."""
+        """Copy the values of `params` (names of `torobo.pvrnn.model.param_shapes`) in."""
         n = len(self.cfg.layers)
         for i, la in enumerate(self.cfg.layers):
             p = f"layer{i + 1}."
@@ -95,7 +94,7 @@ class PackedNet:
         return self
 
     def kernel_net(self) -> tuple:
-        """The network as the kernels take it (`net` of `pvrnn.kernels.forward`)."""
+        """The network as the kernels take it (`net` of `torobo.pvrnn.kernels.forward`)."""
         return (
             self.WcT,
             self.bh,
@@ -188,7 +187,8 @@ class Workspace:
 
 
 def split_noise(eps: np.ndarray, cfg: PvrnnConfig, dtype) -> tuple[np.ndarray, ...]:
-    """(K, B, T, sum z) noise of `pvrnn.noise.draw` -> per layer contiguous (K, B, T, z_l)."""
+    """(K, B, T, sum z) noise of `torobo.pvrnn.noise.draw` -> per layer contiguous
+    (K, B, T, z_l)."""
     bounds = np.cumsum((0, *cfg.z_sizes))
     return tuple(
         np.ascontiguousarray(eps[..., a:b], dtype=dtype) for a, b in itertools.pairwise(bounds)
@@ -201,7 +201,7 @@ def xlogx_sum(q: np.ndarray) -> np.ndarray:
 
 
 class FastTraining:
-    """One training pass of `pvrnn.training.Trainer` on the kernels: the loss of Eq.
+    """One training pass of `torobo.pvrnn.training.Trainer` on the kernels: the loss of Eq.
     LossFunction over all sequences (from t = 1, zero initial state) and its gradients.
 
     targets (B, T, J, n_soft) target softmax, mask (B, T); both fixed for the run.
@@ -288,7 +288,7 @@ class WindowTrace:
 
 
 class FastWindow:
-    """Steps 2 and 3 of `pvrnn.regression.ErrorRegression` on the kernels: all iterations
+    """Steps 2 and 3 of `torobo.pvrnn.regression.ErrorRegression` on the kernels: all iterations
     (forward, backward and Adam on A) in one compiled call, then the window and one prior step.
     Workspaces are kept per window length."""
 

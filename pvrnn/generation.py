@@ -7,11 +7,10 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
-
-from pvrnn import noise
-from pvrnn.checkpoint import PvrnnModel
-from pvrnn.errors import PvrnnError
-from pvrnn.model import forward
+from torobo.pvrnn import noise
+from torobo.pvrnn.checkpoint import PvrnnModel
+from torobo.pvrnn.errors import PvrnnError
+from torobo.pvrnn.model import forward
 
 
 @dataclass
@@ -29,7 +28,7 @@ def generate(
     model: PvrnnModel, steps: int = 40_000, seed: int = 0, batch: int = 1, latents: bool = False
 ) -> Generated:
     """`batch` independent runs of `steps` steps; noise from numpy default_rng(seed) drawn as
-    one (batch, steps, sum z) array (`pvrnn.noise.draw`)."""
+    one (batch, steps, sum z) array (`torobo.pvrnn.noise.draw`)."""
     if steps < 1 or batch < 1:
         raise PvrnnError(f"steps and batch must be >= 1, got {steps}, {batch}")
     cfg = model.cfg

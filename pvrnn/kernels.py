@@ -1,11 +1,11 @@
 """The PV-RNN's forward and backward pass written out by hand and compiled with numba.
 
-The same mathematics as the reference, `pvrnn.model.forward` + `free_energy` on torch
+The same mathematics as the reference, `torobo.pvrnn.model.forward` + `free_energy` on torch
 autograd (tests hold the two equal), for any number of layers: one sequence at a time, so that
 sequences of a batch run in parallel threads (`train_pass`) and a single sequence runs without
 any thread overhead (`regress`, the online error regression). The backward pass gives the
 gradients of the adaptive variables A and, per step, the input gradients from which the weight
-gradients follow as matrix products over all steps (`pvrnn.fast`).
+gradients follow as matrix products over all steps (`torobo.pvrnn.fast`).
 
 Arrays are batch-major like the reference: (B, T, n). Per layer l (0 = bottom) the input
 weights are stacked as `Wc[l]` = [W_dd | W_zd | W_td] of shape (d_l, d_l + z_l + d_{l+1})
@@ -35,7 +35,7 @@ if "NUMBA_THREADING_LAYER" not in os.environ:
     # gain from a second thread); the workqueue layer scales 2x on two cores.
     numba.config.THREADING_LAYER = "workqueue"
 
-from pvrnn.model import LOG_SIGMA_MAX, LOG_SIGMA_MIN  # the reference's bounds, one place
+from torobo.pvrnn.model import LOG_SIGMA_MAX, LOG_SIGMA_MIN  # the reference's bounds, one place
 
 # -- vectorizable exp and tanh -------------------------------------------------------------
 # libm's exp and tanh are scalar calls that stop the compiler from vectorizing a loop; these
@@ -494,8 +494,8 @@ def regress(
 
 @njit(fastmath=True, inline="always")
 def adam(p, g, m, v, step):
-    """In place: the update of `pvrnn.adam.adam_step`; step = (lr, beta1, beta2, eps, bc1, bc2)
-    with the bias corrections bc1, bc2."""
+    """In place: the update of `torobo.pvrnn.adam.adam_step`; step = (lr, beta1, beta2, eps,
+    bc1, bc2) with the bias corrections bc1, bc2."""
     lr, beta1, beta2, eps, bc1, bc2 = step
     for i in range(p.shape[0]):
         m[i] = beta1 * m[i] + (1.0 - beta1) * g[i]

@@ -3,7 +3,7 @@
 Everything another implementation needs to reproduce a result is an explicit input: the
 parameters (`Params`, names and shapes in `param_shapes`), the adaptive variables A^mu, A^sigma
 ((B, T, z) per layer), the Gaussian noise eps ((B, T, z) per layer, drawn by the caller, see
-`pvrnn.noise`) and the state at the start (`State`). `forward` runs the network over time and
+`torobo.pvrnn.noise`) and the state at the start (`State`). `forward` runs the network over time and
 returns a `Trace`; `free_energy` turns a trace into the loss.
 
 Layers are indexed bottom first: index 0 is layer 1 (next to the output), index L-1 the top.
@@ -23,9 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
-
-from pvrnn.config import PvrnnConfig
-from pvrnn.errors import ModelConfigError
+from torobo.pvrnn.config import PvrnnConfig
+from torobo.pvrnn.errors import ModelConfigError
 
 LOG_SIGMA_MIN = math.log(1e-4)
 LOG_SIGMA_MAX = math.log(10.0)

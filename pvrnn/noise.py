@@ -12,8 +12,7 @@ import itertools
 
 import numpy as np
 import torch
-
-from pvrnn.config import PvrnnConfig
+from torobo.pvrnn.config import PvrnnConfig
 
 
 def draw(rng: np.random.Generator, cfg: PvrnnConfig, batch: int, steps: int) -> np.ndarray:

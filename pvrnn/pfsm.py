@@ -7,8 +7,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-
-from pvrnn.errors import DataError
+from torobo.pvrnn.errors import DataError
 
 
 @dataclass(frozen=True)

@@ -8,16 +8,15 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
-
-from pvrnn.checkpoint import PvrnnModel, load_model
-from pvrnn.errors import RegressionError
-from pvrnn.regression import ErrorRegression, RegressionSettings, RegressionStep
+from torobo.pvrnn.checkpoint import PvrnnModel, load_model
+from torobo.pvrnn.errors import RegressionError
+from torobo.pvrnn.regression import ErrorRegression, RegressionSettings, RegressionStep
 
 
 class PvrnnPlanner:
     """Plans the model's joints (its `cfg.joint_names`, in that order, rad).
 
-    model: a trained network (`pvrnn.checkpoint.load_model`); settings: error regression
+    model: a trained network (`torobo.pvrnn.checkpoint.load_model`); settings: error regression
     (window, iterations, lr, w, beta, seed); joint_names: the loop's planner joints, checked
     against the model's so that a model of other joints or another order is refused.
     """

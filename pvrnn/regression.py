@@ -22,8 +22,8 @@ Noise: per observation one draw rng.standard_normal((iterations + 1, W + 1, sum 
 window length at this observation); iteration k uses [k, :W], the prediction pass [iterations].
 
 Two engines run steps 2 and 3 on the same numpy window state: `reference` (torch autograd,
-`pvrnn.model`) and `fast` (the compiled kernels, `pvrnn.fast`, the default); tests hold their
-trajectories equal.
+`torobo.pvrnn.model`) and `fast` (the compiled kernels, `torobo.pvrnn.fast`, the default); tests
+hold their trajectories equal.
 """
 
 from __future__ import annotations
@@ -32,13 +32,12 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
-
-from pvrnn import noise
-from pvrnn.adam import AdamSettings, AdamState, adam_step
-from pvrnn.checkpoint import PvrnnModel
-from pvrnn.errors import RegressionError
-from pvrnn.fast import DTYPES, ENGINES, NP_DTYPES, FastWindow, WindowTrace, xlogx_sum
-from pvrnn.model import State, forward, free_energy
+from torobo.pvrnn import noise
+from torobo.pvrnn.adam import AdamSettings, AdamState, adam_step
+from torobo.pvrnn.checkpoint import PvrnnModel
+from torobo.pvrnn.errors import RegressionError
+from torobo.pvrnn.fast import DTYPES, ENGINES, NP_DTYPES, FastWindow, WindowTrace, xlogx_sum
+from torobo.pvrnn.model import State, forward, free_energy
 
 
 @dataclass(frozen=True)
@@ -231,7 +230,7 @@ class ErrorRegression:
 
 
 class ReferenceWindow:
-    """Steps 2 and 3 of error regression on torch autograd (`pvrnn.model`), the reference."""
+    """Steps 2 and 3 of error regression on torch autograd (`torobo.pvrnn.model`), the reference."""
 
     def __init__(self, model: PvrnnModel, dtype) -> None:
         self.model, self.cfg = model, model.cfg

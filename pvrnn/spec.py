@@ -20,9 +20,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-
-from pvrnn.errors import DataError
-from pvrnn.pfsm import Pfsm
+from torobo.pvrnn.errors import DataError
+from torobo.pvrnn.pfsm import Pfsm
 
 SPEC_FORMAT = "torobo-pvrnn-teaching-spec"
 SPEC_VERSION = 1

@@ -15,23 +15,22 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import torch
-
-from pvrnn import noise
-from pvrnn.adam import AdamSettings, AdamState, adam_step
-from pvrnn.checkpoint import Checkpoint
-from pvrnn.config import PvrnnConfig
-from pvrnn.dataset import TeachingData
-from pvrnn.encoding import SoftmaxEncoding
-from pvrnn.errors import CheckpointError, ModelConfigError
-from pvrnn.fast import DTYPES, ENGINES, NP_DTYPES, FastTraining, helper_thread
-from pvrnn.model import forward, free_energy, init_params
+from torobo.pvrnn import noise
+from torobo.pvrnn.adam import AdamSettings, AdamState, adam_step
+from torobo.pvrnn.checkpoint import Checkpoint
+from torobo.pvrnn.config import PvrnnConfig
+from torobo.pvrnn.dataset import TeachingData
+from torobo.pvrnn.encoding import SoftmaxEncoding
+from torobo.pvrnn.errors import CheckpointError, ModelConfigError
+from torobo.pvrnn.fast import DTYPES, ENGINES, NP_DTYPES, FastTraining, helper_thread
+from torobo.pvrnn.model import forward, free_energy, init_params
 
 
 @dataclass(frozen=True)
 class TrainSettings:
     """lr: Adam learning rate; seed: of the initial weights and of every epoch's noise;
-    dtype: "float32" or "float64"; engine: "fast" (compiled kernels, `pvrnn.fast`) or
-    "reference" (torch autograd, `pvrnn.model`), which compute the same epoch."""
+    dtype: "float32" or "float64"; engine: "fast" (compiled kernels, `torobo.pvrnn.fast`) or
+    "reference" (torch autograd, `torobo.pvrnn.model`), which compute the same epoch."""
 
     lr: float = 1e-3
     seed: int = 0

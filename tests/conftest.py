@@ -6,9 +6,8 @@ from pathlib import Path
 
 import pytest
 import yaml
-
-from configs import DEFAULT_ROBOT, ROBOTS_DIR
-from torobo_hal.gl import prefer_headless_gl
+from torobo.configs import DEFAULT_ROBOT, ROBOTS_DIR
+from torobo.hal.gl import prefer_headless_gl
 
 prefer_headless_gl()  # offscreen rendering in tests on a headless machine
 

@@ -41,7 +41,7 @@ def own_spec() -> dict:
 
 def tiny_training_config(spec, layers=((12, 2, 2.0), (6, 1, 6.0)), w=0.01):
     """A small PV-RNN for the spec's joints (fast enough for unit tests)."""
-    from pvrnn.config import LayerConfig, PvrnnConfig
+    from torobo.pvrnn.config import LayerConfig, PvrnnConfig
 
     return PvrnnConfig(
         layers=tuple(LayerConfig(d, z, tau, w) for d, z, tau in layers),

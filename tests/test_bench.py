@@ -7,8 +7,7 @@ from __future__ import annotations
 import json
 
 import pytest
-
-from tools.cli import main
+from torobo.tools.cli import main
 
 
 def _check_summary(s: dict) -> None:

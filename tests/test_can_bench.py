@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 
-from tools.cli import main
+from torobo.tools.cli import main
 
 
 def test_bench_can_writes_json(tmp_path, capsys):

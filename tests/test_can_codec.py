@@ -10,11 +10,10 @@ import can
 import cantools
 import numpy as np
 import pytest
-
-from torobo_hal.can.codec import DEFAULT_DESCRIPTION, Codec
-from torobo_hal.can.errors import ProtocolError
-from torobo_hal.can.layout import BitLayout
-from torobo_hal.can.messages import (
+from torobo.hal.can.codec import DEFAULT_DESCRIPTION, Codec
+from torobo.hal.can.errors import ProtocolError
+from torobo.hal.can.layout import BitLayout
+from torobo.hal.can.messages import (
     CommandSet,
     ErrorCode,
     Heartbeat,
@@ -24,7 +23,7 @@ from torobo_hal.can.messages import (
     Status,
     Sync,
 )
-from torobo_hal.robot import CommandMode
+from torobo.hal.robot import CommandMode
 
 CODEC = Codec()
 

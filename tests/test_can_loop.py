@@ -5,17 +5,17 @@ the direct MuJoCo backend."""
 from __future__ import annotations
 
 import numpy as np
+from torobo.configs import DEFAULT_ROBOT
+from torobo.controllers.build import build_controller, build_dynamics, build_estimator
+from torobo.controllers.clock import Lockstep
+from torobo.controllers.loop import ControlLoop
+from torobo.controllers.recorder import Recorder, load_run
+from torobo.controllers.replay import ReplayPlanner
+from torobo.hal.can import CanRobot, VirtualTorobo
+from torobo.hal.config import load_robot_config
+from torobo.hal.mujoco import MujocoRobot
 
-from configs import DEFAULT_ROBOT
-from controllers.build import build_controller, build_dynamics, build_estimator
-from controllers.clock import Lockstep
-from controllers.loop import ControlLoop
-from controllers.recorder import Recorder, load_run
-from controllers.replay import ReplayPlanner
 from tests.can_bench_tools import private_config
-from torobo_hal.can import CanRobot, VirtualTorobo
-from torobo_hal.config import load_robot_config
-from torobo_hal.mujoco import MujocoRobot
 
 POSITION_TOLERANCE = 2e-4  # rad: a few steps of the simulated encoder (4.8e-5 rad)
 TORQUE_TOLERANCE = 0.05  # N m: estimated excess torque, against a deadband of 0.5 N m

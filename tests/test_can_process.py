@@ -13,21 +13,21 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from torobo.configs import ROBOTS_DIR
+from torobo.hal.can import CanRobot
+from torobo.hal.can.messages import ErrorCode, Heartbeat, NodeState
+from torobo.hal.config import load_robot_config
+from torobo.hal.robot import LifecycleState
 
-from configs import ROBOTS_DIR
 from tests.can_bench_tools import BusSniffer, can_robot_yaml
-from torobo_hal.can import CanRobot
-from torobo_hal.can.messages import ErrorCode, Heartbeat, NodeState
-from torobo_hal.config import load_robot_config
-from torobo_hal.robot import LifecycleState
 
 ROOT = Path(__file__).resolve().parents[1]
 
 # A host that holds the home posture with position commands until it is killed.
 HOST = """
 import sys, time
-from torobo_hal import Command, load_robot_config
-from torobo_hal.can import CanRobot
+from torobo.hal import Command, load_robot_config
+from torobo.hal.can import CanRobot
 config = load_robot_config(sys.argv[1])
 robot = CanRobot(config)
 robot.connect()
@@ -87,7 +87,7 @@ def test_killed_host_leaves_the_arm_held_by_the_watchdog(tmp_path):
     path = _udp_config(tmp_path)
     config = load_robot_config(path)
     run = {"cwd": ROOT, "stdout": subprocess.PIPE, "stderr": subprocess.PIPE, "text": True}
-    device = subprocess.Popen([sys.executable, "-m", "tools", "device", str(path)], **run)
+    device = subprocess.Popen([sys.executable, "-m", "torobo.tools", "device", str(path)], **run)
     host = None
     try:
         _wait_for(device, "virtual Torobo:", 60)

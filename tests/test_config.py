@@ -6,12 +6,11 @@ from __future__ import annotations
 import re
 
 import pytest
-
-from configs import DEFAULT_ROBOT
-from tools.cli import main
-from tools.schema_doc import schema_markdown
-from torobo_hal.config import load_robot_config
-from torobo_hal.errors import ConfigError
+from torobo.configs import DEFAULT_ROBOT
+from torobo.hal.config import load_robot_config
+from torobo.hal.errors import ConfigError
+from torobo.tools.cli import main
+from torobo.tools.schema_doc import schema_markdown
 
 PLANNER = ["left_arm/joint_1", "left_arm/joint_4", "right_arm/joint_1", "right_arm/joint_4"]
 

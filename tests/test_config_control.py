@@ -4,10 +4,9 @@ key and the problem; `override` applies dotted settings with the same validation
 from __future__ import annotations
 
 import pytest
-
-from configs import DEFAULT_ROBOT
-from torobo_hal.config import load_robot_config, override
-from torobo_hal.errors import ConfigError
+from torobo.configs import DEFAULT_ROBOT
+from torobo.hal.config import load_robot_config, override
+from torobo.hal.errors import ConfigError
 
 
 def _error(path) -> str:
@@ -111,10 +110,9 @@ def test_override_cannot_widen_limits_past_the_model():
     """A --set override is checked against the MJCF like the YAML: a position or torque limit
     beyond the model's is refused, naming the key."""
     import pytest
-
-    from configs import DEFAULT_ROBOT
-    from torobo_hal.config import load_robot_config, override
-    from torobo_hal.errors import ConfigError
+    from torobo.configs import DEFAULT_ROBOT
+    from torobo.hal.config import load_robot_config, override
+    from torobo.hal.errors import ConfigError
 
     config = load_robot_config(DEFAULT_ROBOT)
     with pytest.raises(ConfigError, match=r"joints\.left_arm/joint_1\.position_limits"):

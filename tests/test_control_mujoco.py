@@ -6,15 +6,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from configs import DEFAULT_ROBOT
-from controllers.build import build_loop
-from controllers.hold import HoldPlanner
-from controllers.loop import PHASES
-from controllers.recorder import load_run
-from controllers.replay import ReplayPlanner
-from torobo_hal.config import load_robot_config
-from torobo_hal.factory import make_robot
+from torobo.configs import DEFAULT_ROBOT
+from torobo.controllers.build import build_loop
+from torobo.controllers.hold import HoldPlanner
+from torobo.controllers.loop import PHASES
+from torobo.controllers.recorder import load_run
+from torobo.controllers.replay import ReplayPlanner
+from torobo.hal.config import load_robot_config
+from torobo.hal.factory import make_robot
 
 ELBOW = "right_arm/joint_4"
 DT = 1e-3

@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from controllers.errors import NonFiniteTargetError
-from controllers.fusion import GainFusion
-from controllers.limiter import SafetyLimiter
-from controllers.pid import Pid
+from torobo.controllers.errors import NonFiniteTargetError
+from torobo.controllers.fusion import GainFusion
+from torobo.controllers.limiter import SafetyLimiter
+from torobo.controllers.pid import Pid
 
 DT = 1e-3
 

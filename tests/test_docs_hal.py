@@ -6,8 +6,7 @@ import re
 from pathlib import Path
 
 import pytest
-
-from torobo_hal import RenderingUnavailableError
+from torobo.hal import RenderingUnavailableError
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -7,10 +7,10 @@ import math
 
 import numpy as np
 import pytest
-from analytic import Pendulum
+from torobo.estimators import ExcessFilter, ExcessTorquePipeline, RigidBodyDynamics, RneaResidual
+from torobo.estimators.filters import FirstOrderLowpass, SecondOrderLowpass
 
-from estimators import ExcessFilter, ExcessTorquePipeline, RigidBodyDynamics, RneaResidual
-from estimators.filters import FirstOrderLowpass, SecondOrderLowpass
+from tests.analytic import Pendulum
 
 
 def test_zero_inside_deadband():

@@ -10,13 +10,12 @@ import numpy as np
 import pinocchio as pin
 import pytest
 from scipy.interpolate import CubicHermiteSpline
-
-from configs import DEFAULT_ROBOT, ROBOTS_DIR
-from torobo_hal import Command, LifecycleError, load_robot_config
-from torobo_hal.config import SensorConfig
-from torobo_hal.errors import ExperimenterError
-from torobo_hal.mujoco import MujocoRobot
-from torobo_hal.mujoco.experimenter import (
+from torobo.configs import DEFAULT_ROBOT, ROBOTS_DIR
+from torobo.hal import Command, LifecycleError, load_robot_config
+from torobo.hal.config import SensorConfig
+from torobo.hal.errors import ExperimenterError
+from torobo.hal.mujoco import MujocoRobot
+from torobo.hal.mujoco.experimenter import (
     HANDS,
     SIGNALS,
     CartesianPath,

@@ -5,15 +5,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from configs import DEFAULT_ROBOT
-from controllers.build import build_controller, build_estimator, build_loop
-from controllers.errors import NonFiniteTargetError
-from controllers.fast_control import FastControl
-from controllers.recorder import load_run
-from controllers.replay import ReplayPlanner
-from torobo_hal.config import load_robot_config, override
-from torobo_hal.factory import make_robot
+from torobo.configs import DEFAULT_ROBOT
+from torobo.controllers.build import build_controller, build_estimator, build_loop
+from torobo.controllers.errors import NonFiniteTargetError
+from torobo.controllers.fast_control import FastControl
+from torobo.controllers.recorder import load_run
+from torobo.controllers.replay import ReplayPlanner
+from torobo.hal.config import load_robot_config, override
+from torobo.hal.factory import make_robot
 
 SETTINGS = {
     "controller.k_r": 0.6,

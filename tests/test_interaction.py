@@ -9,16 +9,15 @@ import json
 import numpy as np
 import pytest
 from scipy import stats
-
-from configs import DEFAULT_MODEL
-from controllers.recorder import load_run
-from pvrnn import dataset
-from pvrnn.spec import paper_spec
-from tools.cli import main
-from tools.interaction.errors import InteractionError
-from tools.interaction.experiments import _holm, summarize
-from tools.interaction.schedule import Schedule, TransitionChooser, label, transitions
-from tools.interaction.session import SessionSettings, run_session
+from torobo.configs import DEFAULT_MODEL
+from torobo.controllers.recorder import load_run
+from torobo.pvrnn import dataset
+from torobo.pvrnn.spec import paper_spec
+from torobo.tools.cli import main
+from torobo.tools.interaction.errors import InteractionError
+from torobo.tools.interaction.experiments import _holm, summarize
+from torobo.tools.interaction.schedule import Schedule, TransitionChooser, label, transitions
+from torobo.tools.interaction.session import SessionSettings, run_session
 
 SHORT = Schedule(first=60, every=100, duration=80, steps=250)  # attempts at steps 60 and 160
 
@@ -73,7 +72,7 @@ def test_session_induces_a_trained_transition(session):
     """With a small w the experimenter induces a trained transition that the robot then keeps
     playing by itself (the classifier sees the new pattern after the release); the next
     attempt follows on schedule, guided from a cycle boundary after its start."""
-    from tools.interaction.metrics import measure
+    from torobo.tools.interaction.metrics import measure
 
     assert session.run.status == "completed"
     first, second = session.attempts
@@ -242,8 +241,8 @@ def test_teach_rejects_unknown_patterns(tmp_path, capsys):
 def test_video_of_a_session(tmp_path):
     """The video recorder films the robot with the experimenter's hands marked and writes an
     MP4 (skipped where this machine has no OpenGL for offscreen rendering)."""
-    from tools.interaction.video import VideoRecorder
-    from torobo_hal.errors import RenderingUnavailableError
+    from torobo.hal.errors import RenderingUnavailableError
+    from torobo.tools.interaction.video import VideoRecorder
 
     recorders = []
 
@@ -311,7 +310,7 @@ def test_demo_without_opengl_runs_without_video(tmp_path):
         str(out),
     ]
     done = subprocess.run(
-        [sys.executable, "-m", "tools", *args],
+        [sys.executable, "-m", "torobo.tools", *args],
         env=env,
         capture_output=True,
         text=True,
@@ -327,13 +326,13 @@ def test_demo_without_opengl_runs_without_video(tmp_path):
 def _guided_hold(tmp_path, overrides: dict) -> dict:
     """Guide the hands along two cycles of pattern B while the robot holds home under the
     interaction's target law; the loop's statistics."""
-    from controllers.build import build_loop
-    from controllers.hold import HoldPlanner
-    from pvrnn.checkpoint import load_model
-    from pvrnn.spec import TeachingSpec
-    from tools.interaction.session import INTERACTION
-    from torobo_hal.config import load_robot_config, override
-    from torobo_hal.mujoco import Experimenter, HandImpedance, MujocoRobot
+    from torobo.controllers.build import build_loop
+    from torobo.controllers.hold import HoldPlanner
+    from torobo.hal.config import load_robot_config, override
+    from torobo.hal.mujoco import Experimenter, HandImpedance, MujocoRobot
+    from torobo.pvrnn.checkpoint import load_model
+    from torobo.pvrnn.spec import TeachingSpec
+    from torobo.tools.interaction.session import INTERACTION
 
     spec = TeachingSpec.from_dict(load_model(DEFAULT_MODEL).spec)
     config = override(
@@ -365,7 +364,7 @@ def test_full_length_session_keeps_every_attempt(tmp_path):
     """A session of the paper's length (2200 planner steps) completes with all ten attempts
     on schedule, each made (guided from a cycle boundary, let go before the next) or skipped
     with its reason, and one measure row per attempt."""
-    from tools.interaction.metrics import measure
+    from torobo.tools.interaction.metrics import measure
 
     result = run_session(SessionSettings(model=str(DEFAULT_MODEL)), tmp_path / "full")
     assert result.run.status == "completed"

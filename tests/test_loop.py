@@ -9,17 +9,16 @@ import threading
 
 import numpy as np
 import pytest
-
-from configs import DEFAULT_ROBOT
-from controllers.build import build_dynamics, build_loop
-from controllers.clock import WallClock
-from controllers.hold import HoldPlanner
-from controllers.loop import PHASES
-from controllers.recorder import Signal, load_run
-from controllers.replay import ReplayPlanner
-from tools.bench.null_robot import NullRobot
-from torobo_hal.config import load_robot_config
-from torobo_hal.robot import CommandMode, LifecycleState
+from torobo.configs import DEFAULT_ROBOT
+from torobo.controllers.build import build_dynamics, build_loop
+from torobo.controllers.clock import WallClock
+from torobo.controllers.hold import HoldPlanner
+from torobo.controllers.loop import PHASES
+from torobo.controllers.recorder import Signal, load_run
+from torobo.controllers.replay import ReplayPlanner
+from torobo.hal.config import load_robot_config
+from torobo.hal.robot import CommandMode, LifecycleState
+from torobo.tools.bench.null_robot import NullRobot
 
 
 @pytest.fixture(scope="module")

@@ -7,8 +7,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import yaml
-
-from configs import ROBOTS_DIR
+from torobo.configs import ROBOTS_DIR
 
 MODEL = ROBOTS_DIR / "torobo.xml"
 FACTS = yaml.safe_load((ROBOTS_DIR / "torobo_body_facts.yaml").read_text())

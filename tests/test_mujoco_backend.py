@@ -10,18 +10,17 @@ import time
 import mujoco
 import numpy as np
 import pytest
-
-from configs import DEFAULT_ROBOT, ROBOTS_DIR
-from torobo_hal import (
+from torobo.configs import DEFAULT_ROBOT, ROBOTS_DIR
+from torobo.hal import (
     Command,
     ConfigError,
     LifecycleError,
     LifecycleState,
     load_robot_config,
 )
-from torobo_hal.config import ControlConfig, SensorConfig
-from torobo_hal.factory import make_robot
-from torobo_hal.mujoco import MujocoRobot, Wrench
+from torobo.hal.config import ControlConfig, SensorConfig
+from torobo.hal.factory import make_robot
+from torobo.hal.mujoco import MujocoRobot, Wrench
 
 CONFIG = load_robot_config(DEFAULT_ROBOT)
 QUIET = CONFIG.model_copy(update={"sensors": SensorConfig()})  # noise-free sensors
@@ -476,7 +475,7 @@ def test_viewer_without_display_warns_and_runs_on(monkeypatch, caplog):
 # -- factory -------------------------------------------------------------------------------
 def test_factory_makes_the_configured_backend():
     """make_robot builds a MujocoRobot for `mujoco` and a CanRobot for `can` (not connected)."""
-    from torobo_hal.can import CanRobot
+    from torobo.hal.can import CanRobot
 
     assert isinstance(make_robot(CONFIG), MujocoRobot)
     can = load_robot_config(ROBOTS_DIR / "torobo_can.yaml")

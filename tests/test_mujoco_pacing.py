@@ -3,8 +3,7 @@
 from __future__ import annotations
 
 import pytest
-
-from torobo_hal.mujoco.pacing import Pacer
+from torobo.hal.mujoco.pacing import Pacer
 
 
 class FakeClock:

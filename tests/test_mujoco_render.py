@@ -9,10 +9,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from configs import DEFAULT_ROBOT
-from torobo_hal import RenderingUnavailableError, load_robot_config
-from torobo_hal.mujoco import MujocoRobot
+from torobo.configs import DEFAULT_ROBOT
+from torobo.hal import RenderingUnavailableError, load_robot_config
+from torobo.hal.mujoco import MujocoRobot
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -37,9 +36,9 @@ def test_render_gives_a_frame_of_the_robot():
 
 
 SCRIPT = """
-from configs import DEFAULT_ROBOT
-from torobo_hal import RenderingUnavailableError, load_robot_config
-from torobo_hal.mujoco import MujocoRobot
+from torobo.configs import DEFAULT_ROBOT
+from torobo.hal import RenderingUnavailableError, load_robot_config
+from torobo.hal.mujoco import MujocoRobot
 r = MujocoRobot(load_robot_config(DEFAULT_ROBOT))
 r.connect()
 try:

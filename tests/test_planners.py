@@ -4,14 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from configs import DEFAULT_ROBOT
-from controllers.errors import PlannerError
-from controllers.hold import HoldPlanner
-from controllers.planner import Planner
-from controllers.planner_registry import PLANNERS, make_planner
-from controllers.replay import ReplayPlanner
-from torobo_hal.config import load_robot_config
+from torobo.configs import DEFAULT_ROBOT
+from torobo.controllers.errors import PlannerError
+from torobo.controllers.hold import HoldPlanner
+from torobo.controllers.planner import Planner
+from torobo.controllers.planner_registry import PLANNERS, make_planner
+from torobo.controllers.replay import ReplayPlanner
+from torobo.hal.config import load_robot_config
 
 PLANNER = ["left_arm/joint_1", "left_arm/joint_4", "right_arm/joint_1", "right_arm/joint_4"]
 

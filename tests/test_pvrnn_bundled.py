@@ -9,15 +9,14 @@ import json
 
 import numpy as np
 import pytest
-
-from configs import PAPER_MODELS
-from pvrnn import dataset
-from pvrnn.analysis import analyze
-from pvrnn.checkpoint import load_model
-from pvrnn.config import paper_config
-from pvrnn.generation import generate
-from pvrnn.regression import RegressionSettings, regress_sequence
-from pvrnn.spec import TeachingSpec, paper_spec
+from torobo.configs import PAPER_MODELS
+from torobo.pvrnn import dataset
+from torobo.pvrnn.analysis import analyze
+from torobo.pvrnn.checkpoint import load_model
+from torobo.pvrnn.config import paper_config
+from torobo.pvrnn.generation import generate
+from torobo.pvrnn.regression import RegressionSettings, regress_sequence
+from torobo.pvrnn.spec import TeachingSpec, paper_spec
 
 
 @pytest.mark.parametrize("name", list(PAPER_MODELS))

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 import torch
 import yaml
-from pvrnn_helpers import own_spec
+from torobo.tools.cli import main
 
-from tools.cli import main
+from tests.pvrnn_helpers import own_spec
 
 torch.set_num_threads(1)  # the test machine's cores are shared
 
@@ -196,9 +196,9 @@ def test_generate_analyze_regress(run_dir, tmp_path, capsys):
 
 def test_planner_from_a_trained_run(run_dir):
     """A planner loads from a run directory and plans the run's joints."""
-    from pvrnn.planner import PvrnnPlanner
-    from pvrnn.regression import RegressionSettings
-    from pvrnn.spec import paper_spec
+    from torobo.pvrnn.planner import PvrnnPlanner
+    from torobo.pvrnn.regression import RegressionSettings
+    from torobo.pvrnn.spec import paper_spec
 
     spec = paper_spec()
     planner = PvrnnPlanner.from_checkpoint(
@@ -290,7 +290,7 @@ def test_train_and_regress_refuse_bad_numbers(tmp_path, capsys):
 def test_training_stops_on_a_non_finite_loss(tmp_path, capsys, monkeypatch):
     """When the loss becomes NaN, training stops with a message and the last saved model is
     kept (never overwritten by the diverged state)."""
-    from pvrnn.training import Trainer
+    from torobo.pvrnn.training import Trainer
 
     data = tmp_path / "d.npz"
     assert main(["dataset", "--out", str(data), "--sequences", "1", "--cycles", "2"]) == 0

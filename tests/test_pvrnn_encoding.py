@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from pvrnn.config import PAPER_RANGES
-from pvrnn.encoding import SoftmaxEncoding
-from pvrnn.errors import DataError
+from torobo.pvrnn.config import PAPER_RANGES
+from torobo.pvrnn.encoding import SoftmaxEncoding
+from torobo.pvrnn.errors import DataError
 
 
 def test_encoding_follows_definition():

@@ -7,13 +7,12 @@ import numpy as np
 import pytest
 import torch
 from numba import njit
-
-from pvrnn import kernels, noise
-from pvrnn.checkpoint import PvrnnModel
-from pvrnn.config import LayerConfig, PvrnnConfig
-from pvrnn.fast import FastTraining
-from pvrnn.model import forward, free_energy, init_params
-from pvrnn.regression import ErrorRegression, RegressionSettings
+from torobo.pvrnn import kernels, noise
+from torobo.pvrnn.checkpoint import PvrnnModel
+from torobo.pvrnn.config import LayerConfig, PvrnnConfig
+from torobo.pvrnn.fast import FastTraining
+from torobo.pvrnn.model import forward, free_energy, init_params
+from torobo.pvrnn.regression import ErrorRegression, RegressionSettings
 
 SHAPES = {
     "one layer": ((7, 3, 1.0),),

@@ -8,11 +8,10 @@ import math
 import numpy as np
 import pytest
 import torch
-
-from pvrnn import noise
-from pvrnn.config import LayerConfig, PvrnnConfig, paper_config
-from pvrnn.errors import ModelConfigError
-from pvrnn.model import (
+from torobo.pvrnn import noise
+from torobo.pvrnn.config import LayerConfig, PvrnnConfig, paper_config
+from torobo.pvrnn.errors import ModelConfigError
+from torobo.pvrnn.model import (
     LOG_SIGMA_MAX,
     LOG_SIGMA_MIN,
     State,
@@ -310,10 +309,10 @@ def test_pvrnn_imports_no_robot_code():
     import sys
     from pathlib import Path
 
-    import pvrnn
+    import torobo.pvrnn
 
-    allowed = set(sys.stdlib_module_names) | {"numpy", "torch", "safetensors", "numba", "pvrnn"}
-    for path in Path(pvrnn.__file__).parent.rglob("*.py"):
+    allowed = set(sys.stdlib_module_names) | {"numpy", "torch", "safetensors", "numba"}
+    for path in Path(torobo.pvrnn.__file__).parent.rglob("*.py"):
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.Import):
                 names = [a.name for a in node.names]
@@ -322,4 +321,5 @@ def test_pvrnn_imports_no_robot_code():
             else:
                 continue
             for name in names:
-                assert name.split(".")[0] in allowed, f"{path.name} imports {name}"
+                ours = name == "torobo.pvrnn" or name.startswith("torobo.pvrnn.")
+                assert ours or name.split(".")[0] in allowed, f"{path.name} imports {name}"

@@ -6,18 +6,18 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
-from pvrnn_helpers import tiny_training_config
+from torobo.controllers.planner import Planner
+from torobo.pvrnn import dataset
+from torobo.pvrnn.checkpoint import PvrnnModel
+from torobo.pvrnn.errors import RegressionError
+from torobo.pvrnn.generation import generate
+from torobo.pvrnn.model import forward, init_params
+from torobo.pvrnn.planner import PvrnnPlanner
+from torobo.pvrnn.regression import ErrorRegression, RegressionSettings, regress_sequence
+from torobo.pvrnn.spec import paper_spec
+from torobo.pvrnn.training import Trainer, TrainSettings
 
-from controllers.planner import Planner
-from pvrnn import dataset
-from pvrnn.checkpoint import PvrnnModel
-from pvrnn.errors import RegressionError
-from pvrnn.generation import generate
-from pvrnn.model import forward, init_params
-from pvrnn.planner import PvrnnPlanner
-from pvrnn.regression import ErrorRegression, RegressionSettings, regress_sequence
-from pvrnn.spec import paper_spec
-from pvrnn.training import Trainer, TrainSettings
+from tests.pvrnn_helpers import tiny_training_config
 
 torch.set_num_threads(1)  # the test machine's cores are shared
 

@@ -13,9 +13,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from controllers.errors import RecordingError
-from controllers.recorder import Recorder, Signal, load_run
+from torobo.controllers.errors import RecordingError
+from torobo.controllers.recorder import Recorder, Signal, load_run
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -75,10 +74,10 @@ def test_existing_run_folder_is_refused(tmp_path):
 
 CHILD = """
 import sys
-from torobo_hal.config import load_robot_config
-from controllers.build import build_loop, build_dynamics
-from controllers.hold import HoldPlanner
-from tools.bench.null_robot import NullRobot
+from torobo.hal.config import load_robot_config
+from torobo.controllers.build import build_loop, build_dynamics
+from torobo.controllers.hold import HoldPlanner
+from torobo.tools.bench.null_robot import NullRobot
 config = load_robot_config("configs/robots/torobo.yaml")
 robot = NullRobot(config, torque=build_dynamics(config).gravity(config.joint_array("home")))
 robot.connect()
@@ -149,11 +148,11 @@ def test_ctrl_c_holds_then_stops_and_keeps_everything(tmp_path):
 def test_bundled_robot_tables_load_with_plain_np_load(tmp_path):
     """A simulated run of the bundled robot with ground truth and a 6-column hook keeps
     ticks.npy under numpy's default header limit: plain np.load opens it."""
-    from configs import DEFAULT_ROBOT
-    from controllers.build import build_loop
-    from controllers.hold import HoldPlanner
-    from torobo_hal.config import load_robot_config
-    from torobo_hal.factory import make_robot
+    from torobo.configs import DEFAULT_ROBOT
+    from torobo.controllers.build import build_loop
+    from torobo.controllers.hold import HoldPlanner
+    from torobo.hal.config import load_robot_config
+    from torobo.hal.factory import make_robot
 
     class Forces:
         signals = (Signal("hand_force", "N", ("lx", "ly", "lz", "rx", "ry", "rz")),)

@@ -4,9 +4,8 @@ prints a summary; bad planner arguments are one-line errors."""
 from __future__ import annotations
 
 import numpy as np
-
-from controllers.recorder import load_run
-from tools.cli import main
+from torobo.controllers.recorder import load_run
+from torobo.tools.cli import main
 
 
 def test_run_replay_records_and_summarizes(tmp_path, capsys):
@@ -63,11 +62,10 @@ def test_loop_mode_follows_the_backend():
     """Lockstep is the default for a lockstep simulation, MuJoCo or the virtual CAN device;
     a simulation paced to the wall clock refuses lockstep, saying what to change."""
     import pytest
-
-    from configs import ROBOTS_DIR
-    from controllers.build import build_clock, default_mode
-    from controllers.errors import ControllerError
-    from torobo_hal.config import load_robot_config, override
+    from torobo.configs import ROBOTS_DIR
+    from torobo.controllers.build import build_clock, default_mode
+    from torobo.controllers.errors import ControllerError
+    from torobo.hal.config import load_robot_config, override
 
     mujoco = load_robot_config(ROBOTS_DIR / "torobo.yaml")
     can = load_robot_config(ROBOTS_DIR / "torobo_can.yaml")

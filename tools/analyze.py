@@ -9,12 +9,11 @@ import sys
 from pathlib import Path
 
 import numpy as np
-
-from pvrnn import analysis, dataset
-from pvrnn.errors import AnalysisError, DataError
-from pvrnn.spec import TeachingSpec
-from tools.generate import GENERATED_FORMAT
-from tools.pvrnn_io import load_spec
+from torobo.pvrnn import analysis, dataset
+from torobo.pvrnn.errors import AnalysisError, DataError
+from torobo.pvrnn.spec import TeachingSpec
+from torobo.tools.generate import GENERATED_FORMAT
+from torobo.tools.pvrnn_io import load_spec
 
 
 def register(sub: argparse._SubParsersAction) -> None:

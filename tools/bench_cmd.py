@@ -5,16 +5,16 @@ from __future__ import annotations
 import argparse
 import importlib
 
-from tools.bench.timing import machine, write_json
+from torobo.tools.bench.timing import machine, write_json
 
 BENCHMARKS: dict[str, str] = {
     # name: module in tools/bench/
-    "mujoco_tick": "tools.bench.mujoco_tick",
-    "estimator": "tools.bench.estimator",
-    "loop": "tools.bench.loop",
-    "experimenter": "tools.bench.experimenter",
-    "pvrnn": "tools.bench.pvrnn",
-    "can": "tools.bench.can",
+    "mujoco_tick": "torobo.tools.bench.mujoco_tick",
+    "estimator": "torobo.tools.bench.estimator",
+    "loop": "torobo.tools.bench.loop",
+    "experimenter": "torobo.tools.bench.experimenter",
+    "pvrnn": "torobo.tools.bench.pvrnn",
+    "can": "torobo.tools.bench.can",
 }
 
 

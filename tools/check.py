@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import argparse
 
-from configs import DEFAULT_ROBOT
-from tools.schema_doc import schema_markdown
-from torobo_hal.config import RobotConfig, can_bus_loads, load_robot_config
+from torobo.configs import DEFAULT_ROBOT
+from torobo.hal.config import RobotConfig, can_bus_loads, load_robot_config
+from torobo.tools.schema_doc import schema_markdown
 
 
 def register(sub: argparse._SubParsersAction) -> None:

@@ -7,29 +7,29 @@ import argparse
 import importlib
 import sys
 
-from controllers.errors import ControllerError
-from estimators.errors import EstimatorError
-from pvrnn.errors import PvrnnError
-from tools.interaction.errors import InteractionError
-from torobo_hal.errors import HalError
-from torobo_hal.gl import prefer_headless_gl
+from torobo.controllers.errors import ControllerError
+from torobo.estimators.errors import EstimatorError
+from torobo.hal.errors import HalError
+from torobo.hal.gl import prefer_headless_gl
+from torobo.pvrnn.errors import PvrnnError
+from torobo.tools.interaction.errors import InteractionError
 
 prefer_headless_gl()  # before any subcommand imports MuJoCo
 
 SUBCOMMANDS = [
-    "tools.check",
-    "tools.run",
-    "tools.bench_cmd",
-    "tools.dataset",
-    "tools.train",
-    "tools.generate",
-    "tools.analyze",
-    "tools.regress",
-    "tools.device",
-    "tools.export",
-    "tools.experiment",
-    "tools.demo",
-    "tools.teach",
+    "torobo.tools.check",
+    "torobo.tools.run",
+    "torobo.tools.bench_cmd",
+    "torobo.tools.dataset",
+    "torobo.tools.train",
+    "torobo.tools.generate",
+    "torobo.tools.analyze",
+    "torobo.tools.regress",
+    "torobo.tools.device",
+    "torobo.tools.export",
+    "torobo.tools.experiment",
+    "torobo.tools.demo",
+    "torobo.tools.teach",
 ]
 
 # Errors that are the user's to fix (bad config, bad data): printed as one message, exit 2.

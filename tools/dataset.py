@@ -7,11 +7,10 @@ import argparse
 import json
 
 import numpy as np
-
-from pvrnn import dataset
-from pvrnn.errors import PvrnnError
-from pvrnn.spec import PAPER_SPEC_PATH
-from tools.pvrnn_io import load_spec
+from torobo.pvrnn import dataset
+from torobo.pvrnn.errors import PvrnnError
+from torobo.pvrnn.spec import PAPER_SPEC_PATH
+from torobo.tools.pvrnn_io import load_spec
 
 
 def register(sub: argparse._SubParsersAction) -> None:

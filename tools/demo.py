@@ -14,12 +14,12 @@ import argparse
 import time
 from pathlib import Path
 
-from configs import DEFAULT_MODEL
-from tools.experiment import add_session_arguments, session_settings
-from tools.interaction.errors import InteractionError
-from tools.interaction.experiments import Condition, run_experiment, stamped, summary_text
-from tools.interaction.video import VideoRecorder
-from torobo_hal.errors import RenderingUnavailableError
+from torobo.configs import DEFAULT_MODEL
+from torobo.hal.errors import RenderingUnavailableError
+from torobo.tools.experiment import add_session_arguments, session_settings
+from torobo.tools.interaction.errors import InteractionError
+from torobo.tools.interaction.experiments import Condition, run_experiment, stamped, summary_text
+from torobo.tools.interaction.video import VideoRecorder
 
 DEMO = {"steps": 420, "first": 60, "every": 120}
 

@@ -8,8 +8,8 @@ import argparse
 import signal
 import threading
 
-from torobo_hal.config import load_robot_config
-from torobo_hal.errors import ConfigError
+from torobo.hal.config import load_robot_config
+from torobo.hal.errors import ConfigError
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -34,7 +34,7 @@ def run(args: argparse.Namespace) -> int:
             "use `udp_multicast` (or socketcan) to reach the device from another process, or "
             "`device: virtual` to run it inside the host"
         )
-    from torobo_hal.can import VirtualTorobo  # deferred: loads the simulation
+    from torobo.hal.can import VirtualTorobo  # deferred: loads the simulation
 
     device = VirtualTorobo(config)
     stop = threading.Event()

@@ -12,11 +12,17 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from configs import DEFAULT_ROBOT, PAPER_MODELS
-from tools.interaction.experiments import grid, model_names, run_experiment, stamped, summary_text
-from tools.interaction.schedule import Schedule
-from tools.interaction.session import SessionSettings
-from tools.run import parse_settings
+from torobo.configs import DEFAULT_ROBOT, PAPER_MODELS
+from torobo.tools.interaction.experiments import (
+    grid,
+    model_names,
+    run_experiment,
+    stamped,
+    summary_text,
+)
+from torobo.tools.interaction.schedule import Schedule
+from torobo.tools.interaction.session import SessionSettings
+from torobo.tools.run import parse_settings
 
 
 def register(sub: argparse._SubParsersAction) -> None:

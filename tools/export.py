@@ -11,8 +11,8 @@ import json
 from dataclasses import replace
 from pathlib import Path
 
-from pvrnn.checkpoint import MODEL_FILE, load_checkpoint, resolve, save_checkpoint
-from tools.train import LOG_FILE, PLOT_FILE, plot_log
+from torobo.pvrnn.checkpoint import MODEL_FILE, load_checkpoint, resolve, save_checkpoint
+from torobo.tools.train import LOG_FILE, PLOT_FILE, plot_log
 
 LOG_ROWS = 2000  # rows of the training log kept (evenly spaced epochs, the last one included)
 

@@ -9,10 +9,9 @@ from pathlib import Path
 
 import numpy as np
 import torch
-
-from configs import DEFAULT_MODEL
-from pvrnn.checkpoint import load_model, resolve
-from pvrnn.generation import generate
+from torobo.configs import DEFAULT_MODEL
+from torobo.pvrnn.checkpoint import load_model, resolve
+from torobo.pvrnn.generation import generate
 
 GENERATED_FORMAT = "torobo-pvrnn-generated"
 

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-from configs import DEFAULT_MODEL
-from controllers.errors import PlannerError
-from controllers.planner import Planner
-from controllers.planner_registry import PLANNERS as BUILT_IN
-from controllers.planner_registry import PlannerEntry
-from pvrnn.planner import PvrnnPlanner
-from torobo_hal.config import RobotConfig
+from torobo.configs import DEFAULT_MODEL
+from torobo.controllers.errors import PlannerError
+from torobo.controllers.planner import Planner
+from torobo.controllers.planner_registry import PLANNERS as BUILT_IN
+from torobo.controllers.planner_registry import PlannerEntry
+from torobo.hal.config import RobotConfig
+from torobo.pvrnn.planner import PvrnnPlanner
 
 
 def _pvrnn(config: RobotConfig, args: list[str]) -> Planner:

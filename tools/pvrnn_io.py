@@ -10,9 +10,8 @@ from importlib import metadata
 from pathlib import Path
 
 import yaml
-
-from pvrnn.errors import DataError
-from pvrnn.spec import TeachingSpec, paper_spec
+from torobo.pvrnn.errors import DataError
+from torobo.pvrnn.spec import TeachingSpec, paper_spec
 
 
 def load_spec(path: str | Path | None) -> TeachingSpec:

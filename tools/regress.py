@@ -9,13 +9,12 @@ from pathlib import Path
 
 import numpy as np
 import torch
-
-from configs import DEFAULT_MODEL
-from pvrnn import dataset
-from pvrnn.checkpoint import load_model
-from pvrnn.errors import DataError, RegressionError
-from pvrnn.fast import DTYPES, ENGINES
-from pvrnn.regression import RegressionSettings, regress_sequence
+from torobo.configs import DEFAULT_MODEL
+from torobo.pvrnn import dataset
+from torobo.pvrnn.checkpoint import load_model
+from torobo.pvrnn.errors import DataError, RegressionError
+from torobo.pvrnn.fast import DTYPES, ENGINES
+from torobo.pvrnn.regression import RegressionSettings, regress_sequence
 
 
 def register(sub: argparse._SubParsersAction) -> None:

@@ -10,15 +10,14 @@ import sys
 from pathlib import Path
 
 import yaml
-
-from configs import DEFAULT_ROBOT
-from controllers.build import MODES, build_loop, default_mode
-from controllers.loop import LoopStats
-from controllers.planner_registry import make_planner
-from tools.planners import PLANNERS
-from torobo_hal.config import load_robot_config, override
-from torobo_hal.errors import ConfigError
-from torobo_hal.factory import make_robot
+from torobo.configs import DEFAULT_ROBOT
+from torobo.controllers.build import MODES, build_loop, default_mode
+from torobo.controllers.loop import LoopStats
+from torobo.controllers.planner_registry import make_planner
+from torobo.hal.config import load_robot_config, override
+from torobo.hal.errors import ConfigError
+from torobo.hal.factory import make_robot
+from torobo.tools.planners import PLANNERS
 
 EXIT = {"completed": 0, "fault": 1, "interrupted": 130}
 
@@ -96,7 +95,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def parse_settings(texts: list[str]) -> dict[str, object]:
-    """`--set KEY=VALUE` options as a dict for `torobo_hal.config.override` (values as YAML)."""
+    """`--set KEY=VALUE` options as a dict for `torobo.hal.config.override` (values as YAML)."""
     return dict(_setting(t) for t in texts)
 
 

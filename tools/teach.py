@@ -11,21 +11,20 @@ import argparse
 from pathlib import Path
 
 import numpy as np
-
-from configs import DEFAULT_MODEL, DEFAULT_ROBOT
-from controllers.build import build_loop
-from controllers.hold import HoldPlanner
-from controllers.recorder import load_run
-from pvrnn.checkpoint import load_model
-from pvrnn.dataset import TeachingData
-from pvrnn.errors import DataError
-from pvrnn.spec import TeachingSpec
-from tools.interaction.experiments import stamped
-from tools.interaction.induction import ExperimenterSignals
-from tools.interaction.session import INTERACTION
-from tools.run import parse_settings
-from torobo_hal.config import load_robot_config, override
-from torobo_hal.mujoco import Experimenter, HandImpedance, MujocoRobot
+from torobo.configs import DEFAULT_MODEL, DEFAULT_ROBOT
+from torobo.controllers.build import build_loop
+from torobo.controllers.hold import HoldPlanner
+from torobo.controllers.recorder import load_run
+from torobo.hal.config import load_robot_config, override
+from torobo.hal.mujoco import Experimenter, HandImpedance, MujocoRobot
+from torobo.pvrnn.checkpoint import load_model
+from torobo.pvrnn.dataset import TeachingData
+from torobo.pvrnn.errors import DataError
+from torobo.pvrnn.spec import TeachingSpec
+from torobo.tools.interaction.experiments import stamped
+from torobo.tools.interaction.induction import ExperimenterSignals
+from torobo.tools.interaction.session import INTERACTION
+from torobo.tools.run import parse_settings
 
 LEAD_IN_S = 1.0  # robot time [s] before the first taught cycle (the grip is taken up)
 

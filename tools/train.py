@@ -20,19 +20,18 @@ from pathlib import Path
 import numba
 import torch
 from threadpoolctl import threadpool_limits
-
-from pvrnn import dataset
-from pvrnn.checkpoint import (
+from torobo.pvrnn import dataset
+from torobo.pvrnn.checkpoint import (
     FORMAT_NAME,
     FORMAT_VERSION,
     MODEL_FILE,
     load_checkpoint,
     save_checkpoint,
 )
-from pvrnn.config import PvrnnConfig, parse_layers
-from pvrnn.errors import CheckpointError, ModelConfigError, TrainingError
-from pvrnn.training import ENGINES, EpochLog, Trainer, TrainSettings
-from tools.pvrnn_io import code_version
+from torobo.pvrnn.config import PvrnnConfig, parse_layers
+from torobo.pvrnn.errors import CheckpointError, ModelConfigError, TrainingError
+from torobo.pvrnn.training import ENGINES, EpochLog, Trainer, TrainSettings
+from torobo.tools.pvrnn_io import code_version
 
 LOG_FILE = "log.csv"
 PLOT_FILE = "training.png"

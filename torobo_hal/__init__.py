@@ -1,9 +1,9 @@
 """Hardware abstraction: one robot interface, a MuJoCo and a CAN backend, the robot YAML."""
 
-from torobo_hal.config import RobotConfig, load_robot_config
-from torobo_hal.errors import ConfigError, HalError, LifecycleError, RenderingUnavailableError
-from torobo_hal.factory import make_robot
-from torobo_hal.robot import Command, CommandMode, Fault, JointState, LifecycleState, Robot
+from torobo.hal.config import RobotConfig, load_robot_config
+from torobo.hal.errors import ConfigError, HalError, LifecycleError, RenderingUnavailableError
+from torobo.hal.factory import make_robot
+from torobo.hal.robot import Command, CommandMode, Fault, JointState, LifecycleState, Robot
 
 __all__ = [
     "Command",

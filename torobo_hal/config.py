@@ -18,11 +18,10 @@ from typing import TYPE_CHECKING, Annotated, Literal
 import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
-
-from torobo_hal.errors import ConfigError
+from torobo.hal.errors import ConfigError
 
 if TYPE_CHECKING:
-    from torobo_hal.can.bandwidth import BusLoad
+    from torobo.hal.can.bandwidth import BusLoad
 
 PositiveFloat = Annotated[float, Field(gt=0)]
 NonNegativeFloat = Annotated[float, Field(ge=0)]
@@ -449,8 +448,8 @@ def _check_can(config: RobotConfig) -> None:
 def can_bus_loads(config: RobotConfig) -> list[BusLoad]:
     """The worst-case load of every bus of a CAN config, in the order of `backend.can.buses`;
     refuses a bus with more joints than a frame carries."""
-    from torobo_hal.can.bandwidth import bus_load  # deferred: cantools only for CAN configs
-    from torobo_hal.can.codec import Codec
+    from torobo.hal.can.bandwidth import bus_load  # deferred: cantools only for CAN configs
+    from torobo.hal.can.codec import Codec
 
     can, codec = config.backend.can, Codec()
     loads = []

@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from torobo_hal.config import RobotConfig
-from torobo_hal.errors import HalError
-from torobo_hal.robot import Robot
+from torobo.hal.config import RobotConfig
+from torobo.hal.errors import HalError
+from torobo.hal.robot import Robot
 
 
 def make_robot(config: RobotConfig) -> Robot:
@@ -14,11 +14,11 @@ def make_robot(config: RobotConfig) -> Robot:
         HalError: the backend is not available in this installation.
     """
     if config.backend.type == "mujoco":
-        from torobo_hal.mujoco import MujocoRobot  # deferred: only the chosen backend loads
+        from torobo.hal.mujoco import MujocoRobot  # deferred: only the chosen backend loads
 
         return MujocoRobot(config)
     if config.backend.type == "can":
-        from torobo_hal.can import CanRobot, VirtualTorobo
+        from torobo.hal.can import CanRobot, VirtualTorobo
 
         device = VirtualTorobo(config) if config.backend.can.device == "virtual" else None
         return CanRobot(config, device=device)

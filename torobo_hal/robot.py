@@ -21,8 +21,7 @@ from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 
 import numpy as np
-
-from torobo_hal.errors import LifecycleError
+from torobo.hal.errors import LifecycleError
 
 
 class LifecycleState(enum.Enum):

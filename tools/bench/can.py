@@ -28,13 +28,12 @@ from pathlib import Path
 
 import numpy as np
 import yaml
-
-from configs import ROBOTS_DIR
-from controllers.durations import summarize_durations
-from torobo_hal import Command, load_robot_config
-from torobo_hal.can import CanRobot, VirtualTorobo
-from torobo_hal.config import RobotConfig
-from torobo_hal.mujoco import MujocoRobot
+from torobo.configs import ROBOTS_DIR
+from torobo.controllers.durations import summarize_durations
+from torobo.hal import Command, load_robot_config
+from torobo.hal.can import CanRobot, VirtualTorobo
+from torobo.hal.config import RobotConfig
+from torobo.hal.mujoco import MujocoRobot
 
 CAN_ROBOT = ROBOTS_DIR / "torobo_can.yaml"
 
@@ -176,7 +175,7 @@ def run(args: argparse.Namespace) -> dict:
             connect_timeout=30.0,
         )
         device = subprocess.Popen(
-            [sys.executable, "-m", "tools", "device", str(udp.path)],
+            [sys.executable, "-m", "torobo.tools", "device", str(udp.path)],
             stdout=subprocess.PIPE,
             text=True,
         )

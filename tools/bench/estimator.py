@@ -23,14 +23,13 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-
-from configs import DEFAULT_ROBOT
-from controllers.build import build_estimator, build_loop
-from controllers.hold import HoldPlanner
-from controllers.loop import Tick
-from controllers.recorder import load_run
-from torobo_hal.config import RobotConfig, load_robot_config
-from torobo_hal.factory import make_robot
+from torobo.configs import DEFAULT_ROBOT
+from torobo.controllers.build import build_estimator, build_loop
+from torobo.controllers.hold import HoldPlanner
+from torobo.controllers.loop import Tick
+from torobo.controllers.recorder import load_run
+from torobo.hal.config import RobotConfig, load_robot_config
+from torobo.hal.factory import make_robot
 
 REST_S = 1.0  # s at rest before the push (filters settle; noise measured here)
 PUSH_S = 2.0  # s of push profile

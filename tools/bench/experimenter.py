@@ -14,11 +14,10 @@ import argparse
 import time
 
 import numpy as np
-
-from configs import DEFAULT_ROBOT
-from controllers.durations import summarize_durations
-from torobo_hal import Command, load_robot_config
-from torobo_hal.mujoco import Experimenter, MujocoRobot
+from torobo.configs import DEFAULT_ROBOT
+from torobo.controllers.durations import summarize_durations
+from torobo.hal import Command, load_robot_config
+from torobo.hal.mujoco import Experimenter, MujocoRobot
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

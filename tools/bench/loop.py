@@ -17,14 +17,13 @@ import tempfile
 import time
 
 import numpy as np
-
-from configs import DEFAULT_ROBOT
-from controllers.build import build_dynamics, build_loop
-from controllers.hold import HoldPlanner
-from tools.bench.null_robot import NullRobot
-from torobo_hal.config import load_robot_config, override
-from torobo_hal.factory import make_robot
-from torobo_hal.robot import Command
+from torobo.configs import DEFAULT_ROBOT
+from torobo.controllers.build import build_dynamics, build_loop
+from torobo.controllers.hold import HoldPlanner
+from torobo.hal.config import load_robot_config, override
+from torobo.hal.factory import make_robot
+from torobo.hal.robot import Command
+from torobo.tools.bench.null_robot import NullRobot
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -15,11 +15,10 @@ import time
 
 import mujoco
 import numpy as np
-
-from configs import DEFAULT_ROBOT
-from controllers.durations import summarize_durations
-from torobo_hal import Command, load_robot_config
-from torobo_hal.mujoco import MujocoRobot, Wrench
+from torobo.configs import DEFAULT_ROBOT
+from torobo.controllers.durations import summarize_durations
+from torobo.hal import Command, load_robot_config
+from torobo.hal.mujoco import MujocoRobot, Wrench
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

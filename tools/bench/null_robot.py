@@ -5,9 +5,8 @@ advances the device clock by one period."""
 from __future__ import annotations
 
 import numpy as np
-
-from torobo_hal.config import RobotConfig
-from torobo_hal.robot import Command, JointState, Robot
+from torobo.hal.config import RobotConfig
+from torobo.hal.robot import Command, JointState, Robot
 
 
 class NullRobot(Robot):

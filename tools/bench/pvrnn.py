@@ -18,16 +18,15 @@ import numba
 import numpy as np
 import torch
 from threadpoolctl import threadpool_limits
-
-from controllers.durations import summarize_durations
-from pvrnn import dataset
-from pvrnn.checkpoint import PvrnnModel, load_model
-from pvrnn.config import paper_config
-from pvrnn.model import init_params
-from pvrnn.regression import ErrorRegression, RegressionSettings
-from pvrnn.spec import paper_spec
-from pvrnn.training import Trainer, TrainSettings
-from tools.bench.timing import repeat
+from torobo.controllers.durations import summarize_durations
+from torobo.pvrnn import dataset
+from torobo.pvrnn.checkpoint import PvrnnModel, load_model
+from torobo.pvrnn.config import paper_config
+from torobo.pvrnn.model import init_params
+from torobo.pvrnn.regression import ErrorRegression, RegressionSettings
+from torobo.pvrnn.spec import paper_spec
+from torobo.pvrnn.training import Trainer, TrainSettings
+from torobo.tools.bench.timing import repeat
 
 LIBPVRNN = {
     "train_epoch_median_s": 0.31,

@@ -17,10 +17,9 @@ from pathlib import Path
 
 import numpy as np
 from scipy import stats
-
-from tools.interaction.errors import InteractionError
-from tools.interaction.metrics import AttemptMeasures, measure
-from tools.interaction.session import SessionSettings, load_session_model, run_session
+from torobo.tools.interaction.errors import InteractionError
+from torobo.tools.interaction.metrics import AttemptMeasures, measure
+from torobo.tools.interaction.session import SessionSettings, load_session_model, run_session
 
 BASE_MEASURES = ("excess_torque", "prediction_error")
 EXTRA_MEASURES = ("excess_torque_true", "hand_force")
@@ -140,7 +139,7 @@ def run_experiment(
         progress(f"  {_brief(done)}; {time.perf_counter() - t0:.0f} s so far")
     summary = summarize(experiment, rows)
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
-    from tools.interaction import figures  # matplotlib only when figures are drawn
+    from torobo.tools.interaction import figures  # matplotlib only when figures are drawn
 
     figures.comparison(experiment, rows, out / f"experiment{experiment}.png")
     figures.time_development(

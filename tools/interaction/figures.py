@@ -10,9 +10,8 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
-
-from controllers.recorder import load_run
-from tools.interaction.experiments import label_of, measures, session_key
+from torobo.controllers.recorder import load_run
+from torobo.tools.interaction.experiments import label_of, measures, session_key
 
 
 def comparison(experiment: int, rows: list[dict], path: Path) -> None:

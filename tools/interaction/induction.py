@@ -19,14 +19,13 @@ import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
-
-from controllers.loop import Tick
-from controllers.recorder import Signal
-from pvrnn.analysis import ClassifierSettings, classify
-from pvrnn.spec import TeachingSpec
-from tools.interaction.schedule import Schedule, TransitionChooser, label, transitions
-from torobo_hal.mujoco import Experimenter, Mode
-from torobo_hal.mujoco.experimenter import SIGNALS as EXPERIMENTER_SIGNALS
+from torobo.controllers.loop import Tick
+from torobo.controllers.recorder import Signal
+from torobo.hal.mujoco import Experimenter, Mode
+from torobo.hal.mujoco.experimenter import SIGNALS as EXPERIMENTER_SIGNALS
+from torobo.pvrnn.analysis import ClassifierSettings, classify
+from torobo.pvrnn.spec import TeachingSpec
+from torobo.tools.interaction.schedule import Schedule, TransitionChooser, label, transitions
 
 
 @dataclass
@@ -72,8 +71,8 @@ class ExperimenterSignals:
 
 
 class Inducer(ExperimenterSignals):
-    """The experimenter's policy as a control-loop hook (`controllers.loop.TickHook`); it also
-    records the experimenter's signals and the attempt in progress.
+    """The experimenter's policy as a control-loop hook (`torobo.controllers.loop.TickHook`); it
+    also records the experimenter's signals and the attempt in progress.
 
     Args:
         experimenter: the simulated experimenter holding the robot's hands.

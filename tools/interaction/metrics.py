@@ -8,11 +8,10 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
-
-from controllers.recorder import Run, load_run
-from pvrnn.analysis import ClassifierSettings, classify
-from pvrnn.spec import TeachingSpec
-from tools.interaction.induction import Attempt
+from torobo.controllers.recorder import Run, load_run
+from torobo.pvrnn.analysis import ClassifierSettings, classify
+from torobo.pvrnn.spec import TeachingSpec
+from torobo.tools.interaction.induction import Attempt
 
 
 @dataclass

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from pvrnn.spec import TeachingSpec
-from tools.interaction.errors import InteractionError
+from torobo.pvrnn.spec import TeachingSpec
+from torobo.tools.interaction.errors import InteractionError
 
 CONDITIONS = ("trained", "untrained")
 

@@ -9,18 +9,18 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from configs import DEFAULT_ROBOT
-from controllers.build import build_loop
-from controllers.loop import RunResult
-from pvrnn.checkpoint import PvrnnModel, load_model
-from pvrnn.planner import PvrnnPlanner
-from pvrnn.regression import RegressionSettings
-from pvrnn.spec import TeachingSpec
-from tools.interaction.errors import InteractionError
-from tools.interaction.induction import Attempt, Inducer
-from tools.interaction.schedule import Schedule
-from torobo_hal.config import RobotConfig, load_robot_config, override
-from torobo_hal.mujoco import Experimenter, HandImpedance, MujocoRobot
+from torobo.configs import DEFAULT_ROBOT
+from torobo.controllers.build import build_loop
+from torobo.controllers.loop import RunResult
+from torobo.hal.config import RobotConfig, load_robot_config, override
+from torobo.hal.mujoco import Experimenter, HandImpedance, MujocoRobot
+from torobo.pvrnn.checkpoint import PvrnnModel, load_model
+from torobo.pvrnn.planner import PvrnnPlanner
+from torobo.pvrnn.regression import RegressionSettings
+from torobo.pvrnn.spec import TeachingSpec
+from torobo.tools.interaction.errors import InteractionError
+from torobo.tools.interaction.induction import Attempt, Inducer
+from torobo.tools.interaction.schedule import Schedule
 
 INTERACTION = {
     # The target law and estimator settings of the interaction (paper Eq. target joint

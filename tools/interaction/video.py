@@ -6,9 +6,8 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-
-from controllers.loop import Tick
-from torobo_hal.mujoco import Experimenter, Marker, MujocoRobot
+from torobo.controllers.loop import Tick
+from torobo.hal.mujoco import Experimenter, Marker, MujocoRobot
 
 FORCE_SCALE = 0.01  # arrow length per force [m/N]: the 40 N limit draws 0.4 m
 

@@ -6,10 +6,10 @@ the vendor's), `messages.py` (frames as plain data), `transport.py` (buses), `ba
 (bus load), `backend.py` (`CanRobot`, the host side), `device.py` (`VirtualTorobo`).
 """
 
-from torobo_hal.can.backend import CanRobot, CanStats
-from torobo_hal.can.codec import Codec
-from torobo_hal.can.device import VirtualTorobo
-from torobo_hal.can.errors import BusError, CanError, DeviceNotReadyError, ProtocolError
+from torobo.hal.can.backend import CanRobot, CanStats
+from torobo.hal.can.codec import Codec
+from torobo.hal.can.device import VirtualTorobo
+from torobo.hal.can.errors import BusError, CanError, DeviceNotReadyError, ProtocolError
 
 __all__ = [
     "BusError",

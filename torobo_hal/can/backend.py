@@ -36,10 +36,9 @@ from typing import Protocol
 
 import can
 import numpy as np
-
-from torobo_hal.can.codec import Codec
-from torobo_hal.can.errors import BusError, DeviceNotReadyError, ProtocolError
-from torobo_hal.can.messages import (
+from torobo.hal.can.codec import Codec
+from torobo.hal.can.errors import BusError, DeviceNotReadyError, ProtocolError
+from torobo.hal.can.messages import (
     CommandSet,
     ErrorCode,
     Frame,
@@ -50,10 +49,10 @@ from torobo_hal.can.messages import (
     Status,
     Sync,
 )
-from torobo_hal.can.transport import BusSpec, Transport, open_bus
-from torobo_hal.config import RobotConfig
-from torobo_hal.errors import ConfigError
-from torobo_hal.robot import Command, CommandMode, JointState, LifecycleState, Robot, RobotStats
+from torobo.hal.can.transport import BusSpec, Transport, open_bus
+from torobo.hal.config import RobotConfig
+from torobo.hal.errors import ConfigError
+from torobo.hal.robot import Command, CommandMode, JointState, LifecycleState, Robot, RobotStats
 
 CAN_ERR_BUSOFF = 0x40  # error class bit of a bus-off error frame (linux/can/error.h)
 

@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from torobo_hal.can.codec import Codec
+from torobo.hal.can.codec import Codec
 
 FD_LENGTHS = (0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 16, 20, 24, 32, 48, 64)
 _ARBITRATION = 17  # SOF, id (11), RRS, IDE, FDF, res, BRS

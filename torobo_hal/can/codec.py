@@ -24,10 +24,9 @@ from pathlib import Path
 
 import can
 import cantools
-
-from torobo_hal.can.errors import ProtocolError
-from torobo_hal.can.layout import BitLayout
-from torobo_hal.can.messages import (
+from torobo.hal.can.errors import ProtocolError
+from torobo.hal.can.layout import BitLayout
+from torobo.hal.can.messages import (
     CommandSet,
     ErrorCode,
     Frame,
@@ -38,7 +37,7 @@ from torobo_hal.can.messages import (
     Status,
     Sync,
 )
-from torobo_hal.robot import CommandMode
+from torobo.hal.robot import CommandMode
 
 DEFAULT_DESCRIPTION = Path(__file__).with_name("torobo.dbc")
 

@@ -42,10 +42,9 @@ from dataclasses import dataclass, field
 
 import can
 import numpy as np
-
-from torobo_hal.can.codec import Codec
-from torobo_hal.can.errors import BusError, ProtocolError
-from torobo_hal.can.messages import (
+from torobo.hal.can.codec import Codec
+from torobo.hal.can.errors import BusError, ProtocolError
+from torobo.hal.can.messages import (
     CommandSet,
     ErrorCode,
     Heartbeat,
@@ -55,9 +54,9 @@ from torobo_hal.can.messages import (
     Status,
     Sync,
 )
-from torobo_hal.can.transport import BusSpec, Transport, open_bus
-from torobo_hal.config import RobotConfig
-from torobo_hal.robot import Command, CommandMode, LifecycleState
+from torobo.hal.can.transport import BusSpec, Transport, open_bus
+from torobo.hal.config import RobotConfig
+from torobo.hal.robot import Command, CommandMode, LifecycleState
 
 _RESTART = object()  # inbox marker: simulate a power cycle of every node
 _STOP = object()  # inbox marker: leave the loop
@@ -215,7 +214,7 @@ class VirtualTorobo:
             self._close()
 
     def _open(self) -> None:
-        from torobo_hal.mujoco import MujocoRobot  # deferred: the host side never needs it
+        from torobo.hal.mujoco import MujocoRobot  # deferred: the host side never needs it
 
         self._plant = MujocoRobot(_lockstep_plant_config(self.config))
         self._plant.connect()
@@ -271,7 +270,7 @@ class VirtualTorobo:
             self._heartbeat_if_due()
 
     def _run_realtime(self) -> None:
-        from torobo_hal.mujoco.pacing import Pacer
+        from torobo.hal.mujoco.pacing import Pacer
 
         alive = [True]
 

@@ -3,7 +3,7 @@ to do. Faults while the robot runs are states (`Robot.fault`), not these excepti
 raised where a call cannot do its job (opening a bus, a protocol description that does not fit,
 joint controllers that do not answer or refuse to enable)."""
 
-from torobo_hal.errors import HalError
+from torobo.hal.errors import HalError
 
 
 class CanError(HalError):

@@ -14,8 +14,7 @@ from __future__ import annotations
 import math
 
 import cantools
-
-from torobo_hal.can.errors import ProtocolError
+from torobo.hal.can.errors import ProtocolError
 
 
 class BitLayout:

@@ -13,7 +13,7 @@ from __future__ import annotations
 import enum
 from typing import NamedTuple
 
-from torobo_hal.robot import CommandMode
+from torobo.hal.robot import CommandMode
 
 
 class NodeState(enum.Enum):

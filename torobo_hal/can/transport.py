@@ -17,9 +17,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import can
-
-from torobo_hal.can.errors import BusError
-from torobo_hal.config import CanBackend
+from torobo.hal.can.errors import BusError
+from torobo.hal.config import CanBackend
 
 
 @dataclass(frozen=True)

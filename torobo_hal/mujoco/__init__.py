@@ -2,16 +2,16 @@
 extras (perturbations and their ground truth, offscreen frames, the simulated experimenter) for
 tests and experiments."""
 
-from torobo_hal.mujoco.backend import MujocoRobot, SimStats
-from torobo_hal.mujoco.experimenter import (
+from torobo.hal.mujoco.backend import MujocoRobot, SimStats
+from torobo.hal.mujoco.experimenter import (
     CartesianPath,
     Experimenter,
     HandImpedance,
     HandKinematics,
     Mode,
 )
-from torobo_hal.mujoco.perturbation import AppliedWrench, Perturbation, Wrench, WrenchHook
-from torobo_hal.mujoco.render import Marker
+from torobo.hal.mujoco.perturbation import AppliedWrench, Perturbation, Wrench, WrenchHook
+from torobo.hal.mujoco.render import Marker
 
 __all__ = [
     "AppliedWrench",

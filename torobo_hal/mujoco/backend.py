@@ -33,12 +33,11 @@ from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
-
-from torobo_hal.config import RobotConfig
-from torobo_hal.errors import ConfigError, LifecycleError
-from torobo_hal.mujoco.actuators import JointActuators
-from torobo_hal.mujoco.pacing import Pacer
-from torobo_hal.mujoco.perturbation import (
+from torobo.hal.config import RobotConfig
+from torobo.hal.errors import ConfigError, LifecycleError
+from torobo.hal.mujoco.actuators import JointActuators
+from torobo.hal.mujoco.pacing import Pacer
+from torobo.hal.mujoco.perturbation import (
     AppliedWrench,
     JointTorque,
     Perturbation,
@@ -47,9 +46,9 @@ from torobo_hal.mujoco.perturbation import (
     WrenchHook,
     constant,
 )
-from torobo_hal.mujoco.render import FrameRenderer, Marker, open_viewer
-from torobo_hal.mujoco.sensors import JointSensors
-from torobo_hal.robot import Command, CommandMode, JointState, LifecycleState, Robot, RobotStats
+from torobo.hal.mujoco.render import FrameRenderer, Marker, open_viewer
+from torobo.hal.mujoco.sensors import JointSensors
+from torobo.hal.robot import Command, CommandMode, JointState, LifecycleState, Robot, RobotStats
 
 VIEWER_PERIOD = 1.0 / 60.0  # s of wall time between viewer refreshes
 DEFAULT_CAMERA = "front_right"

@@ -48,11 +48,10 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
-
-from torobo_hal.config import RobotConfig
-from torobo_hal.errors import ConfigError, ExperimenterError
-from torobo_hal.mujoco.backend import MujocoRobot
-from torobo_hal.mujoco.perturbation import Perturbation, Wrench
+from torobo.hal.config import RobotConfig
+from torobo.hal.errors import ConfigError, ExperimenterError
+from torobo.hal.mujoco.backend import MujocoRobot
+from torobo.hal.mujoco.perturbation import Perturbation, Wrench
 
 HANDS: tuple[str, str] = ("left_arm/hand", "right_arm/hand")
 """The robot hand sites the experimenter holds; axis 1 of every (…, 2, 3) array, in this order."""

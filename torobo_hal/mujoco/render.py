@@ -16,8 +16,7 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
-
-from torobo_hal.errors import RenderingUnavailableError
+from torobo.hal.errors import RenderingUnavailableError
 
 log = logging.getLogger(__name__)
 
