@@ -4,17 +4,25 @@ Inside the running loop these never escape: a fault becomes the loop's safe stat
 (`loop.py`). They reach the user only from setup (a bad trajectory file, an unknown planner).
 """
 
+from torobo.errors import ToroboError
 
-class ControllerError(Exception):
-    """Base of every error raised by `controllers`."""
+
+class ControllerError(ToroboError):
+    """Base of every error raised by `torobo.controllers`."""
 
 
 class PlannerError(ControllerError):
     """A planner that cannot be built or used: unknown name, bad trajectory, wrong shape."""
 
 
+class ControlSettingError(ControllerError, ValueError):
+    """A setting of the control law that cannot work (a negative deadband, an alpha outside
+    [0, 1), a safety margin wider than a joint's range, gains for the wrong joints)."""
+
+
 class RecordingError(ControllerError):
-    """A run folder that cannot be recorded into (it holds a run already)."""
+    """A run folder that cannot be recorded into (it holds a run already), or signals that
+    cannot be recorded (duplicate columns, a hook's undeclared signal)."""
 
 
 class NonFiniteTargetError(ControllerError):

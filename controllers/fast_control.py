@@ -16,6 +16,7 @@ import math
 
 import numba
 import numpy as np
+
 from torobo.controllers.errors import NonFiniteTargetError
 from torobo.controllers.fusion import GainFusion
 from torobo.controllers.limiter import LimiterStats, SafetyLimiter

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from torobo.controllers.errors import ControlSettingError
+
 
 class GainFusion:
     """Joint targets from the planner's intended move and the person's excess torque.
@@ -32,7 +34,7 @@ class GainFusion:
         self.indices = np.asarray(indices, dtype=np.int64)
         self.home = np.asarray(home, dtype=float)
         if not self.k_r.shape == self.k_p.shape == self.indices.shape:
-            raise ValueError(
+            raise ControlSettingError(
                 f"k_r {self.k_r.shape}, k_p {self.k_p.shape} and planner indices "
                 f"{self.indices.shape} must have one entry per planner joint"
             )

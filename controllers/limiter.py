@@ -6,7 +6,8 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from torobo.controllers.errors import NonFiniteTargetError
+
+from torobo.controllers.errors import ControlSettingError, NonFiniteTargetError
 
 
 @dataclass
@@ -51,7 +52,7 @@ class SafetyLimiter:
         lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
         if np.any(upper - lower <= 2 * margin):
             j = int(np.argmax(upper - lower <= 2 * margin))
-            raise ValueError(
+            raise ControlSettingError(
                 f"safety margin {margin} rad leaves no room in the range of {joint_names[j]} "
                 f"[{lower[j]}, {upper[j]}] rad"
             )

@@ -41,9 +41,10 @@ from pathlib import Path
 from typing import Protocol
 
 import numpy as np
+
 from torobo.controllers.clock import Clock, Lockstep
 from torobo.controllers.durations import summarize_durations
-from torobo.controllers.errors import ControllerError, NonFiniteTargetError
+from torobo.controllers.errors import ControllerError, NonFiniteTargetError, RecordingError
 from torobo.controllers.fast_control import (
     OUT_E,
     OUT_E_FILTERED,
@@ -296,7 +297,7 @@ class ControlLoop:
         (SIGINT) requests a stop; a second Ctrl-C deactivates at once.
         """
         if self._ran:
-            raise RuntimeError("a ControlLoop runs once; build a new one for the next run")
+            raise ControllerError("a ControlLoop runs once; build a new one for the next run")
         self._ran = True
         if not (math.isfinite(duration_s) and duration_s > 0):
             raise ControllerError(f"run duration {duration_s} s: must be a positive time")
@@ -682,7 +683,7 @@ class ControlLoop:
             if values:
                 for name, value in values.items():
                     if name not in declared:
-                        raise ValueError(f"hook {hook!r} returned undeclared signal `{name}`")
+                        raise RecordingError(f"hook {hook!r} returned undeclared signal `{name}`")
                     row[self._ticks.slices[name]] = value
 
     def _record_planner(self, step: PlannerStep, t: float) -> None:

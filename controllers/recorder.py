@@ -37,6 +37,7 @@ from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
+
 from torobo.controllers.errors import RecordingError
 
 FORMAT = "torobo-run/1"
@@ -64,7 +65,7 @@ class _NpyFile:
     def __init__(self, path: Path, columns: list[str]) -> None:
         if len(set(columns)) != len(columns):
             dup = sorted({c for c in columns if columns.count(c) > 1})
-            raise ValueError(f"{path.name}: duplicate column names {', '.join(dup)}")
+            raise RecordingError(f"{path.name}: duplicate column names {', '.join(dup)}")
         self.path = path
         self.dtype = np.dtype([(c, "<f8") for c in columns])
         self._descr = repr(np.lib.format.dtype_to_descr(self.dtype))

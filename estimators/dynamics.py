@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
+
 from torobo.estimators.errors import ModelError
 
 

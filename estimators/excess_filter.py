@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from torobo.estimators.errors import EstimatorSettingError
+
 
 class ExcessFilter:
     """Deadband tau_th, then a leaky accumulation saturated at e_max:
@@ -25,11 +27,13 @@ class ExcessFilter:
     def __init__(self, threshold: np.ndarray | float, alpha: float, e_max: float) -> None:
         threshold = np.asarray(threshold, dtype=float)
         if np.any(threshold < 0) or not np.all(np.isfinite(threshold)):
-            raise ValueError(f"deadband threshold must be finite and >= 0 N m, got {threshold}")
+            raise EstimatorSettingError(
+                f"deadband threshold must be finite and >= 0 N m, got {threshold}"
+            )
         if not 0 <= alpha < 1:
-            raise ValueError(f"time-filter alpha must lie in [0, 1), got {alpha}")
+            raise EstimatorSettingError(f"time-filter alpha must lie in [0, 1), got {alpha}")
         if not e_max > 0:
-            raise ValueError(f"e_max must be > 0 N m, got {e_max}")
+            raise EstimatorSettingError(f"e_max must be > 0 N m, got {e_max}")
         self.threshold = threshold
         self._negative_threshold = -threshold
         self.alpha = float(alpha)

@@ -12,12 +12,16 @@ import math
 import numpy as np
 import scipy.linalg
 
+from torobo.estimators.errors import EstimatorSettingError
+
 
 def _check(cutoff_hz: float, dt: float) -> None:
     if not (cutoff_hz > 0 and math.isfinite(cutoff_hz)):
-        raise ValueError(f"filter cutoff must be a positive number of Hz, got {cutoff_hz}")
+        raise EstimatorSettingError(
+            f"filter cutoff must be a positive number of Hz, got {cutoff_hz}"
+        )
     if not (dt > 0 and math.isfinite(dt)):
-        raise ValueError(f"sample period must be a positive number of s, got {dt}")
+        raise EstimatorSettingError(f"sample period must be a positive number of s, got {dt}")
 
 
 class FirstOrderLowpass:
@@ -71,7 +75,7 @@ class SecondOrderLowpass:
     def __init__(self, cutoff_hz: float, dt: float, damping: float = 1 / math.sqrt(2)) -> None:
         _check(cutoff_hz, dt)
         if not 0 < damping <= 1:
-            raise ValueError(f"filter damping must lie in (0, 1], got {damping}")
+            raise EstimatorSettingError(f"filter damping must lie in (0, 1], got {damping}")
         self.cutoff_hz = cutoff_hz
         self.damping = damping
         w = 2.0 * math.pi * cutoff_hz

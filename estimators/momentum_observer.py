@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import numpy as np
+
 from torobo.estimators.dynamics import RigidBodyDynamics
+from torobo.estimators.errors import EstimatorSettingError
 from torobo.estimators.estimator import ExcessTorqueEstimator
 from torobo.estimators.filters import SecondOrderLowpass
 
@@ -35,7 +37,7 @@ class MomentumObserver(ExcessTorqueEstimator):
     ) -> None:
         super().__init__(dynamics.n, dt)
         if not 0 < gain * dt < 1:
-            raise ValueError(
+            raise EstimatorSettingError(
                 f"observer gain {gain} 1/s with period {dt} s: K_O dt must lie in (0, 1) for a "
                 "stable discrete observer; lower the gain"
             )

@@ -5,6 +5,8 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
+
+from torobo.estimators.errors import EstimatorSettingError
 from torobo.estimators.estimator import ExcessTorqueEstimator
 from torobo.estimators.excess_filter import ExcessFilter
 
@@ -33,7 +35,7 @@ class ExcessTorquePipeline:
 
     def __init__(self, estimator: ExcessTorqueEstimator, excess_filter: ExcessFilter) -> None:
         if np.ndim(excess_filter.threshold) and np.size(excess_filter.threshold) != estimator.n:
-            raise ValueError(
+            raise EstimatorSettingError(
                 f"deadband has {np.size(excess_filter.threshold)} thresholds for "
                 f"{estimator.n} joints"
             )

@@ -22,6 +22,7 @@ import itertools
 from dataclasses import asdict, dataclass
 
 import numpy as np
+
 from torobo.pvrnn.errors import AnalysisError
 from torobo.pvrnn.spec import TeachingSpec
 

@@ -19,6 +19,7 @@ from pathlib import Path
 import torch
 from safetensors import SafetensorError
 from safetensors.torch import safe_open, save_file
+
 from torobo.pvrnn.adam import AdamState
 from torobo.pvrnn.config import PvrnnConfig
 from torobo.pvrnn.encoding import SoftmaxEncoding

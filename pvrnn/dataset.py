@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
 from torobo.pvrnn.errors import DataError
 from torobo.pvrnn.spec import TeachingSpec
 

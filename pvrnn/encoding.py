@@ -16,6 +16,7 @@ rounding error. A round trip is exact to about 1e-12 of the range.
 from __future__ import annotations
 
 import numpy as np
+
 from torobo.pvrnn.errors import DataError
 
 REFERENCE_LO, REFERENCE_HI = -0.1, 1.1  # reference values in normalised units (LibPvrnn's)

@@ -1,8 +1,10 @@
 """Typed errors of the PV-RNN layer. Messages say what is wrong and what to do."""
 
+from torobo.errors import ToroboError
 
-class PvrnnError(Exception):
-    """Base of every error raised by pvrnn (bad data, bad settings, unusable checkpoints)."""
+
+class PvrnnError(ToroboError):
+    """Base of every error raised by torobo.pvrnn (bad data, bad settings, unusable checkpoints)."""
 
 
 class ModelConfigError(PvrnnError):

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 import torch
+
 from torobo.pvrnn import kernels
 from torobo.pvrnn.config import PvrnnConfig
 from torobo.pvrnn.model import Params

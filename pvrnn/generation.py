@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
+
 from torobo.pvrnn import noise
 from torobo.pvrnn.checkpoint import PvrnnModel
 from torobo.pvrnn.errors import PvrnnError

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
+
 from torobo.pvrnn.config import PvrnnConfig
 from torobo.pvrnn.errors import ModelConfigError
 

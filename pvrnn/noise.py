@@ -12,6 +12,7 @@ import itertools
 
 import numpy as np
 import torch
+
 from torobo.pvrnn.config import PvrnnConfig
 
 

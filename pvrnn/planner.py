@@ -8,6 +8,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+
 from torobo.pvrnn.checkpoint import PvrnnModel, load_model
 from torobo.pvrnn.errors import RegressionError
 from torobo.pvrnn.regression import ErrorRegression, RegressionSettings, RegressionStep

@@ -32,6 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
+
 from torobo.pvrnn import noise
 from torobo.pvrnn.adam import AdamSettings, AdamState, adam_step
 from torobo.pvrnn.checkpoint import PvrnnModel

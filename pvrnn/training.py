@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import torch
+
 from torobo.pvrnn import noise
 from torobo.pvrnn.adam import AdamSettings, AdamState, adam_step
 from torobo.pvrnn.checkpoint import Checkpoint

@@ -17,6 +17,7 @@ from pathlib import Path
 import can
 import numpy as np
 import yaml
+
 from torobo.configs import ROBOTS_DIR
 from torobo.hal.can.codec import Codec
 from torobo.hal.can.messages import CommandSet, Frame, Status

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+
 from torobo.configs import DEFAULT_ROBOT, ROBOTS_DIR
 from torobo.hal.gl import prefer_headless_gl
 

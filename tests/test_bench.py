@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 
 import pytest
+
 from torobo.tools.cli import main
 
 

@@ -8,13 +8,6 @@ import time
 
 import numpy as np
 import pytest
-from torobo.hal.can import CanRobot, DeviceNotReadyError, VirtualTorobo
-from torobo.hal.can.messages import ErrorCode, NodeState
-from torobo.hal.config import load_robot_config
-from torobo.hal.errors import LifecycleError
-from torobo.hal.factory import make_robot
-from torobo.hal.mujoco import MujocoRobot
-from torobo.hal.robot import Command, LifecycleState
 
 from tests.can_bench_tools import (
     BusSniffer,
@@ -23,6 +16,13 @@ from tests.can_bench_tools import (
     reference_motion,
     run_pd,
 )
+from torobo.hal.can import CanRobot, DeviceNotReadyError, VirtualTorobo
+from torobo.hal.can.messages import ErrorCode, NodeState
+from torobo.hal.config import load_robot_config
+from torobo.hal.errors import LifecycleError
+from torobo.hal.factory import make_robot
+from torobo.hal.mujoco import MujocoRobot
+from torobo.hal.robot import Command, LifecycleState
 
 TORQUE_TOLERANCE = 1e-4  # rad: two encoder steps of the simulated 17-bit encoder (4.8e-5 rad)
 POSITION_TOLERANCE = 2e-3  # rad: the device's servo runs once per period, MuJoCo's implicitly

@@ -10,6 +10,7 @@ import can
 import cantools
 import numpy as np
 import pytest
+
 from torobo.hal.can.codec import DEFAULT_DESCRIPTION, Codec
 from torobo.hal.can.errors import ProtocolError
 from torobo.hal.can.layout import BitLayout

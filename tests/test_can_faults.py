@@ -9,6 +9,8 @@ from __future__ import annotations
 import can
 import numpy as np
 import pytest
+
+from tests.can_bench_tools import CommandFaults, StatusFaults, faulty, private_config, run_pd
 from torobo.hal.can import BusError, CanRobot, VirtualTorobo
 from torobo.hal.can.backend import CAN_ERR_BUSOFF
 from torobo.hal.can.messages import ErrorCode, NodeState
@@ -16,8 +18,6 @@ from torobo.hal.can.transport import bus_specs, open_bus
 from torobo.hal.config import load_robot_config
 from torobo.hal.mujoco import MujocoRobot
 from torobo.hal.robot import LifecycleState
-
-from tests.can_bench_tools import CommandFaults, StatusFaults, faulty, private_config, run_pd
 
 LOCKSTEP_TIMEOUT = 0.25  # s of wall clock a missing status costs a test
 ELBOW = "left_arm/joint_4"  # node 14 on bus 1

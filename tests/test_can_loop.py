@@ -5,6 +5,8 @@ the direct MuJoCo backend."""
 from __future__ import annotations
 
 import numpy as np
+
+from tests.can_bench_tools import private_config
 from torobo.configs import DEFAULT_ROBOT
 from torobo.controllers.build import build_controller, build_dynamics, build_estimator
 from torobo.controllers.clock import Lockstep
@@ -14,8 +16,6 @@ from torobo.controllers.replay import ReplayPlanner
 from torobo.hal.can import CanRobot, VirtualTorobo
 from torobo.hal.config import load_robot_config
 from torobo.hal.mujoco import MujocoRobot
-
-from tests.can_bench_tools import private_config
 
 POSITION_TOLERANCE = 2e-4  # rad: a few steps of the simulated encoder (4.8e-5 rad)
 TORQUE_TOLERANCE = 0.05  # N m: estimated excess torque, against a deadband of 0.5 N m

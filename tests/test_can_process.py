@@ -13,13 +13,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+
+from tests.can_bench_tools import BusSniffer, can_robot_yaml
 from torobo.configs import ROBOTS_DIR
 from torobo.hal.can import CanRobot
 from torobo.hal.can.messages import ErrorCode, Heartbeat, NodeState
 from torobo.hal.config import load_robot_config
 from torobo.hal.robot import LifecycleState
-
-from tests.can_bench_tools import BusSniffer, can_robot_yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 

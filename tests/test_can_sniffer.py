@@ -10,11 +10,6 @@ from collections import Counter
 
 import numpy as np
 import pytest
-from torobo.hal.can import CanRobot, Codec, VirtualTorobo
-from torobo.hal.can.bandwidth import frame_time
-from torobo.hal.can.messages import CommandSet, Heartbeat, NodeControl, Status, Sync
-from torobo.hal.config import can_bus_loads
-from torobo.hal.robot import Command, CommandMode
 
 from tests.can_bench_tools import (
     BusSniffer,
@@ -23,6 +18,11 @@ from tests.can_bench_tools import (
     private_config,
     reference_motion,
 )
+from torobo.hal.can import CanRobot, Codec, VirtualTorobo
+from torobo.hal.can.bandwidth import frame_time
+from torobo.hal.can.messages import CommandSet, Heartbeat, NodeControl, Status, Sync
+from torobo.hal.config import can_bus_loads
+from torobo.hal.robot import Command, CommandMode
 
 TICKS = 600
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 import re
 
 import pytest
+
 from torobo.configs import DEFAULT_ROBOT
 from torobo.hal.config import load_robot_config
 from torobo.hal.errors import ConfigError

@@ -4,6 +4,7 @@ key and the problem; `override` applies dotted settings with the same validation
 from __future__ import annotations
 
 import pytest
+
 from torobo.configs import DEFAULT_ROBOT
 from torobo.hal.config import load_robot_config, override
 from torobo.hal.errors import ConfigError
@@ -110,6 +111,7 @@ def test_override_cannot_widen_limits_past_the_model():
     """A --set override is checked against the MJCF like the YAML: a position or torque limit
     beyond the model's is refused, naming the key."""
     import pytest
+
     from torobo.configs import DEFAULT_ROBOT
     from torobo.hal.config import load_robot_config, override
     from torobo.hal.errors import ConfigError

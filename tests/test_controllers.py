@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from torobo.controllers.errors import NonFiniteTargetError
 from torobo.controllers.fusion import GainFusion
 from torobo.controllers.limiter import SafetyLimiter

@@ -6,6 +6,7 @@ import re
 from pathlib import Path
 
 import pytest
+
 from torobo.hal import RenderingUnavailableError
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from torobo.estimators import ModelError, MomentumObserver, RigidBodyDynamics, RneaResidual
 
 from tests.analytic import MODELS, Pendulum, TwoLink, simulate
+from torobo.estimators import ModelError, MomentumObserver, RigidBodyDynamics, RneaResidual
 
 ROBOTS = [Pendulum(), TwoLink()]
 IDS = ["pendulum", "two_link"]

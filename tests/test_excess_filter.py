@@ -7,10 +7,10 @@ import math
 
 import numpy as np
 import pytest
-from torobo.estimators import ExcessFilter, ExcessTorquePipeline, RigidBodyDynamics, RneaResidual
-from torobo.estimators.filters import FirstOrderLowpass, SecondOrderLowpass
 
 from tests.analytic import Pendulum
+from torobo.estimators import ExcessFilter, ExcessTorquePipeline, RigidBodyDynamics, RneaResidual
+from torobo.estimators.filters import FirstOrderLowpass, SecondOrderLowpass
 
 
 def test_zero_inside_deadband():

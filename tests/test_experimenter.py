@@ -10,6 +10,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 from scipy.interpolate import CubicHermiteSpline
+
 from torobo.configs import DEFAULT_ROBOT, ROBOTS_DIR
 from torobo.hal import Command, LifecycleError, load_robot_config
 from torobo.hal.config import SensorConfig

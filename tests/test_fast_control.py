@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from torobo.configs import DEFAULT_ROBOT
 from torobo.controllers.build import build_controller, build_estimator, build_loop
 from torobo.controllers.errors import NonFiniteTargetError

@@ -9,6 +9,7 @@ import json
 import numpy as np
 import pytest
 from scipy import stats
+
 from torobo.configs import DEFAULT_MODEL
 from torobo.controllers.recorder import load_run
 from torobo.pvrnn import dataset

@@ -9,6 +9,7 @@ import threading
 
 import numpy as np
 import pytest
+
 from torobo.configs import DEFAULT_ROBOT
 from torobo.controllers.build import build_dynamics, build_loop
 from torobo.controllers.clock import WallClock

@@ -7,6 +7,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import yaml
+
 from torobo.configs import ROBOTS_DIR
 
 MODEL = ROBOTS_DIR / "torobo.xml"

@@ -10,6 +10,7 @@ import time
 import mujoco
 import numpy as np
 import pytest
+
 from torobo.configs import DEFAULT_ROBOT, ROBOTS_DIR
 from torobo.hal import (
     Command,

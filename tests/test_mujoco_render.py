@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from torobo.configs import DEFAULT_ROBOT
 from torobo.hal import RenderingUnavailableError, load_robot_config
 from torobo.hal.mujoco import MujocoRobot

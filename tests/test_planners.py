@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from torobo.configs import DEFAULT_ROBOT
 from torobo.controllers.errors import PlannerError
 from torobo.controllers.hold import HoldPlanner

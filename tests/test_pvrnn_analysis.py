@@ -5,11 +5,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
+from tests.pvrnn_helpers import own_spec
 from torobo.pvrnn import analysis, dataset
 from torobo.pvrnn.errors import AnalysisError
 from torobo.pvrnn.spec import TeachingSpec, paper_spec
-
-from tests.pvrnn_helpers import own_spec
 
 
 @pytest.fixture(scope="module")

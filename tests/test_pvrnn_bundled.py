@@ -9,6 +9,7 @@ import json
 
 import numpy as np
 import pytest
+
 from torobo.configs import PAPER_MODELS
 from torobo.pvrnn import dataset
 from torobo.pvrnn.analysis import analyze

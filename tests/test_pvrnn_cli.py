@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 import torch
 import yaml
-from torobo.tools.cli import main
 
 from tests.pvrnn_helpers import own_spec
+from torobo.tools.cli import main
 
 torch.set_num_threads(1)  # the test machine's cores are shared
 

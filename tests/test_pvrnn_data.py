@@ -8,11 +8,11 @@ import json
 
 import numpy as np
 import pytest
+
+from tests.pvrnn_helpers import own_spec
 from torobo.pvrnn import dataset
 from torobo.pvrnn.errors import DataError
 from torobo.pvrnn.spec import TeachingSpec, paper_spec
-
-from tests.pvrnn_helpers import own_spec
 
 
 @pytest.fixture(scope="module")

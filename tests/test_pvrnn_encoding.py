@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from torobo.pvrnn.config import PAPER_RANGES
 from torobo.pvrnn.encoding import SoftmaxEncoding
 from torobo.pvrnn.errors import DataError

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 import torch
 from numba import njit
+
 from torobo.pvrnn import kernels, noise
 from torobo.pvrnn.checkpoint import PvrnnModel
 from torobo.pvrnn.config import LayerConfig, PvrnnConfig

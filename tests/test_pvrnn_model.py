@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 import torch
+
 from torobo.pvrnn import noise
 from torobo.pvrnn.config import LayerConfig, PvrnnConfig, paper_config
 from torobo.pvrnn.errors import ModelConfigError
@@ -304,7 +305,7 @@ def test_wrong_shapes_are_rejected():
 
 def test_pvrnn_imports_no_robot_code():
     """Every pvrnn module imports only the standard library, numpy, torch, safetensors, numba
-    (the compiled fast path) and pvrnn itself (arrows point down)."""
+    (the compiled fast path), pvrnn itself and the error root (arrows point down)."""
     import ast
     import sys
     from pathlib import Path
@@ -321,5 +322,5 @@ def test_pvrnn_imports_no_robot_code():
             else:
                 continue
             for name in names:
-                ours = name == "torobo.pvrnn" or name.startswith("torobo.pvrnn.")
+                ours = name in ("torobo.pvrnn", "torobo.errors") or name.startswith("torobo.pvrnn.")
                 assert ours or name.split(".")[0] in allowed, f"{path.name} imports {name}"

@@ -6,6 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
+
+from tests.pvrnn_helpers import tiny_training_config
 from torobo.controllers.planner import Planner
 from torobo.pvrnn import dataset
 from torobo.pvrnn.checkpoint import PvrnnModel
@@ -16,8 +18,6 @@ from torobo.pvrnn.planner import PvrnnPlanner
 from torobo.pvrnn.regression import ErrorRegression, RegressionSettings, regress_sequence
 from torobo.pvrnn.spec import paper_spec
 from torobo.pvrnn.training import Trainer, TrainSettings
-
-from tests.pvrnn_helpers import tiny_training_config
 
 torch.set_num_threads(1)  # the test machine's cores are shared
 

@@ -10,14 +10,14 @@ import numpy as np
 import pytest
 import torch
 from safetensors.torch import load_file, save_file
+
+from tests.pvrnn_helpers import tiny_training_config
 from torobo.pvrnn import dataset
 from torobo.pvrnn.adam import AdamSettings, AdamState, adam_step
 from torobo.pvrnn.checkpoint import load_checkpoint, load_model, save_checkpoint
 from torobo.pvrnn.errors import CheckpointError, ModelConfigError
 from torobo.pvrnn.spec import paper_spec
 from torobo.pvrnn.training import Trainer, TrainSettings
-
-from tests.pvrnn_helpers import tiny_training_config
 
 torch.set_num_threads(1)  # the test machine's cores are shared
 

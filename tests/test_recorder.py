@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from torobo.controllers.errors import RecordingError
 from torobo.controllers.recorder import Recorder, Signal, load_run
 

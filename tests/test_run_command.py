@@ -4,6 +4,7 @@ prints a summary; bad planner arguments are one-line errors."""
 from __future__ import annotations
 
 import numpy as np
+
 from torobo.controllers.recorder import load_run
 from torobo.tools.cli import main
 
@@ -62,6 +63,7 @@ def test_loop_mode_follows_the_backend():
     """Lockstep is the default for a lockstep simulation, MuJoCo or the virtual CAN device;
     a simulation paced to the wall clock refuses lockstep, saying what to change."""
     import pytest
+
     from torobo.configs import ROBOTS_DIR
     from torobo.controllers.build import build_clock, default_mode
     from torobo.controllers.errors import ControllerError

@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+
 from torobo.pvrnn import analysis, dataset
 from torobo.pvrnn.errors import AnalysisError, DataError
 from torobo.pvrnn.spec import TeachingSpec

@@ -7,12 +7,8 @@ import argparse
 import importlib
 import sys
 
-from torobo.controllers.errors import ControllerError
-from torobo.estimators.errors import EstimatorError
-from torobo.hal.errors import HalError
+from torobo.errors import ToroboError
 from torobo.hal.gl import prefer_headless_gl
-from torobo.pvrnn.errors import PvrnnError
-from torobo.tools.interaction.errors import InteractionError
 
 prefer_headless_gl()  # before any subcommand imports MuJoCo
 
@@ -32,14 +28,6 @@ SUBCOMMANDS = [
     "torobo.tools.teach",
 ]
 
-# Errors that are the user's to fix (bad config, bad data): printed as one message, exit 2.
-USER_ERRORS: tuple[type[Exception], ...] = (
-    HalError,
-    EstimatorError,
-    ControllerError,
-    PvrnnError,
-    InteractionError,
-)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -57,7 +45,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except USER_ERRORS as exc:
+    except ToroboError as exc:  # the user's to fix (bad config, bad data): one line, exit 2
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -7,6 +7,7 @@ import argparse
 import json
 
 import numpy as np
+
 from torobo.pvrnn import dataset
 from torobo.pvrnn.errors import PvrnnError
 from torobo.pvrnn.spec import PAPER_SPEC_PATH

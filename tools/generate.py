@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+
 from torobo.configs import DEFAULT_MODEL
 from torobo.pvrnn.checkpoint import load_model, resolve
 from torobo.pvrnn.generation import generate

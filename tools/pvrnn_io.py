@@ -10,6 +10,7 @@ from importlib import metadata
 from pathlib import Path
 
 import yaml
+
 from torobo.pvrnn.errors import DataError
 from torobo.pvrnn.spec import TeachingSpec, paper_spec
 

@@ -10,6 +10,7 @@ import sys
 from pathlib import Path
 
 import yaml
+
 from torobo.configs import DEFAULT_ROBOT
 from torobo.controllers.build import MODES, build_loop, default_mode
 from torobo.controllers.loop import LoopStats

@@ -7,6 +7,7 @@ import typing
 from typing import Any
 
 from pydantic import BaseModel
+
 from torobo.hal.config import RobotConfig
 
 HEADER = """# Robot YAML reference

@@ -11,6 +11,7 @@ import argparse
 from pathlib import Path
 
 import numpy as np
+
 from torobo.configs import DEFAULT_MODEL, DEFAULT_ROBOT
 from torobo.controllers.build import build_loop
 from torobo.controllers.hold import HoldPlanner

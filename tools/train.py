@@ -20,6 +20,7 @@ from pathlib import Path
 import numba
 import torch
 from threadpoolctl import threadpool_limits
+
 from torobo.pvrnn import dataset
 from torobo.pvrnn.checkpoint import (
     FORMAT_NAME,

@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Annotated, Literal
 import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
 from torobo.hal.errors import ConfigError
 
 if TYPE_CHECKING:

@@ -1,8 +1,10 @@
 """Typed errors of the hardware-abstraction layer. Messages say what is wrong and what to do."""
 
+from torobo.errors import ToroboError
 
-class HalError(Exception):
-    """Base of every error raised by torobo_hal."""
+
+class HalError(ToroboError):
+    """Base of every error raised by torobo.hal."""
 
 
 class ConfigError(HalError):
@@ -19,3 +21,12 @@ class RenderingUnavailableError(HalError):
 
 class ExperimenterError(HalError):
     """A bad setting or call of the simulated experimenter (impedance, path, trajectory)."""
+
+
+class CommandError(HalError, ValueError):
+    """A command that does not fit the robot (wrong number of values)."""
+
+
+class SimulationRequestError(HalError, ValueError):
+    """A request the simulation cannot carry out: an unknown joint, site, body or camera, a
+    non-finite or misplaced wrench, a frame larger than the model's offscreen buffer."""

@@ -21,7 +21,8 @@ from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 
 import numpy as np
-from torobo.hal.errors import LifecycleError
+
+from torobo.hal.errors import CommandError, LifecycleError
 
 
 class LifecycleState(enum.Enum):
@@ -172,7 +173,7 @@ class Robot(ABC):
         self._require(LifecycleState.ACTIVE, "write")
         value = np.asarray(command.value, dtype=float)
         if value.shape != (self.n_joints,):
-            raise ValueError(
+            raise CommandError(
                 f"command has shape {value.shape}, expected ({self.n_joints},) in config order"
             )
         bad = np.flatnonzero(~np.isfinite(value))

@@ -28,12 +28,15 @@ from pathlib import Path
 
 import numpy as np
 import yaml
+
 from torobo.configs import ROBOTS_DIR
 from torobo.controllers.durations import summarize_durations
 from torobo.hal import Command, load_robot_config
 from torobo.hal.can import CanRobot, VirtualTorobo
 from torobo.hal.config import RobotConfig
+from torobo.hal.errors import ConfigError
 from torobo.hal.mujoco import MujocoRobot
+from torobo.tools.bench.errors import BenchmarkError
 
 CAN_ROBOT = ROBOTS_DIR / "torobo_can.yaml"
 
@@ -79,7 +82,7 @@ def _lockstep(robot, config: RobotConfig, ticks: int) -> dict:
     fault = robot.fault
     robot.close()
     if fault is not None:
-        raise RuntimeError(f"the benchmark faulted: {fault}")
+        raise BenchmarkError(f"the benchmark faulted: {fault}")
     out = {"per_tick": summarize_durations(tick), "max_rate_hz": 1.0 / float(np.median(tick))}
     if isinstance(robot, CanRobot):
         out["round_trip"] = summarize_durations(trip)
@@ -108,7 +111,7 @@ def _realtime(robot: CanRobot, config: RobotConfig, ticks: int) -> dict:
     stats, fault = robot.stats, robot.fault
     robot.close()
     if fault is not None:
-        raise RuntimeError(f"the benchmark faulted: {fault}")
+        raise BenchmarkError(f"the benchmark faulted: {fault}")
     return {
         "round_trip": summarize_durations(trip),
         "host_cpu_per_tick": summarize_durations(cpu),
@@ -120,7 +123,7 @@ def _realtime(robot: CanRobot, config: RobotConfig, ticks: int) -> dict:
 def run(args: argparse.Namespace) -> dict:
     config = load_robot_config(args.config)
     if config.backend.type != "can":
-        raise SystemExit(f"{args.config}: the can benchmark needs a CAN robot YAML")
+        raise ConfigError(f"{args.config}: the can benchmark needs a CAN robot YAML")
     folder = Path(tempfile.mkdtemp(prefix="torobo-bench-can-"))
     tag = f"{random.randrange(1 << 30):x}"
     private = [

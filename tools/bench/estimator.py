@@ -23,6 +23,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+
 from torobo.configs import DEFAULT_ROBOT
 from torobo.controllers.build import build_estimator, build_loop
 from torobo.controllers.hold import HoldPlanner
@@ -30,6 +31,7 @@ from torobo.controllers.loop import Tick
 from torobo.controllers.recorder import load_run
 from torobo.hal.config import RobotConfig, load_robot_config
 from torobo.hal.factory import make_robot
+from torobo.tools.bench.errors import BenchmarkError
 
 REST_S = 1.0  # s at rest before the push (filters settle; noise measured here)
 PUSH_S = 2.0  # s of push profile
@@ -67,7 +69,7 @@ def profile(kind: str, amplitude: float, t: np.ndarray) -> np.ndarray:
     elif kind == "multisine":  # 0.5 Hz and 2 Hz, peak close to 1
         x = 0.6 * np.sin(2 * np.pi * 0.5 * t) + 0.4 * np.sin(2 * np.pi * 2.0 * t + 1.0)
     else:
-        raise ValueError(kind)
+        raise BenchmarkError(f"unknown push profile `{kind}`: use step, ramp or multisine")
     return np.where(on, amplitude * x, 0.0)
 
 
@@ -128,7 +130,7 @@ def simulate(config: RobotConfig, case: Case, seed: int, folder) -> dict:
     result = loop.run(n * dt)
     robot.close()
     if result.status != "completed":
-        raise RuntimeError(f"case {case} did not complete: {result.reason}")
+        raise BenchmarkError(f"case {case} did not complete: {result.reason}")
     run = load_run(folder)
     return {k: run.signal(k) for k in ("q", "dq", "tau", "tau_ext_true")} | {"config": cfg}
 

@@ -14,6 +14,7 @@ import argparse
 import time
 
 import numpy as np
+
 from torobo.configs import DEFAULT_ROBOT
 from torobo.controllers.durations import summarize_durations
 from torobo.hal import Command, load_robot_config

@@ -17,6 +17,7 @@ import tempfile
 import time
 
 import numpy as np
+
 from torobo.configs import DEFAULT_ROBOT
 from torobo.controllers.build import build_dynamics, build_loop
 from torobo.controllers.hold import HoldPlanner

@@ -15,6 +15,7 @@ import time
 
 import mujoco
 import numpy as np
+
 from torobo.configs import DEFAULT_ROBOT
 from torobo.controllers.durations import summarize_durations
 from torobo.hal import Command, load_robot_config

@@ -5,6 +5,7 @@ advances the device clock by one period."""
 from __future__ import annotations
 
 import numpy as np
+
 from torobo.hal.config import RobotConfig
 from torobo.hal.robot import Command, JointState, Robot
 

@@ -18,6 +18,7 @@ import numba
 import numpy as np
 import torch
 from threadpoolctl import threadpool_limits
+
 from torobo.controllers.durations import summarize_durations
 from torobo.pvrnn import dataset
 from torobo.pvrnn.checkpoint import PvrnnModel, load_model

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 from scipy import stats
+
 from torobo.tools.interaction.errors import InteractionError
 from torobo.tools.interaction.metrics import AttemptMeasures, measure
 from torobo.tools.interaction.session import SessionSettings, load_session_model, run_session

@@ -19,6 +19,7 @@ import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
+
 from torobo.controllers.loop import Tick
 from torobo.controllers.recorder import Signal
 from torobo.hal.mujoco import Experimenter, Mode

@@ -8,6 +8,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
+
 from torobo.controllers.recorder import Run, load_run
 from torobo.pvrnn.analysis import ClassifierSettings, classify
 from torobo.pvrnn.spec import TeachingSpec

@@ -6,6 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+
 from torobo.controllers.loop import Tick
 from torobo.hal.mujoco import Experimenter, Marker, MujocoRobot
 

@@ -36,6 +36,7 @@ from typing import Protocol
 
 import can
 import numpy as np
+
 from torobo.hal.can.codec import Codec
 from torobo.hal.can.errors import BusError, DeviceNotReadyError, ProtocolError
 from torobo.hal.can.messages import (

@@ -22,6 +22,7 @@ import math
 from dataclasses import dataclass
 
 from torobo.hal.can.codec import Codec
+from torobo.hal.can.errors import ProtocolError
 
 FD_LENGTHS = (0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 16, 20, 24, 32, 48, 64)
 _ARBITRATION = 17  # SOF, id (11), RRS, IDE, FDF, res, BRS
@@ -34,7 +35,7 @@ def fd_length(payload: int) -> int:
     for n in FD_LENGTHS:
         if n >= payload:
             return n
-    raise ValueError(f"a CAN FD frame carries at most 64 bytes, not {payload}")
+    raise ProtocolError(f"a CAN FD frame carries at most 64 bytes, not {payload}")
 
 
 def fd_frame_bits(payload: int) -> tuple[int, int]:

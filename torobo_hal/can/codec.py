@@ -24,6 +24,7 @@ from pathlib import Path
 
 import can
 import cantools
+
 from torobo.hal.can.errors import ProtocolError
 from torobo.hal.can.layout import BitLayout
 from torobo.hal.can.messages import (

@@ -42,6 +42,7 @@ from dataclasses import dataclass, field
 
 import can
 import numpy as np
+
 from torobo.hal.can.codec import Codec
 from torobo.hal.can.errors import BusError, ProtocolError
 from torobo.hal.can.messages import (

@@ -10,7 +10,7 @@ class CanError(HalError):
     """Base of every error of the CAN backend."""
 
 
-class ProtocolError(CanError):
+class ProtocolError(CanError, ValueError):
     """The protocol description cannot be used, or a frame does not fit it."""
 
 

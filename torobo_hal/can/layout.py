@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 
 import cantools
+
 from torobo.hal.can.errors import ProtocolError
 
 

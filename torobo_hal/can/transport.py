@@ -17,6 +17,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import can
+
 from torobo.hal.can.errors import BusError
 from torobo.hal.config import CanBackend
 

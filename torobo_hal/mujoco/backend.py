@@ -33,8 +33,9 @@ from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
+
 from torobo.hal.config import RobotConfig
-from torobo.hal.errors import ConfigError, LifecycleError
+from torobo.hal.errors import ConfigError, LifecycleError, SimulationRequestError
 from torobo.hal.mujoco.actuators import JointActuators
 from torobo.hal.mujoco.pacing import Pacer
 from torobo.hal.mujoco.perturbation import (
@@ -264,7 +265,7 @@ class MujocoRobot(Robot):
         `remove_perturbation`."""
         self._require_connected("apply_joint_torque")
         if joint not in self.joint_names:
-            raise ValueError(
+            raise SimulationRequestError(
                 f"no joint `{joint}` in the robot config (joints: {', '.join(self.joint_names)})"
             )
         dof = int(self._dadr[self.joint_names.index(joint)])
@@ -303,14 +304,16 @@ class MujocoRobot(Robot):
         `duration` [s] from sim time `start` [s] (default: now). See `WrenchHook`."""
         self._require_connected("add_wrench_hook")
         if (site is None) == (body is None):
-            raise ValueError("give exactly one of site= or body= for the point of application")
+            raise SimulationRequestError(
+                "give exactly one of site= or body= for the point of application"
+            )
         kind, name = ("site", site) if site is not None else ("body", body)
         obj = mujoco.mjtObj.mjOBJ_SITE if kind == "site" else mujoco.mjtObj.mjOBJ_BODY
         oid = mujoco.mj_name2id(self._model, obj, name)
         if oid < 0:
             count = self._model.nsite if kind == "site" else self._model.nbody
             known = [mujoco.mj_id2name(self._model, obj, i) for i in range(count)]
-            raise ValueError(
+            raise SimulationRequestError(
                 f"no {kind} `{name}` in the model ({kind}s: {', '.join(map(str, known))})"
             )
         body_id = int(self._model.site_bodyid[oid]) if kind == "site" else oid

@@ -48,6 +48,7 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
+
 from torobo.hal.config import RobotConfig
 from torobo.hal.errors import ConfigError, ExperimenterError
 from torobo.hal.mujoco.backend import MujocoRobot

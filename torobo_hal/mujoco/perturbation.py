@@ -21,6 +21,8 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
+from torobo.hal.errors import SimulationRequestError
+
 
 @dataclass(frozen=True)
 class Wrench:
@@ -59,7 +61,9 @@ class Perturbation(ABC):
 
     def __init__(self, label: str, start: float, duration: float) -> None:
         if not duration >= 0:
-            raise ValueError(f"perturbation {label}: duration must be >= 0 s, got {duration}")
+            raise SimulationRequestError(
+                f"perturbation {label}: duration must be >= 0 s, got {duration}"
+            )
         self.label = label
         self.start = float(start)
         self.stop = self.start + float(duration)
@@ -80,7 +84,7 @@ class JointTorque(Perturbation):
 
     def __init__(self, joint: str, dof: int, torque: float, start: float, duration: float) -> None:
         if not math.isfinite(torque):
-            raise ValueError(f"joint torque on {joint} must be finite, got {torque}")
+            raise SimulationRequestError(f"joint torque on {joint} must be finite, got {torque}")
         super().__init__(f"torque {torque:g} N m on {joint}", start, duration)
         self.dof = dof
         self.torque = float(torque)
@@ -115,7 +119,9 @@ class WrenchAt(Perturbation):
         force = np.asarray(wrench.force, dtype=float).reshape(3)
         torque = np.asarray(wrench.torque, dtype=float).reshape(3)
         if not (np.isfinite(force).all() and np.isfinite(torque).all()):
-            raise ValueError(f"{self.label}: the hook returned a non-finite wrench {wrench}")
+            raise SimulationRequestError(
+                f"{self.label}: the hook returned a non-finite wrench {wrench}"
+            )
         point = (
             data.site_xpos[self.site] if self.site is not None else data.xipos[self.body]
         ).copy()
@@ -130,7 +136,9 @@ def constant(force: np.ndarray, torque: np.ndarray | None = None) -> WrenchHook:
         np.zeros(3) if torque is None else np.asarray(torque, dtype=float).reshape(3).copy(),
     )
     if not (np.isfinite(wrench.force).all() and np.isfinite(wrench.torque).all()):
-        raise ValueError(f"wrench must be finite, got force {wrench.force}, torque {wrench.torque}")
+        raise SimulationRequestError(
+            f"wrench must be finite, got force {wrench.force}, torque {wrench.torque}"
+        )
     return lambda model, data: wrench
 
 

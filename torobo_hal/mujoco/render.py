@@ -16,7 +16,8 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
-from torobo.hal.errors import RenderingUnavailableError
+
+from torobo.hal.errors import RenderingUnavailableError, SimulationRequestError
 
 log = logging.getLogger(__name__)
 
@@ -72,7 +73,7 @@ class FrameRenderer:
             isinstance(camera, str)
             and mujoco.mj_name2id(self._model, mujoco.mjtObj.mjOBJ_CAMERA, camera) < 0
         ):
-            raise ValueError(f"no camera `{camera}` in the model")
+            raise SimulationRequestError(f"no camera `{camera}` in the model")
         renderer = self._renderer(width, height)
         renderer.update_scene(data, camera=camera)
         for marker in markers:
@@ -85,7 +86,7 @@ class FrameRenderer:
             return self._renderers[key]
         vis = self._model.vis.global_
         if not (0 < width <= vis.offwidth and 0 < height <= vis.offheight):
-            raise ValueError(
+            raise SimulationRequestError(
                 f"frame size {width}x{height} must be within the model's offscreen buffer "
                 f"{vis.offwidth}x{vis.offheight} (<visual><global offwidth=.. offheight=..>)"
             )
@@ -129,7 +130,7 @@ def _draw(scene: mujoco.MjvScene, marker: Marker) -> None:
             np.asarray(marker.end, dtype=float),
         )
     else:
-        raise ValueError(f"marker kind `{marker.kind}`: use sphere or arrow")
+        raise SimulationRequestError(f"marker kind `{marker.kind}`: use sphere or arrow")
     scene.ngeom += 1
 
 

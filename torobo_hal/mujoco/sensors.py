@@ -9,6 +9,7 @@ with zero noise draws nothing), so a seed and a sequence of readings give identi
 from __future__ import annotations
 
 import numpy as np
+
 from torobo.hal.config import SensorConfig
 
 
