@@ -16,11 +16,11 @@ from tests.can_bench_tools import (
     reference_motion,
     run_pd,
 )
-from torobo.hal.can import CanRobot, DeviceNotReadyError, VirtualTorobo
+from torobo.hal.can import CanRobot, DeviceNotReadyError
 from torobo.hal.can.messages import ErrorCode, NodeState
 from torobo.hal.config import load_robot_config
 from torobo.hal.errors import LifecycleError
-from torobo.hal.factory import make_robot
+from torobo.hal.factory import make_robot, make_virtual_torobo
 from torobo.hal.mujoco import MujocoRobot
 from torobo.hal.robot import Command, LifecycleState
 
@@ -35,7 +35,7 @@ def config(tmp_path):
 
 
 def _pair(config):
-    device = VirtualTorobo(config)
+    device = make_virtual_torobo(config)
     return CanRobot(config, device=device), device
 
 
@@ -193,7 +193,7 @@ def test_connect_without_device_says_what_to_check(tmp_path):
 def test_connect_finds_a_hold_latched_before(config):
     """A second host connecting to nodes that still hold after the first host's fault starts
     in FAULT with the nodes' reason; clear_fault acknowledges it."""
-    device = VirtualTorobo(config)
+    device = make_virtual_torobo(config)
     device.start()
     try:
         first = CanRobot(config)

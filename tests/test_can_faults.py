@@ -11,11 +11,12 @@ import numpy as np
 import pytest
 
 from tests.can_bench_tools import CommandFaults, StatusFaults, faulty, private_config, run_pd
-from torobo.hal.can import BusError, CanRobot, VirtualTorobo
+from torobo.hal.can import BusError, CanRobot
 from torobo.hal.can.backend import CAN_ERR_BUSOFF
 from torobo.hal.can.messages import ErrorCode, NodeState
 from torobo.hal.can.transport import bus_specs, open_bus
 from torobo.hal.config import load_robot_config
+from torobo.hal.factory import make_virtual_torobo
 from torobo.hal.mujoco import MujocoRobot
 from torobo.hal.robot import LifecycleState
 
@@ -31,7 +32,9 @@ def config(tmp_path):
 
 def _start(config, *, status_faults=None, command_faults=None):
     """Host and device on the buses, active; the injectors armed from here on."""
-    device = VirtualTorobo(config, open_bus=faulty(status_faults) if status_faults else open_bus)
+    device = make_virtual_torobo(
+        config, open_bus=faulty(status_faults) if status_faults else open_bus
+    )
     host_bus = faulty(command_faults) if command_faults else open_bus
     robot = CanRobot(config, device=device, open_bus=host_bus)
     robot.connect()

@@ -13,8 +13,9 @@ from torobo.controllers.clock import Lockstep
 from torobo.controllers.loop import ControlLoop
 from torobo.controllers.recorder import Recorder, load_run
 from torobo.controllers.replay import ReplayPlanner
-from torobo.hal.can import CanRobot, VirtualTorobo
+from torobo.hal.can import CanRobot
 from torobo.hal.config import load_robot_config
+from torobo.hal.factory import make_virtual_torobo
 from torobo.hal.mujoco import MujocoRobot
 
 POSITION_TOLERANCE = 2e-4  # rad: a few steps of the simulated encoder (4.8e-5 rad)
@@ -52,7 +53,7 @@ def test_stack_loop_over_can_records_the_direct_mujoco_run(tmp_path):
     can_config = private_config(tmp_path)
     direct_config = load_robot_config(DEFAULT_ROBOT)
     over_can = _run(
-        can_config, CanRobot(can_config, device=VirtualTorobo(can_config)), tmp_path / "can"
+        can_config, CanRobot(can_config, device=make_virtual_torobo(can_config)), tmp_path / "can"
     )
     direct = _run(direct_config, MujocoRobot(direct_config), tmp_path / "mujoco")
     q_can, q_direct = over_can.signal("q"), direct.signal("q")

@@ -18,10 +18,11 @@ from tests.can_bench_tools import (
     private_config,
     reference_motion,
 )
-from torobo.hal.can import CanRobot, Codec, VirtualTorobo
+from torobo.hal.can import CanRobot, Codec
 from torobo.hal.can.bandwidth import frame_time
 from torobo.hal.can.messages import CommandSet, Heartbeat, NodeControl, Status, Sync
 from torobo.hal.config import can_bus_loads
+from torobo.hal.factory import make_virtual_torobo
 from torobo.hal.robot import Command, CommandMode
 
 TICKS = 600
@@ -35,7 +36,7 @@ def test_every_frame_within_limits_and_traffic_as_designed(tmp_path):
     config = private_config(tmp_path)
     codec = Codec()
     sniffer = BusSniffer(config)
-    robot = CanRobot(config, device=VirtualTorobo(config))
+    robot = CanRobot(config, device=make_virtual_torobo(config))
     robot.connect()
     robot.activate()
     wall0 = time.perf_counter()

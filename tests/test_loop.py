@@ -19,7 +19,7 @@ from torobo.controllers.recorder import Signal, load_run
 from torobo.controllers.replay import ReplayPlanner
 from torobo.hal.config import load_robot_config
 from torobo.hal.robot import CommandMode, LifecycleState
-from torobo.tools.bench.null_robot import NullRobot
+from torobo.hal.testing import NullRobot
 
 
 @pytest.fixture(scope="module")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from torobo.hal.mujoco.pacing import Pacer
+from torobo.hal.pacing import Pacer
 
 
 class FakeClock:

@@ -78,7 +78,7 @@ import sys
 from torobo.hal.config import load_robot_config
 from torobo.controllers.build import build_loop, build_dynamics
 from torobo.controllers.hold import HoldPlanner
-from torobo.tools.bench.null_robot import NullRobot
+from torobo.hal.testing import NullRobot
 config = load_robot_config("configs/robots/torobo.yaml")
 robot = NullRobot(config, torque=build_dynamics(config).gravity(config.joint_array("home")))
 robot.connect()

@@ -34,9 +34,9 @@ def run(args: argparse.Namespace) -> int:
             "use `udp_multicast` (or socketcan) to reach the device from another process, or "
             "`device: virtual` to run it inside the host"
         )
-    from torobo.hal.can import VirtualTorobo  # deferred: loads the simulation
+    from torobo.hal.factory import make_virtual_torobo  # deferred: loads the simulation
 
-    device = VirtualTorobo(config)
+    device = make_virtual_torobo(config)
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     device.start()

@@ -2,7 +2,7 @@
 
 from torobo.hal.config import RobotConfig, load_robot_config
 from torobo.hal.errors import ConfigError, HalError, LifecycleError, RenderingUnavailableError
-from torobo.hal.factory import make_robot
+from torobo.hal.factory import make_robot, make_virtual_torobo
 from torobo.hal.robot import Command, CommandMode, Fault, JointState, LifecycleState, Robot
 
 __all__ = [
@@ -19,4 +19,5 @@ __all__ = [
     "RobotConfig",
     "load_robot_config",
     "make_robot",
+    "make_virtual_torobo",
 ]

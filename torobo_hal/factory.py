@@ -1,10 +1,16 @@
-"""Choose the backend a robot config asks for."""
+"""Choose the backend a robot config asks for, and the simulation behind the virtual Torobo:
+the one place that knows every backend (the backends do not know each other)."""
 
 from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
 
 from torobo.hal.config import RobotConfig
 from torobo.hal.errors import HalError
 from torobo.hal.robot import Robot
+
+if TYPE_CHECKING:
+    from torobo.hal.can import VirtualTorobo
 
 
 def make_robot(config: RobotConfig) -> Robot:
@@ -18,11 +24,26 @@ def make_robot(config: RobotConfig) -> Robot:
 
         return MujocoRobot(config)
     if config.backend.type == "can":
-        from torobo.hal.can import CanRobot, VirtualTorobo
+        from torobo.hal.can import CanRobot
 
-        device = VirtualTorobo(config) if config.backend.can.device == "virtual" else None
+        device = make_virtual_torobo(config) if config.backend.can.device == "virtual" else None
         return CanRobot(config, device=device)
     raise HalError(
         f"{config.path or 'robot config'}: backend.type: the `{config.backend.type}` backend is "
-        "not available in this version of torobo_hal"
+        "not available in this version of torobo.hal"
     )
+
+
+def make_virtual_torobo(config: RobotConfig, **options: Any) -> VirtualTorobo:
+    """The virtual Torobo on the buses of a CAN config, simulated by the MuJoCo backend in
+    lockstep (the device paces the simulation itself). `options` go to `VirtualTorobo`
+    (`open_bus`, `codec`)."""
+    from torobo.hal.can import VirtualTorobo
+    from torobo.hal.mujoco import MujocoRobot
+
+    backend = config.backend
+    mujoco = backend.mujoco.model_copy(update={"pacing": "lockstep"})
+    simulation = config.model_copy(
+        update={"backend": backend.model_copy(update={"type": "mujoco", "mujoco": mujoco})}
+    )
+    return VirtualTorobo(config, lambda: MujocoRobot(simulation), **options)

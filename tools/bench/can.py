@@ -32,9 +32,10 @@ import yaml
 from torobo.configs import ROBOTS_DIR
 from torobo.controllers.durations import summarize_durations
 from torobo.hal import Command, load_robot_config
-from torobo.hal.can import CanRobot, VirtualTorobo
+from torobo.hal.can import CanRobot
 from torobo.hal.config import RobotConfig
 from torobo.hal.errors import ConfigError
+from torobo.hal.factory import make_virtual_torobo
 from torobo.hal.mujoco import MujocoRobot
 from torobo.tools.bench.errors import BenchmarkError
 
@@ -140,7 +141,7 @@ def run(args: argparse.Namespace) -> dict:
         config, folder, "lockstep", interface="virtual", pacing="lockstep", buses=private
     )
     cases["can_lockstep"] = _lockstep(
-        CanRobot(lockstep, device=VirtualTorobo(lockstep)), lockstep, args.ticks
+        CanRobot(lockstep, device=make_virtual_torobo(lockstep)), lockstep, args.ticks
     )
 
     realtime = _variant(
@@ -155,7 +156,7 @@ def run(args: argparse.Namespace) -> dict:
         watchdog_timeout=0.1,
     )
     cases["can_realtime"] = _realtime(
-        CanRobot(realtime, device=VirtualTorobo(realtime)), realtime, args.ticks
+        CanRobot(realtime, device=make_virtual_torobo(realtime)), realtime, args.ticks
     )
 
     if not args.no_udp:

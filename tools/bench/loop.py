@@ -24,7 +24,7 @@ from torobo.controllers.hold import HoldPlanner
 from torobo.hal.config import load_robot_config, override
 from torobo.hal.factory import make_robot
 from torobo.hal.robot import Command
-from torobo.tools.bench.null_robot import NullRobot
+from torobo.hal.testing import NullRobot
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -4,7 +4,9 @@ It answers the protocol of `torobo.dbc` on the buses of the robot YAML exactly a
 expects the real controllers to (one node per joint, node ids from `backend.can.node_ids`), so
 the host backend is tested against it the way python-canopen tests a client against a
 simulated node. It runs in the host's process (`backend.can.device: virtual`, any interface)
-or in its own (`torobo device CONFIG`, udp_multicast).
+or in its own (`torobo device CONFIG`, udp_multicast). The simulation behind it is any robot of
+the HAL interface that advances one control period per `write()` (`make_virtual_torobo` in
+`torobo.hal.factory` gives it the MuJoCo backend); this module knows no backend.
 
 Per node (joint):
 
@@ -57,7 +59,8 @@ from torobo.hal.can.messages import (
 )
 from torobo.hal.can.transport import BusSpec, Transport, open_bus
 from torobo.hal.config import RobotConfig
-from torobo.hal.robot import Command, CommandMode, LifecycleState
+from torobo.hal.pacing import Pacer
+from torobo.hal.robot import Command, CommandMode, LifecycleState, Robot
 
 _RESTART = object()  # inbox marker: simulate a power cycle of every node
 _STOP = object()  # inbox marker: leave the loop
@@ -97,11 +100,12 @@ class _Tick:
 
 
 class VirtualTorobo:
-    """The joint controllers of a robot YAML's robot, simulated in MuJoCo.
+    """The joint controllers of a robot YAML's robot, simulated.
 
     Args:
-        config: the robot config (`backend.can` gives buses, node ids, pacing, watchdog; the
-            `mujoco` section the simulation's seed and viewer).
+        config: the robot config (`backend.can` gives buses, node ids, pacing, watchdog).
+        simulation: makes the simulated robot, not yet connected, that advances one control
+            period per `write()` (called on every `start()`).
         open_bus: opens one bus (tests pass a wrapper that injects faults).
         codec: the protocol codec (default: the bundled description).
     """
@@ -109,11 +113,13 @@ class VirtualTorobo:
     def __init__(
         self,
         config: RobotConfig,
+        simulation: Callable[[], Robot],
         *,
         open_bus: Callable[[BusSpec], can.BusABC] = open_bus,
         codec: Codec | None = None,
     ) -> None:
         self.config = config
+        self._simulation = simulation
         self._can = config.backend.can
         self._open_bus = open_bus
         self._codec = codec or Codec()
@@ -215,9 +221,7 @@ class VirtualTorobo:
             self._close()
 
     def _open(self) -> None:
-        from torobo.hal.mujoco import MujocoRobot  # deferred: the host side never needs it
-
-        self._plant = MujocoRobot(_lockstep_plant_config(self.config))
+        self._plant = self._simulation()
         self._plant.connect()
         self._plant.activate()
         self._reading = self._plant.read()
@@ -271,8 +275,6 @@ class VirtualTorobo:
             self._heartbeat_if_due()
 
     def _run_realtime(self) -> None:
-        from torobo.hal.mujoco.pacing import Pacer
-
         alive = [True]
 
         def serve_until(duration: float) -> None:
@@ -513,12 +515,3 @@ class VirtualTorobo:
         # A real node whose bus is down sends nothing; the host sees the silence.
         with contextlib.suppress(BusError):
             self._transport.send(b, self._codec.encode(frame))
-
-
-def _lockstep_plant_config(config: RobotConfig) -> RobotConfig:
-    """The config for the simulation behind the device: the device paces it itself."""
-    backend = config.backend
-    mujoco = backend.mujoco.model_copy(update={"pacing": "lockstep"})
-    return config.model_copy(
-        update={"backend": backend.model_copy(update={"type": "mujoco", "mujoco": mujoco})}
-    )

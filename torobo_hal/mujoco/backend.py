@@ -37,7 +37,6 @@ import numpy as np
 from torobo.hal.config import RobotConfig
 from torobo.hal.errors import ConfigError, LifecycleError, SimulationRequestError
 from torobo.hal.mujoco.actuators import JointActuators
-from torobo.hal.mujoco.pacing import Pacer
 from torobo.hal.mujoco.perturbation import (
     AppliedWrench,
     JointTorque,
@@ -49,6 +48,7 @@ from torobo.hal.mujoco.perturbation import (
 )
 from torobo.hal.mujoco.render import FrameRenderer, Marker, open_viewer
 from torobo.hal.mujoco.sensors import JointSensors
+from torobo.hal.pacing import Pacer
 from torobo.hal.robot import Command, CommandMode, JointState, LifecycleState, Robot, RobotStats
 
 VIEWER_PERIOD = 1.0 / 60.0  # s of wall time between viewer refreshes

@@ -1,6 +1,7 @@
-"""A robot without physics, for measuring the stack's own cost and for loop tests that need
-no dynamics: `read()` returns the state in its attributes, `write()` keeps the command and
-advances the device clock by one period."""
+"""A test double of the robot interface (the HAL's mock hardware, as ros2_control's
+mock_components): a robot without physics, for loop tests that need no dynamics and for
+measuring the stack's own cost. `read()` returns the state in its attributes, `write()` keeps
+the command and advances the device clock by one period."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""Pacing of simulated time against the wall clock.
+"""Pacing of simulated time against the wall clock, for the MuJoCo backend and the virtual
+Torobo's simulation.
 
 `lockstep`: simulated time advances only when the caller steps, as fast as it can; results are
 deterministic whatever the machine's speed. `realtime`: simulated time tracks the wall clock
