@@ -1,7 +1,34 @@
-"""PID joint control, the gain-fusion target law, safety limiting, and the fixed-rate loop.
-
-Entry points: `torobo.controllers.build.build_loop(config, robot, planner, ...)` returns a
-`torobo.controllers.loop.ControlLoop`; `loop.run(seconds)` returns a `RunResult`. Planners for
-`torobo run` are registered in `torobo.controllers.planner_registry.PLANNERS`; recordings are opened
-with `torobo.controllers.recorder.load_run(folder)`. See docs/control.md.
+"""The control stack above the HAL, by kind: the control law of a tick (`law/`: excess-torque
+filter, gain fusion, safety limiter, PID), the planners (`planners/`: protocol, hold, replay,
+the registry), the recording (`recording/`: run folders, the tick and its schema) and the
+fixed-rate loop that runs them (`runtime/`). `build.build_loop(config, robot, planner)` wires
+a loop from a robot config. See docs/control.md and docs/architecture.md.
 """
+
+from torobo.controllers.build import build_loop
+from torobo.controllers.errors import (
+    ControllerError,
+    ControlSettingError,
+    NonFiniteTargetError,
+    PlannerError,
+    RecordingError,
+)
+from torobo.controllers.recording import Recorder, Signal, Tick, TickHook, load_run
+from torobo.controllers.runtime import ControlLoop, LoopStats, RunResult
+
+__all__ = [
+    "ControlLoop",
+    "ControlSettingError",
+    "ControllerError",
+    "LoopStats",
+    "NonFiniteTargetError",
+    "PlannerError",
+    "Recorder",
+    "RecordingError",
+    "RunResult",
+    "Signal",
+    "Tick",
+    "TickHook",
+    "build_loop",
+    "load_run",
+]

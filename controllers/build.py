@@ -6,18 +6,16 @@ import datetime
 from collections.abc import Sequence
 from pathlib import Path
 
-from torobo.controllers.clock import Clock, DeviceClock, Lockstep, WallClock
 from torobo.controllers.errors import ControllerError
-from torobo.controllers.fusion import GainFusion
-from torobo.controllers.ground_truth import ExternalTorqueTruth
-from torobo.controllers.limiter import SafetyLimiter
-from torobo.controllers.loop import Controller, ControlLoop, TickHook
-from torobo.controllers.pid import Pid
-from torobo.controllers.planner import Planner
-from torobo.controllers.recorder import Recorder
+from torobo.controllers.law import LawParams
+from torobo.controllers.planners.planner import Planner
+from torobo.controllers.recording.ground_truth import ExternalTorqueTruth
+from torobo.controllers.recording.recorder import Recorder
+from torobo.controllers.recording.ticks import TickHook
+from torobo.controllers.runtime.clock import Clock, DeviceClock, Lockstep, WallClock
+from torobo.controllers.runtime.loop import ControlLoop
 from torobo.estimators import (
-    ExcessFilter,
-    ExcessTorquePipeline,
+    ExcessTorqueEstimator,
     MomentumObserver,
     RigidBodyDynamics,
     RneaResidual,
@@ -35,57 +33,42 @@ def build_dynamics(config: RobotConfig) -> RigidBodyDynamics:
 
 def build_estimator(
     config: RobotConfig, dynamics: RigidBodyDynamics | None = None
-) -> ExcessTorquePipeline:
-    """The excess-torque pipeline of `config.estimator` over all joints."""
+) -> ExcessTorqueEstimator:
+    """The excess-torque estimator of `config.estimator` over all joints."""
     dynamics = dynamics or build_dynamics(config)
     est, dt = config.estimator, 1.0 / config.control.rate_hz
     if est.method == "rnea":
-        estimator = RneaResidual(dynamics, dt, est.acceleration_cutoff_hz)
-    else:
-        estimator = MomentumObserver(
-            dynamics, dt, est.observer_gain, est.observer_cutoff_hz or None
-        )
-    threshold = config.per_joint(est.threshold, config.joint_names)
-    return ExcessTorquePipeline(estimator, ExcessFilter(threshold, est.alpha, est.e_max))
+        return RneaResidual(dynamics, dt, est.acceleration_cutoff_hz)
+    return MomentumObserver(dynamics, dt, est.observer_gain, est.observer_cutoff_hz or None)
 
 
-def build_controller(config: RobotConfig, dynamics: RigidBodyDynamics | None = None) -> Controller:
-    """Target law, limiter and PID of `config.controller`, `config.safety` and the joints."""
-    ctl, safety = config.controller, config.safety
-    dt = 1.0 / config.control.rate_hz
+def build_law(config: RobotConfig) -> LawParams:
+    """The control law's parameters from `config.estimator` (deadband and time filter),
+    `config.controller` (target law, PID filter), `config.safety` and the joints."""
+    est, ctl, safety = config.estimator, config.controller, config.safety
     joints = list(config.joints.values())
-    fusion = GainFusion(
-        config.per_joint(ctl.k_r, config.planner_joints),
-        config.per_joint(ctl.k_p, config.planner_joints),
-        config.planner_indices,
-        config.joint_array("home"),
-    )
-    lower = [j.position_limits[0] for j in joints]
-    upper = [j.position_limits[1] for j in joints]
-    speed = [min(safety.max_target_speed, j.velocity_limit) for j in joints]
-    limiter = SafetyLimiter(
-        lower,
-        upper,
-        safety.position_margin,
-        speed,
-        safety.max_tracking_error,
-        dt,
-        config.joint_names,
-    )
-    pid = Pid(
+    return LawParams(
+        joint_names=config.joint_names,
+        dt=1.0 / config.control.rate_hz,
+        threshold=config.per_joint(est.threshold, config.joint_names),
+        alpha=est.alpha,
+        e_max=est.e_max,
+        planner_indices=config.planner_indices,
+        k_r=config.per_joint(ctl.k_r, config.planner_joints),
+        k_p=config.per_joint(ctl.k_p, config.planner_joints),
+        home=config.joint_array("home"),
+        lower=[j.position_limits[0] for j in joints],
+        upper=[j.position_limits[1] for j in joints],
+        margin=safety.position_margin,
+        max_speed=[min(safety.max_target_speed, j.velocity_limit) for j in joints],
+        max_tracking_error=safety.max_tracking_error,
         kp=[j.pid.kp for j in joints],
         ki=[j.pid.ki for j in joints],
         kd=[j.pid.kd for j in joints],
         i_limit=[j.pid.i_limit for j in joints],
         torque_limit=config.joint_array("torque_limit"),
-        dt=dt,
         derivative_cutoff_hz=ctl.derivative_cutoff_hz,
     )
-    gravity = None
-    if ctl.gravity_feedforward and ctl.command == "torque":
-        gravity = (dynamics or build_dynamics(config)).gravity
-    mode = CommandMode.TORQUE if ctl.command == "torque" else CommandMode.POSITION
-    return Controller(fusion, limiter, pid, gravity, mode)
 
 
 def default_mode(config: RobotConfig) -> str:
@@ -160,14 +143,15 @@ def build_loop(
                 **(metadata or {}),
             },
         )
+    ctl = config.controller
     return ControlLoop(
         robot,
         planner,
         build_estimator(config, dynamics),
-        build_controller(config, dynamics),
-        period=1.0 / config.control.rate_hz,
+        build_law(config),
         planner_every=config.planner_period_ticks,
-        planner_indices=config.planner_indices,
+        mode=CommandMode.TORQUE if ctl.command == "torque" else CommandMode.POSITION,
+        gravity=dynamics.gravity if ctl.gravity_feedforward and ctl.command == "torque" else None,
         clock=clock,
         recorder=recorder,
         hooks=hooks,

@@ -1,10 +1,18 @@
 """Typed errors of the controller layer. Messages say what is wrong and what to do.
 
 Inside the running loop these never escape: a fault becomes the loop's safe state
-(`loop.py`). They reach the user only from setup (a bad trajectory file, an unknown planner).
+(`runtime/loop.py`). They reach the user only from setup (a bad trajectory file, an unknown
+planner).
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
 from torobo.errors import ToroboError
+
+if TYPE_CHECKING:
+    import numpy as np
 
 
 class ControllerError(ToroboError):
@@ -26,15 +34,24 @@ class RecordingError(ControllerError):
 
 
 class NonFiniteTargetError(ControllerError):
-    """A joint target the limiter refuses to pass on (non-finite): the loop holds safely.
+    """A joint target or command that is not finite: the loop holds safely.
 
     Args:
         reason: plain-words description.
         joint: index of the first offending joint (config order), when there is one.
+        excess: the tick's excess torque at each stage (the law's `ExcessTorque`), when the
+            control law got that far.
+        target_raw: the tick's raw target [rad, config order], likewise.
     """
 
-    def __init__(self, reason: str, joint: int | None = None) -> None:
+    def __init__(
+        self,
+        reason: str,
+        joint: int | None = None,
+        excess: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+        target_raw: np.ndarray | None = None,
+    ) -> None:
         super().__init__(reason)
         self.joint = joint
-        self.excess = None  # the loop attaches the tick's excess torque and raw target
-        self.target_raw = None
+        self.excess = excess
+        self.target_raw = target_raw

@@ -35,8 +35,13 @@ class FirstOrderLowpass:
     def __init__(self, cutoff_hz: float, dt: float) -> None:
         _check(cutoff_hz, dt)
         self.cutoff_hz = cutoff_hz
-        self.a = 1.0 - math.exp(-2.0 * math.pi * cutoff_hz * dt)
+        self.a = self.gain(cutoff_hz, dt)
         self.y: np.ndarray | None = None
+
+    @staticmethod
+    def gain(cutoff_hz: float, dt: float) -> float:
+        """The per-sample step a of y += a (x - y), exact for x held over each sample."""
+        return 1.0 - math.exp(-2.0 * math.pi * cutoff_hz * dt)
 
     @property
     def delay_s(self) -> float:

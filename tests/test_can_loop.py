@@ -8,11 +8,11 @@ import numpy as np
 
 from tests.can_bench_tools import private_config
 from torobo.configs import DEFAULT_ROBOT
-from torobo.controllers.build import build_controller, build_dynamics, build_estimator
-from torobo.controllers.clock import Lockstep
-from torobo.controllers.loop import ControlLoop
-from torobo.controllers.recorder import Recorder, load_run
-from torobo.controllers.replay import ReplayPlanner
+from torobo.controllers.build import build_dynamics, build_estimator, build_law
+from torobo.controllers.planners.replay import ReplayPlanner
+from torobo.controllers.recording.recorder import Recorder, load_run
+from torobo.controllers.runtime.clock import Lockstep
+from torobo.controllers.runtime.loop import ControlLoop
 from torobo.hal.can import CanRobot
 from torobo.hal.config import load_robot_config
 from torobo.hal.factory import make_virtual_torobo
@@ -32,10 +32,9 @@ def _run(config, robot, folder) -> object:
         robot,
         ReplayPlanner(trajectory),
         build_estimator(config, dynamics),
-        build_controller(config, dynamics),
-        period=1.0 / config.control.rate_hz,
+        build_law(config),
         planner_every=config.planner_period_ticks,
-        planner_indices=config.planner_indices,
+        gravity=dynamics.gravity,  # the bundled robot's torque command with gravity feedforward
         clock=Lockstep(),  # the CAN robot's virtual device steps once per write, in lockstep
         recorder=Recorder(folder, {"backend": config.backend.type}),
         stop_hold_s=config.safety.stop_hold_s,

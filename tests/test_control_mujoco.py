@@ -9,10 +9,10 @@ import pytest
 
 from torobo.configs import DEFAULT_ROBOT
 from torobo.controllers.build import build_loop
-from torobo.controllers.hold import HoldPlanner
-from torobo.controllers.loop import PHASES
-from torobo.controllers.recorder import load_run
-from torobo.controllers.replay import ReplayPlanner
+from torobo.controllers.planners.hold import HoldPlanner
+from torobo.controllers.planners.replay import ReplayPlanner
+from torobo.controllers.recording.recorder import load_run
+from torobo.controllers.recording.ticks import PHASES
 from torobo.hal.config import load_robot_config
 from torobo.hal.factory import make_robot
 

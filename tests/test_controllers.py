@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from torobo.controllers.errors import NonFiniteTargetError
-from torobo.controllers.fusion import GainFusion
-from torobo.controllers.limiter import SafetyLimiter
-from torobo.controllers.pid import Pid
+from torobo.controllers.law.fusion import GainFusion
+from torobo.controllers.law.limiter import SafetyLimiter
+from torobo.controllers.law.pid import Pid
 
 DT = 1e-3
 

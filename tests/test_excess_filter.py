@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from tests.analytic import Pendulum
-from torobo.estimators import ExcessFilter, ExcessTorquePipeline, RigidBodyDynamics, RneaResidual
+from torobo.controllers.law import ExcessFilter, LawParams, ReferenceLaw
+from torobo.estimators import RigidBodyDynamics, RneaResidual
 from torobo.estimators.filters import FirstOrderLowpass, SecondOrderLowpass
 
 
@@ -69,16 +70,45 @@ def test_bad_filter_settings_are_refused(kwargs, message):
         ExcessFilter(**kwargs)
 
 
-def test_pipeline_runs_all_stages():
-    """The pipeline's stages agree with running the estimator and the filter by hand."""
+def _pendulum_law(names: tuple[str, ...], threshold) -> LawParams:
+    """A control law for the pendulum with the deadband `threshold` [N m]."""
+    one = [1.0]
+    return LawParams(
+        joint_names=names,
+        dt=1e-3,
+        threshold=threshold,
+        alpha=0.5,
+        e_max=3.0,
+        planner_indices=[0],
+        k_r=one,
+        k_p=[0.0],
+        home=[0.0],
+        lower=[-3.0],
+        upper=[3.0],
+        margin=0.05,
+        max_speed=[2.0],
+        max_tracking_error=0.3,
+        kp=[10.0],
+        ki=[0.0],
+        kd=one,
+        i_limit=[0.0],
+        torque_limit=[10.0],
+        derivative_cutoff_hz=100.0,
+    )
+
+
+def test_law_runs_the_filter_on_the_estimate():
+    """The control law's excess-torque stages agree with running the estimator and the filter
+    by hand."""
     p = Pendulum()
     make = lambda: RneaResidual(RigidBodyDynamics(p.path, p.names), 1e-3, 20.0)  # noqa: E731
-    pipeline = ExcessTorquePipeline(make(), ExcessFilter(0.2, 0.5, 3.0))
-    estimator, f = make(), ExcessFilter(0.2, 0.5, 3.0)
+    law = ReferenceLaw(_pendulum_law(tuple(p.names), [0.2]))
+    law.reset(np.zeros(1))
+    pipeline_estimator, estimator, f = make(), make(), ExcessFilter(0.2, 0.5, 3.0)
     rng = np.random.default_rng(1)
     for _ in range(50):
         q, dq, tau = rng.normal(size=(3, 1))
-        out = pipeline.update(q, dq, tau)
+        out = law.step(pipeline_estimator.update(q, dq, tau), q, dq, q, None).excess
         raw = estimator.update(q, dq, tau)
         e, filtered = f.update(raw)
         np.testing.assert_array_equal(out.raw, raw)
@@ -86,12 +116,11 @@ def test_pipeline_runs_all_stages():
         np.testing.assert_array_equal(out.filtered, filtered)
 
 
-def test_pipeline_refuses_wrong_threshold_count():
-    """A deadband with another number of joints than the estimator is refused."""
+def test_law_refuses_wrong_threshold_count():
+    """A deadband with another number of joints than the law's is refused."""
     p = Pendulum()
-    estimator = RneaResidual(RigidBodyDynamics(p.path, p.names), 1e-3, 20.0)
     with pytest.raises(ValueError, match="2 thresholds for 1 joints"):
-        ExcessTorquePipeline(estimator, ExcessFilter(np.array([0.1, 0.2]), 0.0, 1.0))
+        _pendulum_law(tuple(p.names), np.array([0.1, 0.2]))
 
 
 @pytest.mark.parametrize("cls", [FirstOrderLowpass, SecondOrderLowpass])

@@ -1,5 +1,5 @@
-"""The compiled fast path of the control half of the tick equals the reference objects
-(ExcessFilter, GainFusion, SafetyLimiter, Pid), tick by tick and over whole runs."""
+"""The compiled fast path of the control law equals the reference objects (ExcessFilter,
+GainFusion, SafetyLimiter, Pid), tick by tick and over whole runs."""
 
 from __future__ import annotations
 
@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 
 from torobo.configs import DEFAULT_ROBOT
-from torobo.controllers.build import build_controller, build_estimator, build_loop
+from torobo.controllers.build import build_law, build_loop
 from torobo.controllers.errors import NonFiniteTargetError
-from torobo.controllers.fast_control import FastControl
-from torobo.controllers.recorder import load_run
-from torobo.controllers.replay import ReplayPlanner
+from torobo.controllers.law import FastLaw, ReferenceLaw
+from torobo.controllers.planners.replay import ReplayPlanner
+from torobo.controllers.recording.recorder import load_run
 from torobo.hal.config import load_robot_config, override
 from torobo.hal.factory import make_robot
 
@@ -34,17 +34,8 @@ def config():
 
 
 def _pair(config):
-    ref_filter = build_estimator(config).excess_filter
-    ref = build_controller(config)
-    fast_ctl = build_controller(config)
-    fast = FastControl(
-        build_estimator(config).excess_filter,
-        fast_ctl.fusion,
-        fast_ctl.limiter,
-        fast_ctl.pid,
-        feedforward=True,
-    )
-    return ref_filter, ref, fast
+    params = build_law(config)
+    return ReferenceLaw(params), FastLaw(params)
 
 
 @pytest.mark.parametrize("mode", ["torque", "position", "hold"])
@@ -52,7 +43,7 @@ def test_kernel_equals_reference_on_random_ticks(config, mode):
     """Random readings, estimates and planner outputs (with saturation, speed, tracking and
     range limiting, integral windup): the kernel's outputs and limiter counts equal the
     reference objects' exactly."""
-    ref_filter, ref, fast = _pair(config)
+    ref, fast = _pair(config)
     rng = np.random.default_rng(7)
     home = config.joint_array("home")
     n, idx = len(home), config.planner_indices
@@ -66,16 +57,16 @@ def test_kernel_equals_reference_on_random_ticks(config, mode):
         theta_bar = home[idx] + rng.normal(0, 0.5 if k % 50 == 0 else 0.05, len(idx))
         gravity = rng.normal(0, 5.0, n)
         hold = home + 0.1 if mode == "hold" else None
-        out = fast.step(raw, q, dq, theta_bar, gravity, mode == "position", hold)
-        e, ef = ref_filter.update(raw)
+        out = fast.step(raw, q, dq, theta_bar, gravity, limit_only=mode == "position", hold=hold)
+        e, ef = ref.excess_filter.update(raw)
         target_raw = hold if hold is not None else ref.fusion.target(q, theta_bar, ef)
         target = ref.limiter.limit(target_raw, q)
-        np.testing.assert_array_equal(out[0], e)
-        np.testing.assert_array_equal(out[1], ef)
-        np.testing.assert_array_equal(out[2], target_raw)
-        np.testing.assert_array_equal(out[3], target)
+        np.testing.assert_array_equal(out.excess.thresholded, e)
+        np.testing.assert_array_equal(out.excess.filtered, ef)
+        np.testing.assert_array_equal(out.target_raw, target_raw)
+        np.testing.assert_array_equal(out.target, target)
         if mode != "position":
-            np.testing.assert_array_equal(out[4], ref.pid.update(target, q, dq, gravity))
+            np.testing.assert_array_equal(out.torque, ref.pid.update(target, q, dq, gravity))
     s_ref, s_fast = ref.limiter.stats, fast.stats
     for rule in ("range", "speed", "tracking"):
         np.testing.assert_array_equal(getattr(s_fast, rule), getattr(s_ref, rule))
@@ -85,7 +76,7 @@ def test_kernel_equals_reference_on_random_ticks(config, mode):
 
 def test_kernel_refuses_non_finite_target_like_reference(config):
     """A NaN planner output raises NonFiniteTargetError naming the same joint in both."""
-    _, ref, fast = _pair(config)
+    ref, fast = _pair(config)
     home = config.joint_array("home")
     ref.limiter.reset(home)
     fast.reset(home)

@@ -11,7 +11,7 @@ import pytest
 from scipy import stats
 
 from torobo.configs import DEFAULT_MODEL
-from torobo.controllers.recorder import load_run
+from torobo.controllers.recording.recorder import load_run
 from torobo.pvrnn import dataset
 from torobo.pvrnn.spec import paper_spec
 from torobo.tools.cli import main
@@ -328,7 +328,7 @@ def _guided_hold(tmp_path, overrides: dict) -> dict:
     """Guide the hands along two cycles of pattern B while the robot holds home under the
     interaction's target law; the loop's statistics."""
     from torobo.controllers.build import build_loop
-    from torobo.controllers.hold import HoldPlanner
+    from torobo.controllers.planners.hold import HoldPlanner
     from torobo.hal.config import load_robot_config, override
     from torobo.hal.mujoco import Experimenter, HandImpedance, MujocoRobot
     from torobo.pvrnn.checkpoint import load_model

@@ -12,11 +12,11 @@ import pytest
 
 from torobo.configs import DEFAULT_ROBOT
 from torobo.controllers.build import build_dynamics, build_loop
-from torobo.controllers.clock import WallClock
-from torobo.controllers.hold import HoldPlanner
-from torobo.controllers.loop import PHASES
-from torobo.controllers.recorder import Signal, load_run
-from torobo.controllers.replay import ReplayPlanner
+from torobo.controllers.planners.hold import HoldPlanner
+from torobo.controllers.planners.replay import ReplayPlanner
+from torobo.controllers.recording.recorder import Signal, load_run
+from torobo.controllers.recording.ticks import PHASES
+from torobo.controllers.runtime.clock import WallClock
 from torobo.hal.config import load_robot_config
 from torobo.hal.robot import CommandMode, LifecycleState
 from torobo.hal.testing import NullRobot

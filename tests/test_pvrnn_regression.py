@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from tests.pvrnn_helpers import tiny_training_config
-from torobo.controllers.planner import Planner
+from torobo.controllers.planners.planner import Planner
 from torobo.pvrnn import dataset
 from torobo.pvrnn.checkpoint import PvrnnModel
 from torobo.pvrnn.errors import RegressionError

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from torobo.controllers.errors import RecordingError
-from torobo.controllers.recorder import Recorder, Signal, load_run
+from torobo.controllers.recording.recorder import Recorder, Signal, load_run
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -77,7 +77,7 @@ CHILD = """
 import sys
 from torobo.hal.config import load_robot_config
 from torobo.controllers.build import build_loop, build_dynamics
-from torobo.controllers.hold import HoldPlanner
+from torobo.controllers.planners.hold import HoldPlanner
 from torobo.hal.testing import NullRobot
 config = load_robot_config("configs/robots/torobo.yaml")
 robot = NullRobot(config, torque=build_dynamics(config).gravity(config.joint_array("home")))
@@ -151,7 +151,7 @@ def test_bundled_robot_tables_load_with_plain_np_load(tmp_path):
     ticks.npy under numpy's default header limit: plain np.load opens it."""
     from torobo.configs import DEFAULT_ROBOT
     from torobo.controllers.build import build_loop
-    from torobo.controllers.hold import HoldPlanner
+    from torobo.controllers.planners.hold import HoldPlanner
     from torobo.hal.config import load_robot_config
     from torobo.hal.factory import make_robot
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from torobo.controllers.recorder import load_run
+from torobo.controllers.recording.recorder import load_run
 from torobo.tools.cli import main
 
 

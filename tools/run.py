@@ -13,12 +13,11 @@ import yaml
 
 from torobo.configs import DEFAULT_ROBOT
 from torobo.controllers.build import MODES, build_loop, default_mode
-from torobo.controllers.loop import LoopStats
-from torobo.controllers.planner_registry import make_planner
+from torobo.controllers.planners.registry import PLANNERS, make_planner
+from torobo.controllers.runtime.statistics import LoopStats
 from torobo.hal.config import load_robot_config, override
 from torobo.hal.errors import ConfigError
 from torobo.hal.factory import make_robot
-from torobo.tools.planners import PLANNERS
 
 EXIT = {"completed": 0, "fault": 1, "interrupted": 130}
 
@@ -69,7 +68,7 @@ def run(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.duration) and args.duration > 0):
         raise ConfigError(f"--duration {args.duration}: give a positive number of seconds")
     name, planner_args = args.planner[0], args.planner[1:]
-    planner = make_planner(config, name, planner_args, PLANNERS)
+    planner = make_planner(config, name, planner_args)
     folder = Path(args.out) if args.out else _default_folder(config.name, name)
     mode = args.mode or default_mode(config)
     with make_robot(config) as robot:

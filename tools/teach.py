@@ -14,8 +14,8 @@ import numpy as np
 
 from torobo.configs import DEFAULT_MODEL, DEFAULT_ROBOT
 from torobo.controllers.build import build_loop
-from torobo.controllers.hold import HoldPlanner
-from torobo.controllers.recorder import load_run
+from torobo.controllers.planners.hold import HoldPlanner
+from torobo.controllers.recording.recorder import load_run
 from torobo.hal.config import load_robot_config, override
 from torobo.hal.mujoco import Experimenter, HandImpedance, MujocoRobot
 from torobo.pvrnn.checkpoint import load_model

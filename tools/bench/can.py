@@ -30,7 +30,7 @@ import numpy as np
 import yaml
 
 from torobo.configs import ROBOTS_DIR
-from torobo.controllers.durations import summarize_durations
+from torobo.controllers.runtime.statistics import summarize_durations
 from torobo.hal import Command, load_robot_config
 from torobo.hal.can import CanRobot
 from torobo.hal.config import RobotConfig

@@ -26,9 +26,9 @@ import numpy as np
 
 from torobo.configs import DEFAULT_ROBOT
 from torobo.controllers.build import build_estimator, build_loop
-from torobo.controllers.hold import HoldPlanner
-from torobo.controllers.loop import Tick
-from torobo.controllers.recorder import load_run
+from torobo.controllers.planners.hold import HoldPlanner
+from torobo.controllers.recording.recorder import load_run
+from torobo.controllers.recording.ticks import Tick
 from torobo.hal.config import RobotConfig, load_robot_config
 from torobo.hal.factory import make_robot
 from torobo.tools.bench.errors import BenchmarkError
@@ -160,7 +160,7 @@ def run_estimator(config: RobotConfig, method: str, data: dict) -> np.ndarray:
     cfg = data["config"].model_copy(
         update={"estimator": config.estimator.model_copy(update={"method": method})}
     )
-    estimator = build_estimator(cfg).estimator
+    estimator = build_estimator(cfg)
     q, dq, tau = data["q"], data["dq"], data["tau"]
     return np.array([estimator.update(q[k], dq[k], tau[k]) for k in range(len(q))])
 

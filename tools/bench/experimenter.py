@@ -16,7 +16,7 @@ import time
 import numpy as np
 
 from torobo.configs import DEFAULT_ROBOT
-from torobo.controllers.durations import summarize_durations
+from torobo.controllers.runtime.statistics import summarize_durations
 from torobo.hal import Command, load_robot_config
 from torobo.hal.mujoco import Experimenter, MujocoRobot
 

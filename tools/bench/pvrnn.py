@@ -19,7 +19,7 @@ import numpy as np
 import torch
 from threadpoolctl import threadpool_limits
 
-from torobo.controllers.durations import summarize_durations
+from torobo.controllers.runtime.statistics import summarize_durations
 from torobo.pvrnn import dataset
 from torobo.pvrnn.checkpoint import PvrnnModel, load_model
 from torobo.pvrnn.config import paper_config

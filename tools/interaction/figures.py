@@ -11,7 +11,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from torobo.controllers.recorder import load_run
+from torobo.controllers.recording.recorder import load_run
 from torobo.tools.interaction.experiments import label_of, measures, session_key
 
 

@@ -20,8 +20,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from torobo.controllers.loop import Tick
-from torobo.controllers.recorder import Signal
+from torobo.controllers.recording.recorder import Signal
+from torobo.controllers.recording.ticks import Tick
 from torobo.hal.mujoco import Experimenter, Mode
 from torobo.hal.mujoco.experimenter import SIGNALS as EXPERIMENTER_SIGNALS
 from torobo.pvrnn.analysis import ClassifierSettings, classify
@@ -72,8 +72,9 @@ class ExperimenterSignals:
 
 
 class Inducer(ExperimenterSignals):
-    """The experimenter's policy as a control-loop hook (`torobo.controllers.loop.TickHook`); it
-    also records the experimenter's signals and the attempt in progress.
+    """The experimenter's policy as a control-loop hook (`TickHook` of
+    `torobo.controllers.recording`); it also records the experimenter's signals and the
+    attempt in progress.
 
     Args:
         experimenter: the simulated experimenter holding the robot's hands.

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from torobo.controllers.recorder import Run, load_run
+from torobo.controllers.recording.recorder import Run, load_run
 from torobo.pvrnn.analysis import ClassifierSettings, classify
 from torobo.pvrnn.spec import TeachingSpec
 from torobo.tools.interaction.induction import Attempt

@@ -11,7 +11,7 @@ from pathlib import Path
 
 from torobo.configs import DEFAULT_ROBOT
 from torobo.controllers.build import build_loop
-from torobo.controllers.loop import RunResult
+from torobo.controllers.runtime.statistics import RunResult
 from torobo.hal.config import RobotConfig, load_robot_config, override
 from torobo.hal.mujoco import Experimenter, HandImpedance, MujocoRobot
 from torobo.pvrnn.checkpoint import PvrnnModel, load_model

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from torobo.controllers.loop import Tick
+from torobo.controllers.recording.ticks import Tick
 from torobo.hal.mujoco import Experimenter, Marker, MujocoRobot
 
 FORCE_SCALE = 0.01  # arrow length per force [m/N]: the 40 N limit draws 0.4 m

@@ -19,6 +19,22 @@ class LimiterStats:
     tracking: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
 
 
+def check_margin(
+    lower: np.ndarray, upper: np.ndarray, margin: float, joint_names: tuple[str, ...]
+) -> None:
+    """Refuse a margin that leaves no room inside a joint's position limits [rad].
+
+    Raises:
+        ControlSettingError: naming the first joint whose range is not wider than 2 margin.
+    """
+    if np.any(upper - lower <= 2 * margin):
+        j = int(np.argmax(upper - lower <= 2 * margin))
+        raise ControlSettingError(
+            f"safety margin {margin} rad leaves no room in the range of {joint_names[j]} "
+            f"[{lower[j]}, {upper[j]}] rad"
+        )
+
+
 class SafetyLimiter:
     """Makes a joint target safe to track, in this order of precedence (last wins):
 
@@ -50,12 +66,7 @@ class SafetyLimiter:
         joint_names: tuple[str, ...],
     ) -> None:
         lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
-        if np.any(upper - lower <= 2 * margin):
-            j = int(np.argmax(upper - lower <= 2 * margin))
-            raise ControlSettingError(
-                f"safety margin {margin} rad leaves no room in the range of {joint_names[j]} "
-                f"[{lower[j]}, {upper[j]}] rad"
-            )
+        check_margin(lower, upper, margin, joint_names)
         self.lower = lower + margin
         self.upper = upper - margin
         self.max_step = np.broadcast_to(np.asarray(max_speed, dtype=float) * dt, lower.shape).copy()

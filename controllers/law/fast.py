@@ -1,13 +1,11 @@
-"""Fast path of the control half of a tick: the deadband and time filter (Eq. ExcessTorque),
-the target law (Eq. target joint angle), the safety limiter and the PID in one compiled
-kernel.
+"""The fast implementation of the control law: the deadband and time filter (Eq.
+ExcessTorque), the target law (Eq. target joint angle), the safety limiter and the PID in one
+compiled kernel.
 
-The reference implementation is the objects themselves (`ExcessFilter`, `GainFusion`,
-`SafetyLimiter`, `Pid`), one small numpy class each. Run one after the other they cost about
-forty numpy calls per tick (about 15 us for 20 joints); this kernel does the same arithmetic,
-operation for operation, in one call of about 1 us. It is built from the reference objects'
-parameters, keeps its own state, and tests hold the two paths equal tick by tick
-(tests/test_fast_control.py). `ControlLoop(fast=False)` runs the reference.
+Run one after the other, the reference classes (`reference.py`) cost about forty numpy calls
+per tick (about 15 us for 20 joints); this kernel does the same arithmetic, operation for
+operation, in one call of about 1 us. It is built from the same `LawParams` and keeps its own
+state; tests hold the two equal tick by tick (tests/test_law.py).
 """
 
 from __future__ import annotations
@@ -18,10 +16,10 @@ import numba
 import numpy as np
 
 from torobo.controllers.errors import NonFiniteTargetError
-from torobo.controllers.fusion import GainFusion
-from torobo.controllers.limiter import LimiterStats, SafetyLimiter
-from torobo.controllers.pid import Pid
-from torobo.estimators.excess_filter import ExcessFilter
+from torobo.controllers.law.excess_filter import ExcessTorque
+from torobo.controllers.law.law import LawOutput, LawParams
+from torobo.controllers.law.limiter import LimiterStats
+from torobo.estimators.filters import FirstOrderLowpass
 
 # Rows of the parameter matrix `par` (one column per joint, config order).
 _THRESHOLD, _E_MAX, _HOME, _K_R, _K_P, _PLANNER = 0, 1, 2, 3, 4, 5
@@ -30,7 +28,7 @@ _KP, _KD, _KI_DT, _I_LIMIT, _TORQUE_LIMIT, _VELOCITY_A = 10, 11, 12, 13, 14, 15
 # Rows of the state matrix `st`.
 _FILTERED, _PREVIOUS, _VELOCITY, _INTEGRAL = 0, 1, 2, 3
 # Rows of the output matrix `out`.
-OUT_E, OUT_E_FILTERED, OUT_TARGET_RAW, OUT_TARGET, OUT_TORQUE = 0, 1, 2, 3, 4
+_E, _E_FILTERED, _TARGET_RAW, _TARGET, _TORQUE = 0, 1, 2, 3, 4
 
 
 @numba.njit(cache=True)
@@ -52,8 +50,8 @@ def _kernel(raw, q, dq, gravity, theta_bar, par, st, out, counts, flags, alpha):
         f = min(f, bound)
         f = max(f, -bound)
         st[_FILTERED, i] = f
-        out[OUT_E, i] = e
-        out[OUT_E_FILTERED, i] = f
+        out[_E, i] = e
+        out[_E_FILTERED, i] = f
         # GainFusion
         if flags[4] != 0:
             t = theta_bar[i]
@@ -62,13 +60,13 @@ def _kernel(raw, q, dq, gravity, theta_bar, par, st, out, counts, flags, alpha):
             t = par[_K_R, i] * (theta_bar[i] - theta) + par[_K_P, i] * f + theta
         else:
             t = par[_HOME, i]
-        out[OUT_TARGET_RAW, i] = t
+        out[_TARGET_RAW, i] = t
     for i in range(n):
-        if not math.isfinite(out[OUT_TARGET_RAW, i]):
+        if not math.isfinite(out[_TARGET_RAW, i]):
             return i
     for i in range(n):
         # SafetyLimiter: speed, tracking, range
-        t = out[OUT_TARGET_RAW, i]
+        t = out[_TARGET_RAW, i]
         prev = st[_PREVIOUS, i]
         step = par[_MAX_STEP, i]
         safe = max(t, prev - step)
@@ -85,12 +83,12 @@ def _kernel(raw, q, dq, gravity, theta_bar, par, st, out, counts, flags, alpha):
         if ranged != tracked:
             counts[0, i] += 1
         st[_PREVIOUS, i] = ranged
-        out[OUT_TARGET, i] = ranged
+        out[_TARGET, i] = ranged
     if flags[3] != 0:
         return -1
     for i in range(n):
         # Pid
-        error = out[OUT_TARGET, i] - q[i]
+        error = out[_TARGET, i] - q[i]
         u = par[_KP, i] * error
         if started:
             y = st[_VELOCITY, i]
@@ -111,62 +109,47 @@ def _kernel(raw, q, dq, gravity, theta_bar, par, st, out, counts, flags, alpha):
             u += st[_INTEGRAL, i]
         u = min(u, par[_TORQUE_LIMIT, i])
         u = max(u, -par[_TORQUE_LIMIT, i])
-        out[OUT_TORQUE, i] = u
+        out[_TORQUE, i] = u
     return -1
 
 
-class FastControl:
-    """The kernel, with parameters taken from the reference objects.
+class FastLaw:
+    """The kernel with its parameters and state (see `ControlLaw` for `reset` and `step`).
 
     Args:
-        excess_filter: deadband and time filter (its threshold array per joint).
-        fusion: the target law.
-        limiter: the safety limiter; its `stats` are updated by this path too.
-        pid: the PID.
-        feedforward: whether a gravity torque is added to the PID.
+        params: the law's parameters.
     """
 
-    def __init__(
-        self,
-        excess_filter: ExcessFilter,
-        fusion: GainFusion,
-        limiter: SafetyLimiter,
-        pid: Pid,
-        feedforward: bool,
-    ) -> None:
-        n = len(fusion.home)
+    def __init__(self, params: LawParams) -> None:
+        p = self.params = params
+        n = p.n_joints
         par = np.zeros((16, n))
-        par[_THRESHOLD] = excess_filter.threshold
-        par[_E_MAX] = excess_filter.e_max
-        par[_HOME] = fusion.home
-        par[_K_R, fusion.indices] = fusion.k_r
-        par[_K_P, fusion.indices] = fusion.k_p
-        par[_PLANNER, fusion.indices] = 1.0
-        par[_MAX_STEP] = limiter.max_step
-        par[_MAX_ERROR] = limiter.max_tracking_error
-        par[_LOWER] = limiter.lower
-        par[_UPPER] = limiter.upper
-        par[_KP], par[_KD], par[_KI_DT] = pid.kp, pid.kd, pid.ki * pid.dt
-        par[_I_LIMIT], par[_TORQUE_LIMIT] = pid.i_limit, pid.torque_limit
-        par[_VELOCITY_A] = pid.velocity_filter.a
+        par[_THRESHOLD] = p.threshold
+        par[_E_MAX] = p.e_max
+        par[_HOME] = p.home
+        par[_K_R, p.planner_indices] = p.k_r
+        par[_K_P, p.planner_indices] = p.k_p
+        par[_PLANNER, p.planner_indices] = 1.0
+        par[_MAX_STEP] = p.max_speed * p.dt
+        par[_MAX_ERROR] = p.max_tracking_error
+        par[_LOWER] = p.lower + p.margin
+        par[_UPPER] = p.upper - p.margin
+        par[_KP], par[_KD], par[_KI_DT] = p.kp, p.kd, p.ki * p.dt
+        par[_I_LIMIT], par[_TORQUE_LIMIT] = p.i_limit, p.torque_limit
+        par[_VELOCITY_A] = FirstOrderLowpass.gain(p.derivative_cutoff_hz, p.dt)
         self._params = par
         self._state = np.zeros((4, n))
-        self.out = np.zeros((5, n))
+        self._out = np.zeros((5, n))
         self._theta_bar = np.zeros(n)
-        self._indices = fusion.indices
-        self._alpha = float(excess_filter.alpha)
-        self._flags = np.array([0, int(np.any(pid.ki > 0)), int(feedforward), 0, 0], dtype=np.int64)
-        self._counts = np.zeros((3, n), dtype=np.int64)  # the limiter's stats share it
-        self._counts[:] = [limiter.stats.range, limiter.stats.speed, limiter.stats.tracking]
-        limiter.stats = LimiterStats(*self._counts)
-        self.stats = limiter.stats
-        self._names = limiter.joint_names
+        self._alpha = float(p.alpha)
+        self._flags = np.array([0, int(np.any(p.ki > 0)), 0, 0, 0], dtype=np.int64)
+        self._counts = np.zeros((3, n), dtype=np.int64)  # rows: range, speed, tracking
+        self.stats = LimiterStats(*self._counts)
         self._zero = np.zeros(n)
         self._compile()
 
     def _compile(self) -> None:
         """Compile (or load from the cache) before the loop starts, never in its first tick."""
-        counts = self._counts.copy()
         z = np.zeros(self._params.shape[1])
         _kernel(
             z,
@@ -176,14 +159,13 @@ class FastControl:
             z,
             self._params,
             self._state.copy(),
-            self.out.copy(),
-            counts,
+            self._out.copy(),
+            self._counts.copy(),
             self._flags.copy(),
             self._alpha,
         )
 
     def reset(self, q: np.ndarray) -> None:
-        """Start afresh, the limiter from the measured position `q` [rad]."""
         self._state[:] = 0.0
         self._state[_PREVIOUS] = q
         self._flags[0] = 0
@@ -195,19 +177,15 @@ class FastControl:
         dq: np.ndarray,
         theta_bar: np.ndarray,
         gravity: np.ndarray | None,
+        *,
         limit_only: bool = False,
         hold: np.ndarray | None = None,
-    ) -> np.ndarray:
-        """One tick from the raw excess torque [N m], position [rad], velocity [rad/s], the
-        planner output [rad, planner order] and the gravity torque [N m] (or None). With
-        `hold` (targets of all joints [rad]) the target law is bypassed, as in the loop's
-        stop phase. Returns the output rows (`OUT_*`: e, e~, target_raw, target, torque);
-        with `limit_only` the torque row is not computed. Raises NonFiniteTargetError like
-        the limiter."""
+    ) -> LawOutput:
         if hold is None:
-            self._theta_bar[self._indices] = theta_bar
+            self._theta_bar[self.params.planner_indices] = theta_bar
         else:
             self._theta_bar[:] = hold
+        self._flags[2] = int(gravity is not None)
         self._flags[3] = int(limit_only)
         self._flags[4] = int(hold is not None)
         j = _kernel(
@@ -218,13 +196,19 @@ class FastControl:
             self._theta_bar,
             self._params,
             self._state,
-            self.out,
+            self._out,
             self._counts,
             self._flags,
             self._alpha,
         )
         self._flags[0] = 1
+        out = self._out.copy()
+        excess = ExcessTorque(raw, out[_E], out[_E_FILTERED])
         if j >= 0:
-            value = self.out[OUT_TARGET_RAW, j]
-            raise NonFiniteTargetError(f"the target of {self._names[j]} is {value}", joint=j)
-        return self.out
+            name, value = self.params.joint_names[j], out[_TARGET_RAW, j]
+            raise NonFiniteTargetError(
+                f"the target of {name} is {value}", j, excess, out[_TARGET_RAW]
+            )
+        return LawOutput(
+            excess, out[_TARGET_RAW], out[_TARGET], None if limit_only else out[_TORQUE]
+        )

@@ -1,15 +1,17 @@
-"""The planners `torobo run` can use, by name. Adding a planner is one entry in `PLANNERS`:
-a factory `(config, args) -> Planner` and a one-line help."""
+"""The planners `torobo run` can use, by name: the one registry. Adding a planner is one entry
+in `PLANNERS`: a factory `(config, args) -> Planner` of the robot config and the command
+line's words after the planner's name, and a one-line usage."""
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from typing import NamedTuple
 
+from torobo.configs import DEFAULT_MODEL
 from torobo.controllers.errors import PlannerError
-from torobo.controllers.hold import HoldPlanner
-from torobo.controllers.planner import Planner
-from torobo.controllers.replay import ReplayPlanner
+from torobo.controllers.planners.hold import HoldPlanner
+from torobo.controllers.planners.planner import Planner
+from torobo.controllers.planners.replay import ReplayPlanner
 from torobo.hal.config import RobotConfig
 
 
@@ -31,10 +33,31 @@ def _replay(config: RobotConfig, args: list[str]) -> Planner:
     return ReplayPlanner.from_file(args[0], config.planner_joints)
 
 
+def _pvrnn(config: RobotConfig, args: list[str]) -> Planner:
+    from torobo.pvrnn.planner import PvrnnPlanner  # deferred: torch only for this planner
+
+    if len(args) > 2:
+        raise PlannerError(f"planner usage: pvrnn [CHECKPOINT [W]] (got {args})")
+    checkpoint = args[0] if args else str(DEFAULT_MODEL)
+    try:
+        w = None if len(args) < 2 else float(args[1])
+    except ValueError:
+        raise PlannerError(f"pvrnn: W must be a number, got `{args[1]}`") from None
+    planner = PvrnnPlanner.from_checkpoint(checkpoint, joint_names=config.planner_joints)
+    if w is not None:
+        planner.set_meta_priors(w=[w] * len(planner.regression.model.cfg.layers))
+    return planner
+
+
 PLANNERS: dict[str, PlannerEntry] = {
     "hold": PlannerEntry(_hold, "hold: keep the planner joints where they start"),
     "replay": PlannerEntry(
         _replay, "replay FILE: play a trajectory of the planner joints (.npy or .csv, rad)"
+    ),
+    "pvrnn": PlannerEntry(
+        _pvrnn,
+        "pvrnn [CHECKPOINT [W]]: PV-RNN with online error regression (default: the bundled "
+        "model 1; W: the meta-prior w^i of every layer, default the trained one)",
     ),
 }
 
@@ -45,7 +68,7 @@ def make_planner(
     args: list[str] | None = None,
     planners: dict[str, PlannerEntry] = PLANNERS,
 ) -> Planner:
-    """The planner called `name` in `planners` (default: the built-in ones), built with its
+    """The planner called `name` in `planners` (default: the registry), built with its
     arguments `args`.
 
     Raises:

@@ -7,6 +7,19 @@ import numpy as np
 from torobo.controllers.errors import ControlSettingError
 
 
+def check_gains(k_r: np.ndarray, k_p: np.ndarray, indices: np.ndarray) -> None:
+    """Refuse gains that are not one per planner joint.
+
+    Raises:
+        ControlSettingError: k_r, k_p and the planner indices differ in shape.
+    """
+    if not k_r.shape == k_p.shape == indices.shape:
+        raise ControlSettingError(
+            f"k_r {k_r.shape}, k_p {k_p.shape} and planner indices {indices.shape} must have "
+            "one entry per planner joint"
+        )
+
+
 class GainFusion:
     """Joint targets from the planner's intended move and the person's excess torque.
 
@@ -33,11 +46,7 @@ class GainFusion:
         self.k_p = np.asarray(k_p, dtype=float)
         self.indices = np.asarray(indices, dtype=np.int64)
         self.home = np.asarray(home, dtype=float)
-        if not self.k_r.shape == self.k_p.shape == self.indices.shape:
-            raise ControlSettingError(
-                f"k_r {self.k_r.shape}, k_p {self.k_p.shape} and planner indices "
-                f"{self.indices.shape} must have one entry per planner joint"
-            )
+        check_gains(self.k_r, self.k_p, self.indices)
 
     def target(self, q: np.ndarray, theta_bar: np.ndarray, e_filtered: np.ndarray) -> np.ndarray:
         """Targets [rad] of all joints (config order) from the measured angles `q` [rad, config

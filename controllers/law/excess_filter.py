@@ -2,9 +2,42 @@
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
-from torobo.estimators.errors import EstimatorSettingError
+from torobo.controllers.errors import ControlSettingError
+
+
+class ExcessTorque(NamedTuple):
+    """One sample of the excess torque at each stage [N m], joint order.
+
+    Args:
+        raw: the estimator's output tau^exc.
+        thresholded: e_t, after the deadband.
+        filtered: e~_t, after the time filter and saturation (what the target law uses).
+    """
+
+    raw: np.ndarray
+    thresholded: np.ndarray
+    filtered: np.ndarray
+
+
+def check_filter_settings(threshold: np.ndarray, alpha: float, e_max: float) -> None:
+    """Refuse a deadband, decay or saturation the filter cannot work with.
+
+    Raises:
+        ControlSettingError: a negative or non-finite threshold, alpha outside [0, 1), or
+            e_max <= 0.
+    """
+    if np.any(threshold < 0) or not np.all(np.isfinite(threshold)):
+        raise ControlSettingError(
+            f"deadband threshold must be finite and >= 0 N m, got {threshold}"
+        )
+    if not 0 <= alpha < 1:
+        raise ControlSettingError(f"time-filter alpha must lie in [0, 1), got {alpha}")
+    if not e_max > 0:
+        raise ControlSettingError(f"e_max must be > 0 N m, got {e_max}")
 
 
 class ExcessFilter:
@@ -26,14 +59,7 @@ class ExcessFilter:
 
     def __init__(self, threshold: np.ndarray | float, alpha: float, e_max: float) -> None:
         threshold = np.asarray(threshold, dtype=float)
-        if np.any(threshold < 0) or not np.all(np.isfinite(threshold)):
-            raise EstimatorSettingError(
-                f"deadband threshold must be finite and >= 0 N m, got {threshold}"
-            )
-        if not 0 <= alpha < 1:
-            raise EstimatorSettingError(f"time-filter alpha must lie in [0, 1), got {alpha}")
-        if not e_max > 0:
-            raise EstimatorSettingError(f"e_max must be > 0 N m, got {e_max}")
+        check_filter_settings(threshold, alpha, e_max)
         self.threshold = threshold
         self._negative_threshold = -threshold
         self.alpha = float(alpha)

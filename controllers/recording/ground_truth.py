@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from torobo.controllers.loop import Tick
-from torobo.controllers.recorder import Signal
+from torobo.controllers.recording.recorder import Signal
+from torobo.controllers.recording.ticks import Tick
 
 
 class ExternalTorqueTruth:

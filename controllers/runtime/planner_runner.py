@@ -1,37 +1,16 @@
 """Running the planner beside the control loop: in the tick (lockstep) or in a worker thread
 (real time), with a deadline of one planner period and a plain-words failure when the planner
-raises or returns something unusable."""
+raises or returns something unusable; and when the loop asks for a step."""
 
 from __future__ import annotations
 
 import threading
 import time
-from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
-from torobo.controllers.planner import Planner
-
-
-@dataclass(frozen=True)
-class PlannerStep:
-    """One finished planner step.
-
-    Args:
-        theta: observed planner-joint angles it was given [rad], planner order.
-        theta_bar: its targets [rad], planner order; None when it failed.
-        diagnostics: its `diagnostics()` after the step.
-        requested_tick: tick index at which the step was asked for.
-        compute_s: wall time the step took [s].
-        error: why it failed, in plain words (None when it did not).
-    """
-
-    theta: np.ndarray
-    theta_bar: np.ndarray | None
-    diagnostics: dict
-    requested_tick: int
-    compute_s: float
-    error: str | None = None
+from torobo.controllers.planners.planner import Planner, PlannerStep
 
 
 def run_step(planner: Planner, theta: np.ndarray, tick: int) -> PlannerStep:
@@ -59,6 +38,56 @@ def run_step(planner: Planner, theta: np.ndarray, tick: int) -> PlannerStep:
     if error is not None:
         return PlannerStep(theta, None, diagnostics, tick, dt, error)
     return PlannerStep(theta, out, diagnostics, tick, dt)
+
+
+class Runner(Protocol):
+    """How the planner runs: `InlineRunner` (lockstep) or `ThreadedRunner` (real time)."""
+
+    misses: int  # requests made while the previous step was still running
+
+    def request(self, theta: np.ndarray, tick: int) -> bool:
+        """Ask for a step from the observed angles `theta` [rad] at tick `tick`."""
+
+    def poll(self) -> PlannerStep | None:
+        """The step finished since the last poll, if any."""
+
+    def wait_idle(self, timeout: float | None = None) -> bool:
+        """Block until no step is running; False on timeout."""
+
+    def close(self) -> None:
+        """Stop running steps."""
+
+
+class PlannerSchedule:
+    """When the loop asks for planner steps: at the first tick of every planner period, by
+    period index, so that periods skipped by a late tick do not shift the schedule; and the
+    steps that finished, with their compute times.
+
+    Args:
+        runner: runs the planner.
+        every: control periods per planner step.
+        indices: config-order index of each planner joint.
+    """
+
+    def __init__(self, runner: Runner, every: int, indices: np.ndarray) -> None:
+        self.runner = runner
+        self.every = every
+        self.indices = indices
+        self.steps = 0
+        self.compute_s: list[float] = []
+        self._next = 0
+
+    def update(self, period: int, q: np.ndarray, tick: int) -> PlannerStep | None:
+        """In the tick of period `period` (tick number `tick`) with measured angles `q` [rad,
+        config order]: ask for a step when one is due; the step that finished, if any."""
+        if period >= self._next:
+            self.runner.request(q[self.indices].copy(), tick)
+            self._next = (period // self.every + 1) * self.every
+        step = self.runner.poll()
+        if step is not None:
+            self.steps += 1
+            self.compute_s.append(step.compute_s)
+        return step
 
 
 class InlineRunner:

@@ -1,0 +1,80 @@
+"""The schema of the planner table: one row per planner step applied, every signal declared
+once with its unit and its getter, then the planner's own diagnostics."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import NamedTuple
+
+import numpy as np
+
+from torobo.controllers.planners.planner import PlannerStep
+from torobo.controllers.recording.recorder import Recorder, Signal, Table
+
+
+class AppliedStep(NamedTuple):
+    """A planner step as the loop applied it: in tick `tick` at device time `time` [s]."""
+
+    tick: int
+    time: float
+    step: PlannerStep
+
+
+Getter = Callable[[AppliedStep], float | np.ndarray]
+
+
+def planner_schema(planner_joints: tuple[str, ...]) -> tuple[tuple[Signal, Getter], ...]:
+    """The columns of planner.npy before the diagnostics, in order."""
+    return (
+        (Signal("tick", "1"), lambda a: a.tick),
+        (Signal("requested_tick", "1"), lambda a: a.step.requested_tick),
+        (Signal("time", "s"), lambda a: a.time),
+        (Signal("compute_s", "s"), lambda a: a.step.compute_s),
+        (Signal("theta", "rad", planner_joints), lambda a: a.step.theta),
+        (
+            Signal("theta_bar", "rad", planner_joints),
+            lambda a: math.nan if a.step.theta_bar is None else a.step.theta_bar,
+        ),
+    )
+
+
+class PlannerTable:
+    """The planner table of a run, opened at the first step: its diagnostics fix the columns
+    after the schema's (one per value; a key that is one of ours gets a `diagnostic.` prefix).
+
+    Args:
+        recorder: the run's recorder.
+        planner_joints: the planner joints, planner order.
+    """
+
+    def __init__(self, recorder: Recorder, planner_joints: tuple[str, ...]) -> None:
+        self._recorder = recorder
+        self._schema = planner_schema(planner_joints)
+        self._table: Table | None = None
+
+    def write(self, applied: AppliedStep) -> None:
+        """One row for a step; diagnostics of another size than the first step's are left
+        NaN."""
+        if self._table is None:
+            self._open(applied.step.diagnostics)
+        row, slices = self._table.row(), self._table.slices
+        for columns, get in self._columns:
+            row[columns] = get(applied)
+        for key, value in applied.step.diagnostics.items():
+            name = self._diagnostic_names.get(key)
+            if name is not None and np.size(value) == np.size(row[slices[name]]):
+                row[slices[name]] = np.ravel(value) if np.ndim(value) else value
+
+    def _open(self, diagnostics: dict) -> None:
+        signals = [s for s, _ in self._schema]
+        own = {s.name for s in signals}
+        self._diagnostic_names = {}
+        for key, value in diagnostics.items():
+            size = np.size(value)
+            labels = None if np.ndim(value) == 0 else tuple(str(i) for i in range(size))
+            name = f"diagnostic.{key}" if key in own else key  # never shadow our columns
+            self._diagnostic_names[key] = name
+            signals.append(Signal(name, "planner diagnostic", labels))
+        self._table = self._recorder.table("planner", signals, block_rows=64)
+        self._columns = [(self._table.slices[s.name], get) for s, get in self._schema]

@@ -1,0 +1,137 @@
+"""What one control tick saw and decided (`Tick`), the hooks that read it, and the schema of
+the ticks table: every recorded signal declared once, with its unit and its getter. A new
+recorded signal of the tick is one entry in `tick_schema`."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from torobo.controllers.errors import RecordingError
+from torobo.controllers.law.excess_filter import ExcessTorque
+from torobo.controllers.planners.planner import PlannerStep
+from torobo.controllers.recording.recorder import Recorder, Signal
+from torobo.hal.robot import Command, JointState
+
+PHASES = {"run": 0, "stop": 1, "fault": 2}
+"""Codes of the `phase` column: run (normal control), stop (holding after a stop request),
+fault (the robot's own safe hold after a fault; commands are not applied)."""
+
+
+@dataclass
+class Tick:
+    """What one tick saw and decided; hooks read it. Arrays in config order unless noted.
+
+    Args:
+        index: tick number since the run started.
+        period: control periods since the start (skipped periods included).
+        phase: `run`, `stop` or `fault` (see PHASES).
+        state: the reading.
+        excess: the excess torque at each stage.
+        theta_bar: the planner output in use [rad], planner order.
+        planner_step: the planner step applied in this tick, if one was.
+        target_raw: the target law's output [rad].
+        target: the safe target [rad].
+        command: the command about to be written.
+        tick_s, io_s: wall time of the whole tick and of its `read()` and `write()` [s],
+            measured after the write (NaN while the hooks run).
+    """
+
+    index: int
+    period: int
+    phase: str
+    state: JointState
+    excess: ExcessTorque
+    theta_bar: np.ndarray
+    planner_step: PlannerStep | None
+    target_raw: np.ndarray
+    target: np.ndarray
+    command: Command
+    tick_s: float = math.nan
+    io_s: float = math.nan
+
+
+class TickHook(Protocol):
+    """Called every tick, after the command is computed and before it is written.
+
+    `signals` declares the extra columns the hook fills (fixed for the run); the call returns
+    their values for this tick by signal name (missing ones are recorded as NaN), or None.
+    A hook may call `loop.request_stop()`. An exception in a hook faults the run.
+    """
+
+    signals: Sequence[Signal]
+
+    def __call__(self, tick: Tick) -> Mapping[str, float | np.ndarray] | None: ...
+
+
+Getter = Callable[[Tick], float | np.ndarray]
+
+
+def tick_schema(
+    joints: tuple[str, ...], planner_joints: tuple[str, ...], command_unit: str
+) -> tuple[tuple[Signal, Getter], ...]:
+    """The columns of ticks.npy, in order: each signal (labelled by the joints in config order
+    or the planner joints in planner order) with how to get it from a `Tick`."""
+    return (
+        (Signal("tick", "1"), lambda t: t.index),
+        (Signal("period", "1"), lambda t: t.period),
+        (Signal("time", "s"), lambda t: t.state.time),
+        (Signal("phase", "code: 0 run, 1 stop, 2 fault"), lambda t: PHASES[t.phase]),
+        (
+            Signal("planner_step", "1 if a planner output was applied in this tick"),
+            lambda t: t.planner_step is not None,
+        ),
+        (Signal("q", "rad", joints), lambda t: t.state.position),
+        (Signal("dq", "rad/s", joints), lambda t: t.state.velocity),
+        (Signal("tau", "N m", joints), lambda t: t.state.torque),
+        (Signal("tau_ext", "N m", joints), lambda t: t.excess.raw),
+        (Signal("e", "N m", joints), lambda t: t.excess.thresholded),
+        (Signal("e_filtered", "N m", joints), lambda t: t.excess.filtered),
+        (Signal("theta_bar", "rad", planner_joints), lambda t: t.theta_bar),
+        (Signal("target_raw", "rad", joints), lambda t: t.target_raw),
+        (Signal("target", "rad", joints), lambda t: t.target),
+        (Signal("command", command_unit, joints), lambda t: t.command.value),
+        (Signal("tick_s", "s"), lambda t: t.tick_s),
+        (Signal("io_s", "s"), lambda t: t.io_s),
+    )
+
+
+class TickTable:
+    """The ticks table of a run: the schema's columns, then every hook's.
+
+    Args:
+        recorder: the run's recorder.
+        schema: the tick's signals with their getters (`tick_schema`).
+        hooks: the loop's hooks, whose declared signals follow.
+    """
+
+    def __init__(
+        self,
+        recorder: Recorder,
+        schema: Sequence[tuple[Signal, Getter]],
+        hooks: Sequence[TickHook],
+    ) -> None:
+        signals = [s for s, _ in schema] + [s for hook in hooks for s in hook.signals]
+        self._table = recorder.table("ticks", signals)
+        self._columns = [(self._table.slices[s.name], get) for s, get in schema]
+        self._hooks = [(hook, {s.name for s in hook.signals}) for hook in hooks]
+
+    def write(self, tick: Tick, extras: Sequence[Mapping[str, float | np.ndarray] | None]) -> None:
+        """One row: the tick's signals and what each hook returned for it (in hook order).
+
+        Raises:
+            RecordingError: a hook returned a signal it did not declare.
+        """
+        row = self._table.row()
+        for columns, get in self._columns:
+            row[columns] = get(tick)
+        for (hook, declared), values in zip(self._hooks, extras, strict=True):
+            if values:
+                for name, value in values.items():
+                    if name not in declared:
+                        raise RecordingError(f"hook {hook!r} returned undeclared signal `{name}`")
+                    row[self._table.slices[name]] = value

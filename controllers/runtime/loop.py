@@ -1,0 +1,394 @@
+"""The fixed-rate control loop: the one place where robot, estimator, planner and control law
+meet. One tick reads like the paper:
+
+    state  = robot.read()                                  q, dq, tau        [rad, rad/s, N m]
+    raw    = estimate(q, dq, tau)                          Eq. ExcessTorque, first line
+    theta_bar = planner.step(q[planner joints])            every N ticks (held in between)
+    excess, target, u = law.step(raw, q, dq, theta_bar)    deadband and time filter, target
+                                                           law, limiter (NaN: fault), PID + g(q)
+    robot.write(u); record(...)                            (the target, in position mode)
+
+Modes (`clock.py`): lockstep (the simulation advances one period per write and waits for the
+planner: deterministic for a seed) and real time (paced to the wall clock or by the device;
+the planner runs in a worker thread and a late step leaves the last safe target in place).
+
+Failure is a state: a robot fault, a planner that raises or returns a non-finite target, a
+non-finite reading, or any error inside the tick puts the robot into its safe stop
+(`Robot.raise_fault`), keeps reading and recording while the robot holds for
+`stop_hold_s`, stores the reason and ends the run. A stop request (Ctrl-C, `request_stop()`)
+holds the posture under the controller for `stop_hold_s`, then deactivates the motors.
+Everything recorded up to that moment stays on disk.
+
+Extension points: `hooks` (called every tick with the `Tick`, before the command is written;
+they may return extra named signals to record, e.g. a simulated experimenter's forces or a
+simulation's ground truth), `planner_diagnostics` (the last planner step's diagnostics, also
+recorded per step in planner.npy), and `request_stop()`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import traceback
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from torobo.controllers.errors import ControllerError, NonFiniteTargetError
+from torobo.controllers.law import ControlLaw, FastLaw, LawOutput, LawParams, ReferenceLaw
+from torobo.controllers.planners.planner import Planner, PlannerStep
+from torobo.controllers.recording.planner_steps import AppliedStep, PlannerTable
+from torobo.controllers.recording.recorder import Recorder
+from torobo.controllers.recording.ticks import Tick, TickHook, TickTable, tick_schema
+from torobo.controllers.runtime.clock import Clock, Lockstep
+from torobo.controllers.runtime.planner_runner import (
+    InlineRunner,
+    PlannerSchedule,
+    Runner,
+    ThreadedRunner,
+)
+from torobo.controllers.runtime.process import run_settings
+from torobo.controllers.runtime.statistics import (
+    LoopStats,
+    RunResult,
+    TickDurations,
+    summarize_durations,
+)
+from torobo.estimators.estimator import ExcessTorqueEstimator
+from torobo.hal.robot import Command, CommandMode, JointState, LifecycleState, Robot
+
+
+class ControlLoop:
+    """Runs robot, estimator, planner and control law at the control rate.
+
+    Args:
+        robot: a connected robot (INACTIVE or ACTIVE); the loop activates it and deactivates
+            it at the end.
+        planner: the planner of the planner joints.
+        estimator: the excess-torque estimator over all joints.
+        law: the control law's parameters (the control period and the planner joints too).
+        planner_every: ticks per planner step.
+        mode: TORQUE (the PID's torque is sent) or POSITION (the safe target is sent).
+        gravity: gravity torque g(q) [N m] of a position [rad] for the PID's feedforward, or
+            None for none.
+        clock: `Lockstep()` (default), `WallClock(period)` or `DeviceClock(period)`; a real-time
+            clock runs the planner in a worker thread.
+        recorder: where to record the run, or None.
+        hooks: per-tick hooks (see TickHook).
+        stop_hold_s: how long to hold after a stop request or a fault [s].
+        fast: run the control law through its compiled kernel (`FastLaw`) instead of the
+            reference classes (`ReferenceLaw`); both compute the same.
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        planner: Planner,
+        estimator: ExcessTorqueEstimator,
+        law: LawParams,
+        *,
+        planner_every: int,
+        mode: CommandMode = CommandMode.TORQUE,
+        gravity: Callable[[np.ndarray], np.ndarray] | None = None,
+        clock: Clock | None = None,
+        recorder: Recorder | None = None,
+        hooks: Sequence[TickHook] = (),
+        stop_hold_s: float = 0.5,
+        fast: bool = True,
+    ) -> None:
+        self.robot = robot
+        self.planner = planner
+        self.estimator = estimator
+        self.params = law
+        self.period = law.dt
+        self.planner_every = planner_every
+        self.planner_indices = law.planner_indices
+        self.mode = mode
+        self.gravity = gravity
+        self.clock = clock if clock is not None else Lockstep()
+        self.recorder = recorder
+        self.hooks = tuple(hooks)
+        self.stop_hold_s = stop_hold_s
+        self.fast = fast
+        self.law: ControlLaw | None = None
+        self.planner_diagnostics: dict = {}
+        self.theta_bar: np.ndarray | None = None
+        self._stop_reason: str | None = None
+        self._ran = False
+        self._ticks: TickTable | None = None
+        self._planner_table: PlannerTable | None = None
+
+    # -- public ----------------------------------------------------------------------------
+    @property
+    def planner_runner(self) -> Runner:
+        """How the planner runs in this run (`InlineRunner` in lockstep, `ThreadedRunner` in
+        real time); set when the run starts."""
+        return self._schedule.runner
+
+    def request_stop(self, reason: str = "stop requested") -> None:
+        """Ask the loop to hold and stop at the next tick (thread-safe; from hooks too)."""
+        if self._stop_reason is None:
+            self._stop_reason = reason
+
+    def run(
+        self,
+        duration_s: float,
+        progress: Callable[[LoopStats], None] | None = None,
+        progress_every_s: float = 0.5,
+    ) -> RunResult:
+        """Run for `duration_s` [s] of control periods (robot time), then deactivate.
+
+        `progress(stats)` is called about every `progress_every_s` of wall time. Ctrl-C
+        (SIGINT) requests a stop; a second Ctrl-C deactivates at once.
+        """
+        if self._ran:
+            raise ControllerError("a ControlLoop runs once; build a new one for the next run")
+        self._ran = True
+        if not (math.isfinite(duration_s) and duration_s > 0):
+            raise ControllerError(f"run duration {duration_s} s: must be a positive time")
+        periods = max(1, round(duration_s / self.period))
+        self._prepare()
+        status, reason, fault_time = "completed", None, None
+        try:
+            with run_settings(self.clock.realtime, self.request_stop):
+                status, reason, fault_time = self._run_phases(periods, progress, progress_every_s)
+        finally:
+            self._schedule.runner.close()
+            if self.robot.state in (LifecycleState.ACTIVE, LifecycleState.FAULT):
+                self.robot.deactivate()
+            stats = self.stats()
+            if self.recorder is not None:
+                self.recorder.close(
+                    status=status,
+                    reason=reason,
+                    fault_time=fault_time,
+                    stats=stats.__dict__,
+                    traceback=self._traceback,
+                )
+        if self.recorder is not None and self.recorder.error and status != "fault":
+            status, reason = "fault", f"recording failed: {self.recorder.error}"
+        folder = self.recorder.folder if self.recorder is not None else None
+        return RunResult(status, reason, stats, folder, fault_time)
+
+    def stats(self) -> LoopStats:
+        """Statistics so far."""
+        wall = (time.perf_counter() - self._wall0) if self._wall0 is not None else 0.0
+        sim = (self._period + 1) * self.period
+        tick_s, stack_s = self._durations.summaries()
+        limiter = self.law.stats
+        return LoopStats(
+            ticks=self._n,
+            periods=self._period + 1,
+            overruns=self.clock.overruns,
+            skipped_periods=self.clock.skipped,
+            planner_steps=self._schedule.steps,
+            planner_misses=self._schedule.runner.misses,
+            sim_time_s=sim,
+            wall_time_s=wall,
+            realtime_factor=sim / wall if wall > 0 else math.nan,
+            tick_s=tick_s,
+            stack_s=stack_s,
+            planner_s=summarize_durations(self._schedule.compute_s),
+            limiter={
+                "speed": int(limiter.speed.sum()),
+                "tracking": int(limiter.tracking.sum()),
+                "range": int(limiter.range.sum()),
+            },
+        )
+
+    # -- setup -----------------------------------------------------------------------------
+    def _prepare(self) -> None:
+        robot = self.robot
+        if robot.state is LifecycleState.INACTIVE:
+            robot.activate()
+        state = robot.read()
+        q = np.array(state.position, dtype=float)
+        theta = q[self.planner_indices]
+        self.estimator.reset()
+        self.law = (FastLaw if self.fast else ReferenceLaw)(self.params)
+        self.law.reset(q)
+        self.planner.reset(theta.copy())
+        self.theta_bar = theta.copy()
+        self._hold_target = q.copy()
+        runner = ThreadedRunner(self.planner) if self.clock.realtime else InlineRunner(self.planner)
+        self._schedule = PlannerSchedule(runner, self.planner_every, self.planner_indices)
+        self._n = 0
+        self._period = -1
+        self._durations = TickDurations()
+        self._last_time = float(state.time)
+        self._wall0: float | None = None
+        self._fault_time: float | None = None
+        self._traceback: str | None = None
+        if self.recorder is not None:
+            names = self.robot.joint_names
+            planner_names = tuple(names[i] for i in self.planner_indices)
+            unit = "N m" if self.mode is CommandMode.TORQUE else "rad"
+            schema = tick_schema(names, planner_names, unit)
+            self._ticks = TickTable(self.recorder, schema, self.hooks)
+            self._planner_table = PlannerTable(self.recorder, planner_names)
+        self.clock.start()
+        self._wall0 = time.perf_counter()
+
+    def _hold_periods(self) -> int:
+        return round(self.stop_hold_s / self.period)
+
+    # -- the phases ------------------------------------------------------------------------
+    def _run_phases(
+        self,
+        periods: int,
+        progress: Callable[[LoopStats], None] | None,
+        progress_every_s: float,
+    ) -> tuple[str, str | None, float | None]:
+        """Run, then hold after a stop request, or hold safely after a fault: the run's
+        (status, reason, fault time)."""
+        status, reason, fault_time = "completed", None, None
+        try:
+            fault = self._run_phase("run", periods, progress, progress_every_s)
+            if fault is None and self._stop_reason is not None:
+                status, reason = "interrupted", self._stop_reason
+                fault = self._run_phase("stop", self._hold_periods(), progress, progress_every_s)
+                if fault is not None:  # the hold after the stop failed: a fault after all
+                    fault = f"while holding after the stop ({reason}): {fault}"
+            if fault is not None:
+                status, reason, fault_time = "fault", fault, self._fault_time
+                self._run_phase("fault", self._hold_periods(), progress, progress_every_s)
+        except KeyboardInterrupt:  # second Ctrl-C: stop holding, deactivate now
+            if status == "completed":
+                status, reason = "interrupted", "stopped by the user (Ctrl-C twice)"
+        except Exception as exc:  # outside the tick's own guard, e.g. the progress callback
+            self._traceback = traceback.format_exc()
+            status = "fault"
+            reason = f"internal error in the control loop: {type(exc).__name__}: {exc}"
+            self._safe_stop(reason)
+            fault_time = self._fault_time
+        return status, reason, fault_time
+
+    def _run_phase(
+        self,
+        phase: str,
+        periods: int,
+        progress: Callable[[LoopStats], None] | None,
+        progress_every_s: float,
+    ) -> str | None:
+        """Tick until `periods` more control periods have passed, a stop is requested (run
+        phase) or a fault happens. Returns the fault's reason, or None."""
+        end = self._period + periods
+        next_progress = time.perf_counter() + progress_every_s
+        if phase == "stop":
+            self._hold_target = np.array(self.robot.read().position, dtype=float)
+        while self._period < end:
+            if phase == "run" and self._stop_reason is not None:
+                return None
+            try:
+                fault = self._tick(phase)
+            except Exception as exc:  # failure is a state: anything in the tick stops safely
+                if phase == "fault":
+                    return None  # the robot is already in its safe hold; stop observing it
+                self._traceback = traceback.format_exc()
+                fault = f"internal error in the control tick: {type(exc).__name__}: {exc}"
+                self._safe_stop(fault)
+            if fault is not None and phase != "fault":
+                return fault
+            if progress is not None and time.perf_counter() >= next_progress:
+                progress(self.stats())
+                next_progress += progress_every_s
+            if self.recorder is not None and self.recorder.error and phase != "fault":
+                reason = f"recording failed: {self.recorder.error}"
+                self._safe_stop(reason)
+                return reason
+        return None
+
+    # -- one tick --------------------------------------------------------------------------
+    def _tick(self, phase: str) -> str | None:
+        """One control tick; returns a fault reason (the robot is then in its safe stop)."""
+        robot = self.robot
+        self.clock.wait()
+        t0 = time.perf_counter()
+        state = robot.read()
+        t_read = time.perf_counter()
+        period = self.clock.period_index(state.time)
+        q = state.position
+        raw = self.estimator.update(q, state.velocity, state.torque)
+        step = self._plan(period, q, float(state.time)) if phase == "run" else None
+        fault = step.error if step is not None else None
+        try:
+            out, command = self._control(phase, state, raw)
+            if not math.isfinite(command.value.sum()):  # e.g. a NaN velocity in the PID
+                raise NonFiniteTargetError(
+                    f"the {command.mode.value} command is not finite",
+                    excess=out.excess,
+                    target_raw=out.target_raw,
+                )
+            excess, target_raw, target = out.excess, out.target_raw, out.target
+        except NonFiniteTargetError as exc:
+            fault = fault or self._explain(exc, state, raw)
+            excess, target_raw, target = exc.excess, exc.target_raw, np.array(q, dtype=float)
+            command = Command(CommandMode.POSITION, target)
+        tick = Tick(
+            self._n, period, phase, state, excess, self.theta_bar, step, target_raw, target, command
+        )
+        extras = [hook(tick) for hook in self.hooks]
+        if fault is not None:
+            self._safe_stop(fault)
+        t_write = time.perf_counter()
+        robot.write(command)
+        t_end = time.perf_counter()
+        if fault is None and phase != "fault" and robot.fault is not None:
+            fault = f"the robot reported a fault: {robot.fault.reason}"
+            self._fault_time = robot.fault.time
+        tick.tick_s, tick.io_s = t_end - t0, (t_read - t0) + (t_end - t_write)
+        if self._ticks is not None:
+            self._ticks.write(tick, extras)
+        self._durations.add(tick.tick_s, tick.io_s)
+        self._n += 1
+        self._last_time = float(state.time)
+        self._period = period
+        return fault
+
+    def _control(self, phase: str, state: JointState, raw: np.ndarray) -> tuple[LawOutput, Command]:
+        """The law's step and the command it gives. In the stop phase the hold target
+        replaces the target law; in the fault phase the command is a position hold that the
+        faulted robot drops."""
+        q, dq = state.position, state.velocity
+        torque = self.mode is CommandMode.TORQUE and phase != "fault"
+        gravity = self.gravity(q) if torque and self.gravity is not None else None
+        hold = None if phase == "run" else self._hold_target
+        out = self.law.step(raw, q, dq, self.theta_bar, gravity, limit_only=not torque, hold=hold)
+        if torque:
+            return out, Command(CommandMode.TORQUE, out.torque)
+        return out, Command(CommandMode.POSITION, out.target)
+
+    def _plan(self, period: int, q: np.ndarray, t: float) -> PlannerStep | None:
+        """Ask for a planner step when one is due; apply the step that finished, if any."""
+        step = self._schedule.update(period, q, self._n)
+        if step is None:
+            return None
+        if step.error is None:
+            self.theta_bar = step.theta_bar
+            self.planner_diagnostics = step.diagnostics
+        if self._planner_table is not None:
+            self._planner_table.write(AppliedStep(self._n, t, step))
+        return step
+
+    def _explain(self, exc: NonFiniteTargetError, state: JointState, raw: np.ndarray) -> str:
+        """Say which input made a target or command non-finite."""
+        names = self.robot.joint_names
+        j = exc.joint
+        for what, values in (
+            ("position", state.position),
+            ("velocity", state.velocity),
+            ("torque", state.torque),
+            ("excess-torque estimate", raw),
+        ):
+            bad = np.flatnonzero(~np.isfinite(values))
+            if bad.size:
+                return f"the robot reported a non-finite {what} for {names[bad[0]]}"
+        if j is not None and j in self.planner_indices:
+            return f"the target of {names[j]} is not finite (planner output {self.theta_bar})"
+        return str(exc)
+
+    def _safe_stop(self, reason: str) -> None:
+        if self._fault_time is None:
+            self._fault_time = float(self._last_time)
+        if self.robot.state is LifecycleState.ACTIVE:
+            self.robot.raise_fault(reason)

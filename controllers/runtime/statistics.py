@@ -1,0 +1,131 @@
+"""What a run did, nothing hidden: robust statistics of measured durations (shared with the
+benchmarks), the tick durations of a run, the loop's statistics and how the run ended."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+
+def summarize_durations(seconds: np.ndarray | list[float]) -> dict[str, float]:
+    """Count, median, p99, min and max of a set of durations in s; empty for no durations."""
+    x = np.asarray(seconds, dtype=float)
+    if x.size == 0:
+        return {}
+    return {
+        "n": int(x.size),
+        "median_s": float(np.median(x)),
+        "p99_s": float(np.percentile(x, 99)),
+        "min_s": float(x.min()),
+        "max_s": float(x.max()),
+    }
+
+
+class TickDurations:
+    """Wall time [s] of every tick, whole and without the robot's `read()`/`write()` (the
+    stack's own share), in arrays that grow by doubling so that a tick never allocates."""
+
+    def __init__(self) -> None:
+        self.count = 0
+        self._tick = np.zeros(1 << 14)
+        self._stack = np.zeros(1 << 14)
+
+    def add(self, tick_s: float, io_s: float) -> None:
+        n = self.count
+        if n == len(self._tick):
+            self._tick = np.concatenate([self._tick, np.zeros(n)])
+            self._stack = np.concatenate([self._stack, np.zeros(n)])
+        self._tick[n] = tick_s
+        self._stack[n] = tick_s - io_s
+        self.count = n + 1
+
+    def summaries(self) -> tuple[dict, dict]:
+        """`summarize_durations` of the whole ticks and of the stack's share."""
+        n = self.count
+        return summarize_durations(self._tick[:n]), summarize_durations(self._stack[:n])
+
+
+@dataclass
+class LoopStats:
+    """What the loop did, nothing hidden. `sim_time_s` is the robot time the run covered
+    (periods times the control period). Durations are wall time [s]; `tick_s` is the whole
+    tick, `stack_s` the tick without `robot.read()`/`write()` (the stack's own cost);
+    summaries hold median, p99, min, max."""
+
+    ticks: int = 0
+    periods: int = 0
+    overruns: int = 0
+    skipped_periods: int = 0
+    planner_steps: int = 0
+    planner_misses: int = 0
+    sim_time_s: float = 0.0
+    wall_time_s: float = 0.0
+    realtime_factor: float = math.nan
+    tick_s: dict = field(default_factory=dict)
+    stack_s: dict = field(default_factory=dict)
+    planner_s: dict = field(default_factory=dict)
+    limiter: dict = field(default_factory=dict)
+
+
+@dataclass
+class RunResult:
+    """How a run ended.
+
+    Args:
+        status: `completed`, `interrupted` (stop requested) or `fault`.
+        reason: plain words for why it stopped early (None when completed).
+        stats: loop statistics.
+        folder: the run folder, when recorded.
+        fault_time: device time of the fault [s], when there was one.
+    """
+
+    status: str
+    reason: str | None
+    stats: LoopStats
+    folder: Path | None
+    fault_time: float | None = None
+
+    def summary(self) -> str:
+        """A short plain-words report for the user."""
+        s = self.stats
+        lines = []
+        if self.status == "completed":
+            lines.append("run completed")
+        elif self.status == "interrupted":
+            lines.append(f"run stopped: {self.reason}; the posture was held, then the motors off")
+        else:
+            at = f" at t={self.fault_time:.3f} s" if self.fault_time is not None else ""
+            lines.append(
+                f"run stopped by a fault{at}: {self.reason}. The robot went to its safe hold."
+            )
+        lines.append(
+            f"  {s.sim_time_s:.3f} s of robot time in {s.wall_time_s:.3f} s wall "
+            f"({s.realtime_factor:.1f}x real time), {s.ticks} ticks"
+        )
+        if s.tick_s:
+            lines.append(
+                f"  tick: median {_us(s.tick_s['median_s'])}, p99 {_us(s.tick_s['p99_s'])}, "
+                f"max {_us(s.tick_s['max_s'])} (stack alone: median "
+                f"{_us(s.stack_s['median_s'])}, p99 {_us(s.stack_s['p99_s'])})"
+            )
+        lines.append(
+            f"  overruns {s.overruns} ({s.skipped_periods} periods skipped); planner "
+            f"{s.planner_steps} steps, {s.planner_misses} missed deadlines"
+            + (f", median {_us(s.planner_s['median_s'])}" if s.planner_s else "")
+        )
+        changed = {rule: n for rule, n in s.limiter.items() if n}
+        if changed:
+            lines.append(
+                "  limiter changed targets: "
+                + ", ".join(f"{rule} {n} times" for rule, n in changed.items())
+            )
+        if self.folder is not None:
+            lines.append(f"  recorded in {self.folder} (ticks.npy, planner.npy, run.json)")
+        return "\n".join(lines)
+
+
+def _us(seconds: float) -> str:
+    return f"{seconds * 1e6:.0f} us" if seconds < 1e-3 else f"{seconds * 1e3:.2f} ms"
