@@ -1,11 +1,11 @@
 """The control stack above the HAL, by kind: the control law of a tick (`law/`: excess-torque
 filter, gain fusion, safety limiter, PID), the planners (`planners/`: protocol, hold, replay,
 the registry), the recording (`recording/`: run folders, the tick and its schema) and the
-fixed-rate loop that runs them (`runtime/`). `build.build_loop(config, robot, planner)` wires
-a loop from a robot config. See docs/control.md and docs/architecture.md.
+fixed-rate loop that runs them (`runtime/`). The layers here know no robot YAML:
+`torobo.build.build_loop(config, robot, planner)` wires a loop from one. See docs/control.md
+and docs/architecture.md.
 """
 
-from torobo.controllers.build import build_loop
 from torobo.controllers.errors import (
     ControllerError,
     ControlSettingError,
@@ -29,6 +29,5 @@ __all__ = [
     "Signal",
     "Tick",
     "TickHook",
-    "build_loop",
     "load_run",
 ]

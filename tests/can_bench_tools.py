@@ -18,11 +18,11 @@ import can
 import numpy as np
 import yaml
 
+from torobo.config import RobotConfig, load_robot_config
 from torobo.configs import ROBOTS_DIR
 from torobo.hal.can.codec import Codec
 from torobo.hal.can.messages import CommandSet, Frame, Status
 from torobo.hal.can.transport import BusSpec, bus_specs, open_bus
-from torobo.hal.config import RobotConfig, load_robot_config
 from torobo.hal.robot import Command
 
 CAN_ROBOT = ROBOTS_DIR / "torobo_can.yaml"

@@ -16,9 +16,9 @@ from tests.can_bench_tools import (
     reference_motion,
     run_pd,
 )
+from torobo.config import load_robot_config
 from torobo.hal.can import CanRobot, DeviceNotReadyError
 from torobo.hal.can.messages import ErrorCode, NodeState
-from torobo.hal.config import load_robot_config
 from torobo.hal.errors import LifecycleError
 from torobo.hal.factory import make_robot, make_virtual_torobo
 from torobo.hal.mujoco import MujocoRobot

@@ -8,10 +8,10 @@ import pytest
 import yaml
 
 from tests.can_bench_tools import CAN_ROBOT, can_robot_yaml
+from torobo.config import load_robot_config
 from torobo.configs import DEFAULT_ROBOT
 from torobo.hal.can.bandwidth import bus_load, fd_frame_bits, fd_length, frame_time
 from torobo.hal.can.codec import Codec
-from torobo.hal.config import load_robot_config
 from torobo.hal.errors import ConfigError
 from torobo.tools.cli import main
 

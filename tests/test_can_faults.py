@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 
 from tests.can_bench_tools import CommandFaults, StatusFaults, faulty, private_config, run_pd
+from torobo.config import load_robot_config
 from torobo.hal.can import BusError, CanRobot
 from torobo.hal.can.backend import CAN_ERR_BUSOFF
 from torobo.hal.can.messages import ErrorCode, NodeState
 from torobo.hal.can.transport import bus_specs, open_bus
-from torobo.hal.config import load_robot_config
 from torobo.hal.factory import make_virtual_torobo
 from torobo.hal.mujoco import MujocoRobot
 from torobo.hal.robot import LifecycleState

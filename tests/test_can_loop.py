@@ -7,14 +7,14 @@ from __future__ import annotations
 import numpy as np
 
 from tests.can_bench_tools import private_config
+from torobo.build import build_dynamics, build_estimator, build_law
+from torobo.config import load_robot_config
 from torobo.configs import DEFAULT_ROBOT
-from torobo.controllers.build import build_dynamics, build_estimator, build_law
 from torobo.controllers.planners.replay import ReplayPlanner
 from torobo.controllers.recording.recorder import Recorder, load_run
 from torobo.controllers.runtime.clock import Lockstep
 from torobo.controllers.runtime.loop import ControlLoop
 from torobo.hal.can import CanRobot
-from torobo.hal.config import load_robot_config
 from torobo.hal.factory import make_virtual_torobo
 from torobo.hal.mujoco import MujocoRobot
 

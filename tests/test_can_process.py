@@ -15,10 +15,10 @@ import pytest
 import yaml
 
 from tests.can_bench_tools import BusSniffer, can_robot_yaml
+from torobo.config import load_robot_config
 from torobo.configs import ROBOTS_DIR
 from torobo.hal.can import CanRobot
 from torobo.hal.can.messages import ErrorCode, Heartbeat, NodeState
-from torobo.hal.config import load_robot_config
 from torobo.hal.robot import LifecycleState
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -26,7 +26,8 @@ ROOT = Path(__file__).resolve().parents[1]
 # A host that holds the home posture with position commands until it is killed.
 HOST = """
 import sys, time
-from torobo.hal import Command, load_robot_config
+from torobo.hal import Command
+from torobo.config import load_robot_config
 from torobo.hal.can import CanRobot
 config = load_robot_config(sys.argv[1])
 robot = CanRobot(config)

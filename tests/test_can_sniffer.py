@@ -19,9 +19,9 @@ from tests.can_bench_tools import (
     reference_motion,
 )
 from torobo.hal.can import CanRobot, Codec
+from torobo.hal.can.arrangement import bus_loads
 from torobo.hal.can.bandwidth import frame_time
 from torobo.hal.can.messages import CommandSet, Heartbeat, NodeControl, Status, Sync
-from torobo.hal.config import can_bus_loads
 from torobo.hal.factory import make_virtual_torobo
 from torobo.hal.robot import Command, CommandMode
 
@@ -107,7 +107,7 @@ def test_every_frame_within_limits_and_traffic_as_designed(tmp_path):
         tick_wire = sum(
             frame_time(len(s.msg.data), can.bitrate, can.data_bitrate) for s in tick_frames
         )
-        design = can_bus_loads(config)[b]
+        design = bus_loads(config)[b]
         assert tick_wire / TICKS == pytest.approx(design.tick_s)  # what the load check counts
         assert (kinds[CommandSet] + TICKS * len(bus.joints)) / (TICKS / config.control.rate_hz) == (
             design.frames_per_s - len(bus.joints) * can.heartbeat_hz

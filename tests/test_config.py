@@ -7,11 +7,11 @@ import re
 
 import pytest
 
+from torobo.config import load_robot_config
 from torobo.configs import DEFAULT_ROBOT
-from torobo.hal.config import load_robot_config
 from torobo.hal.errors import ConfigError
+from torobo.schema_doc import schema_markdown
 from torobo.tools.cli import main
-from torobo.tools.schema_doc import schema_markdown
 
 PLANNER = ["left_arm/joint_1", "left_arm/joint_4", "right_arm/joint_1", "right_arm/joint_4"]
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import pytest
 
+from torobo.config import load_robot_config, override
 from torobo.configs import DEFAULT_ROBOT
-from torobo.hal.config import load_robot_config, override
 from torobo.hal.errors import ConfigError
 
 
@@ -112,8 +112,8 @@ def test_override_cannot_widen_limits_past_the_model():
     beyond the model's is refused, naming the key."""
     import pytest
 
+    from torobo.config import load_robot_config, override
     from torobo.configs import DEFAULT_ROBOT
-    from torobo.hal.config import load_robot_config, override
     from torobo.hal.errors import ConfigError
 
     config = load_robot_config(DEFAULT_ROBOT)

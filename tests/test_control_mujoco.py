@@ -7,13 +7,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from torobo.build import build_loop
+from torobo.config import load_robot_config
 from torobo.configs import DEFAULT_ROBOT
-from torobo.controllers.build import build_loop
 from torobo.controllers.planners.hold import HoldPlanner
 from torobo.controllers.planners.replay import ReplayPlanner
 from torobo.controllers.recording.recorder import load_run
 from torobo.controllers.recording.ticks import PHASES
-from torobo.hal.config import load_robot_config
 from torobo.hal.factory import make_robot
 
 ELBOW = "right_arm/joint_4"

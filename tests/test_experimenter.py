@@ -11,8 +11,9 @@ import pinocchio as pin
 import pytest
 from scipy.interpolate import CubicHermiteSpline
 
+from torobo.config import load_robot_config
 from torobo.configs import DEFAULT_ROBOT, ROBOTS_DIR
-from torobo.hal import Command, LifecycleError, load_robot_config
+from torobo.hal import Command, LifecycleError
 from torobo.hal.config import SensorConfig
 from torobo.hal.errors import ExperimenterError
 from torobo.hal.mujoco import MujocoRobot

@@ -6,13 +6,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from torobo.build import build_law, build_loop
+from torobo.config import load_robot_config, override
 from torobo.configs import DEFAULT_ROBOT
-from torobo.controllers.build import build_law, build_loop
 from torobo.controllers.errors import NonFiniteTargetError
 from torobo.controllers.law import FastLaw, ReferenceLaw
 from torobo.controllers.planners.replay import ReplayPlanner
 from torobo.controllers.recording.recorder import load_run
-from torobo.hal.config import load_robot_config, override
 from torobo.hal.factory import make_robot
 
 SETTINGS = {

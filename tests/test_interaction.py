@@ -327,9 +327,9 @@ def test_demo_without_opengl_runs_without_video(tmp_path):
 def _guided_hold(tmp_path, overrides: dict) -> dict:
     """Guide the hands along two cycles of pattern B while the robot holds home under the
     interaction's target law; the loop's statistics."""
-    from torobo.controllers.build import build_loop
+    from torobo.build import build_loop
+    from torobo.config import load_robot_config, override
     from torobo.controllers.planners.hold import HoldPlanner
-    from torobo.hal.config import load_robot_config, override
     from torobo.hal.mujoco import Experimenter, HandImpedance, MujocoRobot
     from torobo.pvrnn.checkpoint import load_model
     from torobo.pvrnn.spec import TeachingSpec

@@ -10,14 +10,14 @@ import threading
 import numpy as np
 import pytest
 
+from torobo.build import build_dynamics, build_loop
+from torobo.config import load_robot_config
 from torobo.configs import DEFAULT_ROBOT
-from torobo.controllers.build import build_dynamics, build_loop
 from torobo.controllers.planners.hold import HoldPlanner
 from torobo.controllers.planners.replay import ReplayPlanner
 from torobo.controllers.recording.recorder import Signal, load_run
 from torobo.controllers.recording.ticks import PHASES
 from torobo.controllers.runtime.clock import WallClock
-from torobo.hal.config import load_robot_config
 from torobo.hal.robot import CommandMode, LifecycleState
 from torobo.hal.testing import NullRobot
 

@@ -10,8 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from torobo.config import load_robot_config
 from torobo.configs import DEFAULT_ROBOT
-from torobo.hal import RenderingUnavailableError, load_robot_config
+from torobo.hal import RenderingUnavailableError
 from torobo.hal.mujoco import MujocoRobot
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -38,7 +39,8 @@ def test_render_gives_a_frame_of_the_robot():
 
 SCRIPT = """
 from torobo.configs import DEFAULT_ROBOT
-from torobo.hal import RenderingUnavailableError, load_robot_config
+from torobo.hal import RenderingUnavailableError
+from torobo.config import load_robot_config
 from torobo.hal.mujoco import MujocoRobot
 r = MujocoRobot(load_robot_config(DEFAULT_ROBOT))
 r.connect()

@@ -5,13 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from torobo.config import load_robot_config
 from torobo.configs import DEFAULT_ROBOT
 from torobo.controllers.errors import PlannerError
 from torobo.controllers.planners.hold import HoldPlanner
 from torobo.controllers.planners.planner import Planner
 from torobo.controllers.planners.registry import PLANNERS, make_planner
 from torobo.controllers.planners.replay import ReplayPlanner
-from torobo.hal.config import load_robot_config
 
 PLANNER = ["left_arm/joint_1", "left_arm/joint_4", "right_arm/joint_1", "right_arm/joint_4"]
 

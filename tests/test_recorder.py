@@ -75,8 +75,8 @@ def test_existing_run_folder_is_refused(tmp_path):
 
 CHILD = """
 import sys
-from torobo.hal.config import load_robot_config
-from torobo.controllers.build import build_loop, build_dynamics
+from torobo.config import load_robot_config
+from torobo.build import build_loop, build_dynamics
 from torobo.controllers.planners.hold import HoldPlanner
 from torobo.hal.testing import NullRobot
 config = load_robot_config("configs/robots/torobo.yaml")
@@ -149,10 +149,10 @@ def test_ctrl_c_holds_then_stops_and_keeps_everything(tmp_path):
 def test_bundled_robot_tables_load_with_plain_np_load(tmp_path):
     """A simulated run of the bundled robot with ground truth and a 6-column hook keeps
     ticks.npy under numpy's default header limit: plain np.load opens it."""
+    from torobo.build import build_loop
+    from torobo.config import load_robot_config
     from torobo.configs import DEFAULT_ROBOT
-    from torobo.controllers.build import build_loop
     from torobo.controllers.planners.hold import HoldPlanner
-    from torobo.hal.config import load_robot_config
     from torobo.hal.factory import make_robot
 
     class Forces:

@@ -64,10 +64,10 @@ def test_loop_mode_follows_the_backend():
     a simulation paced to the wall clock refuses lockstep, saying what to change."""
     import pytest
 
+    from torobo.build import build_clock, default_mode
+    from torobo.config import load_robot_config, override
     from torobo.configs import ROBOTS_DIR
-    from torobo.controllers.build import build_clock, default_mode
     from torobo.controllers.errors import ControllerError
-    from torobo.hal.config import load_robot_config, override
 
     mujoco = load_robot_config(ROBOTS_DIR / "torobo.yaml")
     can = load_robot_config(ROBOTS_DIR / "torobo_can.yaml")

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import argparse
 
+from torobo.config import RobotConfig, load_robot_config
 from torobo.configs import DEFAULT_ROBOT
-from torobo.hal.config import RobotConfig, can_bus_loads, load_robot_config
-from torobo.tools.schema_doc import schema_markdown
+from torobo.hal.can.arrangement import bus_loads
+from torobo.schema_doc import schema_markdown
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -56,7 +57,7 @@ def _can_summary(config: RobotConfig) -> str:
     """Interface, pacing and every bus with its worst-case load (docs/can.md)."""
     can = config.backend.can
     lines = [f" ({can.interface}, {can.pacing}, device {can.device})"]
-    for i, (bus, load) in enumerate(zip(can.buses, can_bus_loads(config), strict=True)):
+    for i, (bus, load) in enumerate(zip(can.buses, bus_loads(config), strict=True)):
         lines.append(
             f"\n  bus {i} {bus.channel}: {len(bus.joints)} joints, {load.frames_per_s:.0f} "
             f"frames/s, worst-case load {100 * load.load:.1f}% at {can.bitrate}/"

@@ -8,7 +8,7 @@ import argparse
 import signal
 import threading
 
-from torobo.hal.config import load_robot_config
+from torobo.config import load_robot_config
 from torobo.hal.errors import ConfigError
 
 

@@ -11,11 +11,11 @@ from pathlib import Path
 
 import yaml
 
+from torobo.build import MODES, build_loop, default_mode
+from torobo.config import load_robot_config, override
 from torobo.configs import DEFAULT_ROBOT
-from torobo.controllers.build import MODES, build_loop, default_mode
 from torobo.controllers.planners.registry import PLANNERS, make_planner
 from torobo.controllers.runtime.statistics import LoopStats
-from torobo.hal.config import load_robot_config, override
 from torobo.hal.errors import ConfigError
 from torobo.hal.factory import make_robot
 

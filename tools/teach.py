@@ -12,11 +12,11 @@ from pathlib import Path
 
 import numpy as np
 
+from torobo.build import build_loop
+from torobo.config import load_robot_config, override
 from torobo.configs import DEFAULT_MODEL, DEFAULT_ROBOT
-from torobo.controllers.build import build_loop
 from torobo.controllers.planners.hold import HoldPlanner
 from torobo.controllers.recording.recorder import load_run
-from torobo.hal.config import load_robot_config, override
 from torobo.hal.mujoco import Experimenter, HandImpedance, MujocoRobot
 from torobo.pvrnn.checkpoint import load_model
 from torobo.pvrnn.dataset import TeachingData

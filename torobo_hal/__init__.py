@@ -1,23 +1,34 @@
-"""Hardware abstraction: one robot interface, a MuJoCo and a CAN backend, the robot YAML."""
+"""Hardware abstraction: one robot interface, a MuJoCo and a CAN backend, and the HAL's
+sections of the robot YAML (loaded with every other section by `torobo.config`)."""
 
-from torobo.hal.config import RobotConfig, load_robot_config
-from torobo.hal.errors import ConfigError, HalError, LifecycleError, RenderingUnavailableError
+from torobo.hal.config import HalConfig
+from torobo.hal.errors import (
+    CommandError,
+    ConfigError,
+    ExperimenterError,
+    HalError,
+    LifecycleError,
+    RenderingUnavailableError,
+    SimulationRequestError,
+)
 from torobo.hal.factory import make_robot, make_virtual_torobo
 from torobo.hal.robot import Command, CommandMode, Fault, JointState, LifecycleState, Robot
 
 __all__ = [
     "Command",
+    "CommandError",
     "CommandMode",
     "ConfigError",
+    "ExperimenterError",
     "Fault",
+    "HalConfig",
     "HalError",
     "JointState",
     "LifecycleError",
     "LifecycleState",
     "RenderingUnavailableError",
     "Robot",
-    "RobotConfig",
-    "load_robot_config",
+    "SimulationRequestError",
     "make_robot",
     "make_virtual_torobo",
 ]

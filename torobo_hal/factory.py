@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
-from torobo.hal.config import RobotConfig
+from torobo.hal.config import HalConfig
 from torobo.hal.errors import HalError
 from torobo.hal.robot import Robot
 
@@ -13,7 +13,7 @@ if TYPE_CHECKING:
     from torobo.hal.can import VirtualTorobo
 
 
-def make_robot(config: RobotConfig) -> Robot:
+def make_robot(config: HalConfig) -> Robot:
     """The robot of `config.backend.type`, not yet connected (call `connect()`).
 
     Raises:
@@ -34,7 +34,7 @@ def make_robot(config: RobotConfig) -> Robot:
     )
 
 
-def make_virtual_torobo(config: RobotConfig, **options: Any) -> VirtualTorobo:
+def make_virtual_torobo(config: HalConfig, **options: Any) -> VirtualTorobo:
     """The virtual Torobo on the buses of a CAN config, simulated by the MuJoCo backend in
     lockstep (the device paces the simulation itself). `options` go to `VirtualTorobo`
     (`open_bus`, `codec`)."""

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from torobo.hal.config import RobotConfig
+from torobo.hal.config import HalConfig
 from torobo.hal.robot import Command, JointState, Robot
 
 
@@ -22,7 +22,7 @@ class NullRobot(Robot):
             at home so that the estimated excess torque is zero.
     """
 
-    def __init__(self, config: RobotConfig, torque: np.ndarray | None = None) -> None:
+    def __init__(self, config: HalConfig, torque: np.ndarray | None = None) -> None:
         super().__init__(config.joint_names)
         self.period = 1.0 / config.control.rate_hz
         self.position = config.joint_array("home")

@@ -12,28 +12,28 @@ from torobo.controllers.errors import PlannerError
 from torobo.controllers.planners.hold import HoldPlanner
 from torobo.controllers.planners.planner import Planner
 from torobo.controllers.planners.replay import ReplayPlanner
-from torobo.hal.config import RobotConfig
+from torobo.hal.config import HalConfig
 
 
 class PlannerEntry(NamedTuple):
     """How to build a planner from the robot config and the command line's words after its
     name, and what to tell the user about it."""
 
-    factory: Callable[[RobotConfig, list[str]], Planner]
+    factory: Callable[[HalConfig, list[str]], Planner]
     usage: str
 
 
-def _hold(config: RobotConfig, args: list[str]) -> Planner:
+def _hold(config: HalConfig, args: list[str]) -> Planner:
     _expect(args, 0, "hold")
     return HoldPlanner()
 
 
-def _replay(config: RobotConfig, args: list[str]) -> Planner:
+def _replay(config: HalConfig, args: list[str]) -> Planner:
     _expect(args, 1, "replay FILE")
     return ReplayPlanner.from_file(args[0], config.planner_joints)
 
 
-def _pvrnn(config: RobotConfig, args: list[str]) -> Planner:
+def _pvrnn(config: HalConfig, args: list[str]) -> Planner:
     from torobo.pvrnn.planner import PvrnnPlanner  # deferred: torch only for this planner
 
     if len(args) > 2:
@@ -63,7 +63,7 @@ PLANNERS: dict[str, PlannerEntry] = {
 
 
 def make_planner(
-    config: RobotConfig,
+    config: HalConfig,
     name: str,
     args: list[str] | None = None,
     planners: dict[str, PlannerEntry] = PLANNERS,

@@ -29,11 +29,11 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from torobo.config import RobotConfig, load_robot_config
 from torobo.configs import ROBOTS_DIR
 from torobo.controllers.runtime.statistics import summarize_durations
-from torobo.hal import Command, load_robot_config
+from torobo.hal import Command
 from torobo.hal.can import CanRobot
-from torobo.hal.config import RobotConfig
 from torobo.hal.errors import ConfigError
 from torobo.hal.factory import make_virtual_torobo
 from torobo.hal.mujoco import MujocoRobot

@@ -24,12 +24,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from torobo.build import build_estimator, build_loop
+from torobo.config import RobotConfig, load_robot_config
 from torobo.configs import DEFAULT_ROBOT
-from torobo.controllers.build import build_estimator, build_loop
 from torobo.controllers.planners.hold import HoldPlanner
 from torobo.controllers.recording.recorder import load_run
 from torobo.controllers.recording.ticks import Tick
-from torobo.hal.config import RobotConfig, load_robot_config
 from torobo.hal.factory import make_robot
 from torobo.tools.bench.errors import BenchmarkError
 

@@ -16,9 +16,10 @@ import time
 import mujoco
 import numpy as np
 
+from torobo.config import load_robot_config
 from torobo.configs import DEFAULT_ROBOT
 from torobo.controllers.runtime.statistics import summarize_durations
-from torobo.hal import Command, load_robot_config
+from torobo.hal import Command
 from torobo.hal.mujoco import MujocoRobot, Wrench
 
 

@@ -9,10 +9,10 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+from torobo.build import build_loop
+from torobo.config import RobotConfig, load_robot_config, override
 from torobo.configs import DEFAULT_ROBOT
-from torobo.controllers.build import build_loop
 from torobo.controllers.runtime.statistics import RunResult
-from torobo.hal.config import RobotConfig, load_robot_config, override
 from torobo.hal.mujoco import Experimenter, HandImpedance, MujocoRobot
 from torobo.pvrnn.checkpoint import PvrnnModel, load_model
 from torobo.pvrnn.planner import PvrnnPlanner

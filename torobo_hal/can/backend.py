@@ -51,7 +51,7 @@ from torobo.hal.can.messages import (
     Sync,
 )
 from torobo.hal.can.transport import BusSpec, Transport, open_bus
-from torobo.hal.config import RobotConfig
+from torobo.hal.config import HalConfig
 from torobo.hal.errors import ConfigError
 from torobo.hal.robot import Command, CommandMode, JointState, LifecycleState, Robot, RobotStats
 
@@ -105,7 +105,7 @@ class CanRobot(Robot):
 
     def __init__(
         self,
-        config: RobotConfig,
+        config: HalConfig,
         *,
         device: LocalDevice | None = None,
         open_bus: Callable[[BusSpec], can.BusABC] = open_bus,

@@ -1,7 +1,7 @@
 """How much of a CAN FD bus the protocol needs: worst-case frame lengths and bus load.
 
 The robot YAML's arrangement (`backend.can.buses`) is refused when a bus would be busier than
-`max_bus_load` (see `torobo_hal/config.py`); docs/can.md tabulates the numbers for the Torobo.
+`max_bus_load` (`arrangement.py`); docs/can.md tabulates the numbers for the Torobo.
 
 Frame length (ISO 11898-1:2015, base format, bit-rate switch on), in bits:
 

@@ -58,7 +58,7 @@ from torobo.hal.can.messages import (
     Sync,
 )
 from torobo.hal.can.transport import BusSpec, Transport, open_bus
-from torobo.hal.config import RobotConfig
+from torobo.hal.config import HalConfig
 from torobo.hal.pacing import Pacer
 from torobo.hal.robot import Command, CommandMode, LifecycleState, Robot
 
@@ -112,7 +112,7 @@ class VirtualTorobo:
 
     def __init__(
         self,
-        config: RobotConfig,
+        config: HalConfig,
         simulation: Callable[[], Robot],
         *,
         open_bus: Callable[[BusSpec], can.BusABC] = open_bus,

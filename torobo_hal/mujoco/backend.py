@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from torobo.hal.config import RobotConfig
+from torobo.hal.config import HalConfig
 from torobo.hal.errors import ConfigError, LifecycleError, SimulationRequestError
 from torobo.hal.mujoco.actuators import JointActuators
 from torobo.hal.mujoco.perturbation import (
@@ -78,7 +78,7 @@ class MujocoRobot(Robot):
             actuators and DoFs are mapped by name, whatever their order in the MJCF).
     """
 
-    def __init__(self, config: RobotConfig) -> None:
+    def __init__(self, config: HalConfig) -> None:
         super().__init__(config.joint_names)
         self.config = config
         self.period = 1.0 / config.control.rate_hz

@@ -49,7 +49,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from torobo.hal.config import RobotConfig
+from torobo.hal.config import HalConfig
 from torobo.hal.errors import ConfigError, ExperimenterError
 from torobo.hal.mujoco.backend import MujocoRobot
 from torobo.hal.mujoco.perturbation import Perturbation, Wrench
@@ -495,7 +495,7 @@ class HandKinematics:
             when None.
     """
 
-    def __init__(self, config: RobotConfig, model: mujoco.MjModel | None = None) -> None:
+    def __init__(self, config: HalConfig, model: mujoco.MjModel | None = None) -> None:
         if model is None:
             try:
                 model = mujoco.MjModel.from_xml_path(str(config.model_path))

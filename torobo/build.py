@@ -1,4 +1,6 @@
-"""From a robot config to the objects of the loop: the wiring, in one place."""
+"""From a robot config to the objects of the loop: the wiring, in one place. It reads the
+robot YAML's sections (`torobo.config`) and builds each layer's objects from them; the
+layers themselves know no YAML."""
 
 from __future__ import annotations
 
@@ -6,6 +8,7 @@ import datetime
 from collections.abc import Sequence
 from pathlib import Path
 
+from torobo.config import RobotConfig
 from torobo.controllers.errors import ControllerError
 from torobo.controllers.law import LawParams
 from torobo.controllers.planners.planner import Planner
@@ -14,14 +17,8 @@ from torobo.controllers.recording.recorder import Recorder
 from torobo.controllers.recording.ticks import TickHook
 from torobo.controllers.runtime.clock import Clock, DeviceClock, Lockstep, WallClock
 from torobo.controllers.runtime.loop import ControlLoop
-from torobo.estimators import (
-    ExcessTorqueEstimator,
-    MomentumObserver,
-    RigidBodyDynamics,
-    RneaResidual,
-)
-from torobo.hal.config import RobotConfig
-from torobo.hal.robot import CommandMode, Robot
+from torobo.estimators import ExcessTorqueEstimator, RigidBodyDynamics
+from torobo.hal.robot import Robot
 
 MODES = ("lockstep", "realtime")
 
@@ -35,11 +32,7 @@ def build_estimator(
     config: RobotConfig, dynamics: RigidBodyDynamics | None = None
 ) -> ExcessTorqueEstimator:
     """The excess-torque estimator of `config.estimator` over all joints."""
-    dynamics = dynamics or build_dynamics(config)
-    est, dt = config.estimator, 1.0 / config.control.rate_hz
-    if est.method == "rnea":
-        return RneaResidual(dynamics, dt, est.acceleration_cutoff_hz)
-    return MomentumObserver(dynamics, dt, est.observer_gain, est.observer_cutoff_hz or None)
+    return config.estimator.build(dynamics or build_dynamics(config), 1.0 / config.control.rate_hz)
 
 
 def build_law(config: RobotConfig) -> LawParams:
@@ -83,7 +76,6 @@ def build_clock(config: RobotConfig, mode: str) -> Clock:
     if mode not in MODES:
         raise ControllerError(f"unknown loop mode `{mode}`; use one of {', '.join(MODES)}")
     period = 1.0 / config.control.rate_hz
-    sim_paces = config.backend.type == "mujoco" and config.backend.mujoco.pacing == "realtime"
     if mode == "lockstep":
         if not config.backend.lockstep:
             raise ControllerError(
@@ -93,7 +85,7 @@ def build_clock(config: RobotConfig, mode: str) -> Clock:
                 "clock) runs in realtime mode"
             )
         return Lockstep()
-    return DeviceClock(period) if sim_paces else WallClock(period)
+    return DeviceClock(period) if config.backend.paces_itself else WallClock(period)
 
 
 def build_loop(
@@ -133,7 +125,7 @@ def build_loop(
                 "robot": config.name,
                 "config_path": str(config.path) if config.path else None,
                 "config": config.model_dump(mode="json"),
-                "seed": config.backend.mujoco.seed if config.backend.type == "mujoco" else None,
+                "seed": config.backend.seed,
                 "mode": mode,
                 "control_period_s": 1.0 / config.control.rate_hz,
                 "planner_every_ticks": config.planner_period_ticks,
@@ -150,8 +142,8 @@ def build_loop(
         build_estimator(config, dynamics),
         build_law(config),
         planner_every=config.planner_period_ticks,
-        mode=CommandMode.TORQUE if ctl.command == "torque" else CommandMode.POSITION,
-        gravity=dynamics.gravity if ctl.gravity_feedforward and ctl.command == "torque" else None,
+        mode=ctl.mode,
+        gravity=dynamics.gravity if ctl.feedforward else None,
         clock=clock,
         recorder=recorder,
         hooks=hooks,

@@ -1,0 +1,84 @@
+"""The estimator section of the robot YAML: which excess-torque estimator runs and its
+settings, and the deadband and time filter the control law applies to its output. A new
+estimator is a module of this package and one `method` here."""
+
+from __future__ import annotations
+
+from collections.abc import Collection
+from typing import Annotated, Literal
+
+from pydantic import Field
+
+from torobo.estimators.dynamics import RigidBodyDynamics
+from torobo.estimators.estimator import ExcessTorqueEstimator
+from torobo.estimators.momentum_observer import MomentumObserver
+from torobo.estimators.rnea_residual import RneaResidual
+from torobo.schema import (
+    NonNegativeFloat,
+    PerJointFinite,
+    PositiveFloat,
+    Section,
+    check_non_negative,
+    check_per_joint,
+)
+
+
+class EstimatorConfig(Section):
+    """Excess-torque estimation (paper Eq. ExcessTorque): an estimator, then the deadband and
+    time filter. Defaults are tuned on the bundled robot with its sensor noise
+    (`torobo bench estimator`)."""
+
+    method: Literal["rnea", "momentum"] = Field(
+        "rnea", description="`rnea`: inverse-dynamics residual; `momentum`: momentum observer"
+    )
+    acceleration_cutoff_hz: PositiveFloat = Field(
+        14.0,
+        allow_inf_nan=False,
+        description="rnea: cutoff of the two-pole Butterworth low-pass on position, velocity "
+        "and torque, whose derivative of velocity is the acceleration; delay "
+        "sqrt(2)/(2 pi f) [Hz]",
+    )
+    observer_gain: PositiveFloat = Field(
+        300.0,
+        allow_inf_nan=False,
+        description="momentum: observer gain K_O, its bandwidth; K_O times the control period "
+        "must be below 1 [1/s]",
+    )
+    observer_cutoff_hz: NonNegativeFloat = Field(
+        16.0,
+        allow_inf_nan=False,
+        description="momentum: cutoff of the two-pole Butterworth low-pass after the "
+        "observer; 0 disables it [Hz]",
+    )
+    threshold: PerJointFinite = Field(
+        0.5, description="deadband tau_th, >= 0: one value, or a mapping joint name: value [N m]"
+    )
+    alpha: Annotated[float, Field(ge=0, lt=1)] = Field(
+        0.0,
+        description="decay per control tick of the time filter "
+        "e~_t = clip(alpha e~_{t-1} + e_t, -e_max, e_max) [1]",
+    )
+    e_max: PositiveFloat = Field(
+        30.0, allow_inf_nan=False, description="saturation of the filtered excess torque [N m]"
+    )
+
+    def check(self, joints: Collection[str], period: float) -> None:
+        """Against the robot: a deadband for exactly the `joints`, none negative, and an
+        observer gain stable at the control `period` [s].
+
+        Raises:
+            ValueError: naming the key and the problem.
+        """
+        check_per_joint("estimator.threshold", self.threshold, joints)
+        check_non_negative("estimator.threshold", self.threshold)
+        if self.observer_gain * period >= 1.0:
+            raise ValueError(
+                f"estimator.observer_gain: {self.observer_gain} 1/s times the control period "
+                f"{period} s must be below 1 for a stable observer; lower the gain"
+            )
+
+    def build(self, dynamics: RigidBodyDynamics, dt: float) -> ExcessTorqueEstimator:
+        """The estimator of `method` on the robot's model, sampled every `dt` [s]."""
+        if self.method == "rnea":
+            return RneaResidual(dynamics, dt, self.acceleration_cutoff_hz)
+        return MomentumObserver(dynamics, dt, self.observer_gain, self.observer_cutoff_hz or None)
