@@ -1,10 +1,12 @@
-"""Bundled data: robot descriptions (`configs/robots/<name>.yaml` and the MJCF they name) and
-the trained PV-RNN models of the paper's experiments (`configs/models/paper/model<k>/`)."""
+"""Bundled data: robot descriptions (`configs/robots/<name>.yaml` and the MJCF they name), the
+settings of the interaction applied over them (`configs/robots/interaction.yaml`), and the
+trained PV-RNN models of the paper's experiments (`configs/models/paper/model<k>/`)."""
 
 from pathlib import Path
 
 ROBOTS_DIR = Path(__file__).parent / "robots"
 DEFAULT_ROBOT = ROBOTS_DIR / "torobo.yaml"
+INTERACTION = ROBOTS_DIR / "interaction.yaml"
 MODELS_DIR = Path(__file__).parent / "models"
 PAPER_MODELS = {f"model{k}": MODELS_DIR / "paper" / f"model{k}" for k in (1, 2, 3)}
 DEFAULT_MODEL = PAPER_MODELS["model1"]

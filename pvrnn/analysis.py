@@ -242,6 +242,39 @@ def analyze(
     }
 
 
+def analyze_sequences(
+    sequences: list[np.ndarray],
+    spec: TeachingSpec,
+    settings: ClassifierSettings,
+    labels: np.ndarray | None = None,
+) -> dict:
+    """Every sequence analysed, the transition counts summed over all of them into one table;
+    with labels, the classifier's accuracy against them."""
+    per_seq = [analyze(x, spec, settings) for x in sequences]
+    counts = sum(np.array(r["transitions"]["counts"]["matrix"]) for r in per_seq)
+    out = {
+        "spec_patterns": list(spec.pattern_names),
+        "settings": per_seq[0]["settings"],
+        "steps": int(sum(r["steps"] for r in per_seq)),
+        "cycles": int(sum(r["cycles"] for r in per_seq)),
+        "unclassified_steps": int(sum(r["unclassified_steps"] for r in per_seq)),
+        "unclassified_fraction": sum(r["unclassified_steps"] for r in per_seq)
+        / max(1, sum(r["steps"] for r in per_seq)),
+        "transitions": transition_table(counts, spec),
+        "sequences": [{k: v for k, v in r.items() if k != "settings"} for r in per_seq],
+    }
+    if labels is not None:
+        acc = [
+            label_accuracy(
+                [Segment(s, n, p, 0.0) for s, n, p in r["segments"]], lab[lab >= 0], spec
+            )
+            for r, lab in zip(per_seq, labels, strict=True)
+        ]
+        n_cycles = [int((lab >= 0).sum()) for lab in labels]
+        out["label_accuracy"] = float(np.average(acc, weights=n_cycles))
+    return out
+
+
 def _state_of_pattern(spec: TeachingSpec) -> dict[str, str]:
     out: dict[str, str] = {}
     for state, pattern in spec.pfsm.states.items():

@@ -1,9 +1,11 @@
 """Prior generation: the network runs free from t = 1 with z sampled from its prior, no
-observation (the paper's evaluation, 40,000 steps)."""
+observation (the paper's evaluation, 40,000 steps); and the file it is saved in."""
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -12,6 +14,8 @@ from torobo.pvrnn import noise
 from torobo.pvrnn.checkpoint import PvrnnModel
 from torobo.pvrnn.errors import PvrnnError
 from torobo.pvrnn.model import forward
+
+GENERATED_FORMAT = "torobo-pvrnn-generated"
 
 
 @dataclass
@@ -51,3 +55,24 @@ def generate(
             ):
                 out.latents[f"{name}_layer{i + 1}"] = x[i].numpy()
     return out
+
+
+def save_generated(
+    path: str | Path, gen: Generated, model: PvrnnModel, model_path: Path, seed: int
+) -> None:
+    """Write a generation as a compressed .npz: the angles (B, T, J) rad, the joints and
+    their ranges, the model's path and teaching spec (JSON), the seed and any latents."""
+    arrays = {
+        "format": np.array(GENERATED_FORMAT),
+        "angles": gen.angles,
+        "joint_names": np.array(model.cfg.joint_names),
+        "joint_ranges": np.array(model.cfg.joint_ranges),
+        "model": np.array(str(model_path)),
+        "seed": np.array(seed),
+        **(gen.latents or {}),
+    }
+    if model.spec is not None:
+        arrays["spec"] = np.array(json.dumps(model.spec))
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "wb") as f:
+        np.savez_compressed(f, **arrays)

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -67,12 +68,13 @@ class TeachingSpec:
         return _parse(data)
 
     @staticmethod
-    def load(path: str | Path) -> TeachingSpec:
-        """From a JSON file (YAML specs are read by the command line and passed as dicts)."""
+    def load(path: str | Path, decode: Callable[[str], object] = json.loads) -> TeachingSpec:
+        """From a file: JSON, or any text format `decode` reads into a mapping (the command
+        line passes a YAML reader for .yaml files)."""
         path = Path(path)
         try:
-            data = json.loads(path.read_text())
-        except (OSError, json.JSONDecodeError) as exc:
+            data = decode(path.read_text())
+        except Exception as exc:  # OSError, or the decoder's own error type
             raise DataError(f"{path}: cannot read the teaching spec: {exc}") from exc
         try:
             return _parse(data)

@@ -16,9 +16,9 @@ from torobo.pvrnn import dataset
 from torobo.pvrnn.spec import paper_spec
 from torobo.tools.cli import main
 from torobo.tools.interaction.errors import InteractionError
-from torobo.tools.interaction.experiments import _holm, summarize
 from torobo.tools.interaction.schedule import Schedule, TransitionChooser, label, transitions
 from torobo.tools.interaction.session import SessionSettings, run_session
+from torobo.tools.interaction.statistics import _holm, summarize
 
 SHORT = Schedule(first=60, every=100, duration=80, steps=250)  # attempts at steps 60 and 160
 
@@ -328,16 +328,17 @@ def _guided_hold(tmp_path, overrides: dict) -> dict:
     """Guide the hands along two cycles of pattern B while the robot holds home under the
     interaction's target law; the loop's statistics."""
     from torobo.build import build_loop
-    from torobo.config import load_robot_config, override
+    from torobo.config import load_robot_config, load_settings, override
+    from torobo.configs import INTERACTION
     from torobo.controllers.planners.hold import HoldPlanner
     from torobo.hal.mujoco import Experimenter, HandImpedance, MujocoRobot
     from torobo.pvrnn.checkpoint import load_model
     from torobo.pvrnn.spec import TeachingSpec
-    from torobo.tools.interaction.session import INTERACTION
 
     spec = TeachingSpec.from_dict(load_model(DEFAULT_MODEL).spec)
     config = override(
-        load_robot_config(SessionSettings(model="").robot), {**INTERACTION, **overrides}
+        load_robot_config(SessionSettings(model="").robot),
+        {**load_settings(INTERACTION), **overrides},
     )
     robot = MujocoRobot(config)
     robot.connect()

@@ -1,1 +1,2 @@
-"""The `torobo` command line: one module per subcommand, each with `register(subparsers)`."""
+"""What the user runs: the `torobo` command line (`cli/`), the paper's interaction experiments
+as a library (`interaction/`) and the benchmarks (`bench/`)."""

@@ -1,2 +1,41 @@
-"""The paper's kinaesthetic interaction in simulation: the experimenter's schedule and
-conduct, sessions, the experiments, their statistics and figures."""
+"""The paper's kinaesthetic interaction in simulation, as a library (no command line here):
+the experimenter's schedule and conduct, sessions, kinaesthetic teaching, the experiments,
+their metrics, statistics and figures, and a session's video."""
+
+from torobo.tools.interaction.errors import InteractionError
+from torobo.tools.interaction.experiments import Condition, grid, model_names, run_experiment
+from torobo.tools.interaction.induction import Attempt, ExperimenterSignals, Inducer
+from torobo.tools.interaction.metrics import AttemptMeasures, measure
+from torobo.tools.interaction.schedule import Schedule, TransitionChooser, transitions
+from torobo.tools.interaction.session import (
+    SessionResult,
+    SessionSettings,
+    load_session_model,
+    run_session,
+)
+from torobo.tools.interaction.statistics import summarize, summary_text
+from torobo.tools.interaction.teaching import Taught, teach
+
+__all__ = [
+    "Attempt",
+    "AttemptMeasures",
+    "Condition",
+    "ExperimenterSignals",
+    "Inducer",
+    "InteractionError",
+    "Schedule",
+    "SessionResult",
+    "SessionSettings",
+    "Taught",
+    "TransitionChooser",
+    "grid",
+    "load_session_model",
+    "measure",
+    "model_names",
+    "run_experiment",
+    "run_session",
+    "summarize",
+    "summary_text",
+    "teach",
+    "transitions",
+]

@@ -12,7 +12,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from torobo.controllers.recording.recorder import load_run
-from torobo.tools.interaction.experiments import label_of, measures, session_key
+from torobo.tools.interaction.session import session_key
+from torobo.tools.interaction.statistics import label_of, measures
 
 
 def comparison(experiment: int, rows: list[dict], path: Path) -> None:

@@ -10,8 +10,8 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from torobo.build import build_loop
-from torobo.config import RobotConfig, load_robot_config, override
-from torobo.configs import DEFAULT_ROBOT
+from torobo.config import RobotConfig, load_robot_config, load_settings, override
+from torobo.configs import DEFAULT_ROBOT, INTERACTION
 from torobo.controllers.runtime.statistics import RunResult
 from torobo.hal.mujoco import Experimenter, HandImpedance, MujocoRobot
 from torobo.pvrnn.checkpoint import PvrnnModel, load_model
@@ -21,29 +21,6 @@ from torobo.pvrnn.spec import TeachingSpec
 from torobo.tools.interaction.errors import InteractionError
 from torobo.tools.interaction.induction import Attempt, Inducer
 from torobo.tools.interaction.schedule import Schedule
-
-INTERACTION = {
-    # The target law and estimator settings of the interaction (paper Eq. target joint
-    # angle): follow the PV-RNN's intention fully (k_r = 1) and yield to the filtered excess
-    # torque. The time filter e~_t = alpha e~_{t-1} + e_t at 1 kHz with alpha = 0.5 smooths
-    # over ~2 ms with a gain of 1 / (1 - alpha) = 2, so the shoulders yield 0.015 and the
-    # elbows 0.03 rad per N m in steady state. The elbows get twice the shoulders' k_p: a
-    # force at the hand reaches them through a shorter lever, so a person's hand stiffness
-    # loads them less, and the loop keeps the same margin. Much higher gains (e.g.
-    # alpha = 0.9 with k_p = 0.004 on all four joints) make the arm and the person's
-    # hand-spring oscillate at ~3.5 Hz, the classic instability of an admittance coupled to a
-    # stiff partner (measured; see docs/interaction.md and the tests).
-    "controller.k_r": 1.0,
-    "controller.k_p": {
-        "left_arm/joint_1": 0.0075,
-        "left_arm/joint_4": 0.015,
-        "right_arm/joint_1": 0.0075,
-        "right_arm/joint_4": 0.015,
-    },
-    "estimator.alpha": 0.5,
-    "estimator.e_max": 60.0,
-    "estimator.threshold": 0.5,
-}
 
 
 @dataclass
@@ -61,7 +38,8 @@ class SessionSettings:
         stiffness, damping, force_limit: the experimenter's hands [N/m, N s/m, N].
         release_force: the experimenter lets go when the mean hand force of a guided cycle is
             below this [N].
-        robot: robot YAML; overrides: dotted settings applied on top (`INTERACTION` first).
+        robot: robot YAML; overrides: dotted settings applied on top (the interaction's
+            settings, configs/robots/interaction.yaml, first).
     """
 
     model: str
@@ -81,7 +59,8 @@ class SessionSettings:
 
     def robot_config(self) -> RobotConfig:
         config = load_robot_config(self.robot)
-        return override(config, {**INTERACTION, "backend.mujoco.seed": self.seed, **self.overrides})
+        interaction = load_settings(INTERACTION)
+        return override(config, {**interaction, "backend.mujoco.seed": self.seed, **self.overrides})
 
     def as_dict(self) -> dict:
         out = asdict(self)
@@ -193,3 +172,8 @@ def load_session_model(path: str, config: RobotConfig) -> tuple[PvrnnModel, Teac
             f"planner runs every {period:g} s (control.planner_rate_hz); use a matching model"
         )
     return model, spec
+
+
+def session_key(model_name: str, w: float, condition: str) -> str:
+    """The folder name of a session in an experiment's `sessions/`."""
+    return f"{model_name}_w{w:g}_{condition}"

@@ -12,9 +12,9 @@ import numpy as np
 
 from torobo.pvrnn import analysis, dataset
 from torobo.pvrnn.errors import AnalysisError, DataError
+from torobo.pvrnn.generation import GENERATED_FORMAT
 from torobo.pvrnn.spec import TeachingSpec
-from torobo.tools.generate import GENERATED_FORMAT
-from torobo.tools.pvrnn_io import load_spec
+from torobo.tools.cli.inputs import load_spec
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -60,7 +60,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     sequences, spec, labels = load_movement(Path(args.file), args.spec)
     settings = analysis.ClassifierSettings(args.tolerance, *args.stretch, *args.amplitude)
-    result = analyze_sequences(sequences, spec, settings, labels)
+    result = analysis.analyze_sequences(sequences, spec, settings, labels)
     if not args.segments:
         for r in result["sequences"]:
             r.pop("segments")
@@ -103,34 +103,6 @@ def load_movement(
     ):
         labels = None  # labels index another spec's patterns
     return sequences, spec, labels
-
-
-def analyze_sequences(sequences, spec: TeachingSpec, settings, labels=None) -> dict:
-    """Every sequence analysed, the transition counts summed over all of them into one table;
-    with labels, the classifier's accuracy against them."""
-    per_seq = [analysis.analyze(x, spec, settings) for x in sequences]
-    counts = sum(np.array(r["transitions"]["counts"]["matrix"]) for r in per_seq)
-    out = {
-        "spec_patterns": list(spec.pattern_names),
-        "settings": per_seq[0]["settings"],
-        "steps": int(sum(r["steps"] for r in per_seq)),
-        "cycles": int(sum(r["cycles"] for r in per_seq)),
-        "unclassified_steps": int(sum(r["unclassified_steps"] for r in per_seq)),
-        "unclassified_fraction": sum(r["unclassified_steps"] for r in per_seq)
-        / max(1, sum(r["steps"] for r in per_seq)),
-        "transitions": analysis.transition_table(counts, spec),
-        "sequences": [{k: v for k, v in r.items() if k != "settings"} for r in per_seq],
-    }
-    if labels is not None:
-        acc = [
-            analysis.label_accuracy(
-                [analysis.Segment(s, n, p, 0.0) for s, n, p in r["segments"]], lab[lab >= 0], spec
-            )
-            for r, lab in zip(per_seq, labels, strict=True)
-        ]
-        n_cycles = [int((lab >= 0).sum()) for lab in labels]
-        out["label_accuracy"] = float(np.average(acc, weights=n_cycles))
-    return out
 
 
 def table(result: dict) -> str:

@@ -3,18 +3,13 @@
 from __future__ import annotations
 
 import argparse
-import json
 import time
-from pathlib import Path
 
-import numpy as np
 import torch
 
 from torobo.configs import DEFAULT_MODEL
 from torobo.pvrnn.checkpoint import load_model, resolve
-from torobo.pvrnn.generation import generate
-
-GENERATED_FORMAT = "torobo-pvrnn-generated"
+from torobo.pvrnn.generation import generate, save_generated
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -46,19 +41,6 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     gen = generate(model, steps=args.steps, seed=args.seed, batch=args.runs, latents=args.latents)
     seconds = time.perf_counter() - t0
-    arrays = {
-        "format": np.array(GENERATED_FORMAT),
-        "angles": gen.angles,
-        "joint_names": np.array(model.cfg.joint_names),
-        "joint_ranges": np.array(model.cfg.joint_ranges),
-        "model": np.array(str(path)),
-        "seed": np.array(args.seed),
-        **(gen.latents or {}),
-    }
-    if model.spec is not None:
-        arrays["spec"] = np.array(json.dumps(model.spec))
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    with open(args.out, "wb") as f:
-        np.savez_compressed(f, **arrays)
+    save_generated(args.out, gen, model, path, args.seed)
     print(f"generated {args.runs} x {args.steps} steps in {seconds:.1f} s -> {args.out}")
     return 0

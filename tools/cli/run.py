@@ -9,8 +9,6 @@ import math
 import sys
 from pathlib import Path
 
-import yaml
-
 from torobo.build import MODES, build_loop, default_mode
 from torobo.config import load_robot_config, override
 from torobo.configs import DEFAULT_ROBOT
@@ -18,6 +16,7 @@ from torobo.controllers.planners.registry import PLANNERS, make_planner
 from torobo.controllers.runtime.statistics import LoopStats
 from torobo.hal.errors import ConfigError
 from torobo.hal.factory import make_robot
+from torobo.tools.cli.inputs import parse_settings
 
 EXIT = {"completed": 0, "fault": 1, "interrupted": 130}
 
@@ -92,22 +91,6 @@ def run(args: argparse.Namespace) -> int:
         print(file=sys.stderr)
     print(result.summary())
     return EXIT[result.status]
-
-
-def parse_settings(texts: list[str]) -> dict[str, object]:
-    """`--set KEY=VALUE` options as a dict for `torobo.hal.config.override` (values as YAML)."""
-    return dict(_setting(t) for t in texts)
-
-
-def _setting(text: str) -> tuple[str, object]:
-    key, sep, value = text.partition("=")
-    if not sep or not key:
-        raise ConfigError(f"--set {text}: write KEY=VALUE, e.g. controller.k_p=0.004")
-    try:
-        return key.strip(), yaml.safe_load(value)
-    except yaml.YAMLError as exc:
-        problem = getattr(exc, "problem", None) or exc
-        raise ConfigError(f"--set {text}: the value is not valid YAML ({problem})") from None
 
 
 def _default_folder(robot: str, planner: str) -> Path:

@@ -11,7 +11,7 @@ import numpy as np
 from torobo.pvrnn import dataset
 from torobo.pvrnn.errors import PvrnnError
 from torobo.pvrnn.spec import PAPER_SPEC_PATH
-from torobo.tools.pvrnn_io import load_spec
+from torobo.tools.cli.inputs import load_spec
 
 
 def register(sub: argparse._SubParsersAction) -> None:

@@ -16,9 +16,10 @@ from pathlib import Path
 
 from torobo.configs import DEFAULT_MODEL
 from torobo.hal.errors import RenderingUnavailableError
-from torobo.tools.experiment import add_session_arguments, session_settings
+from torobo.tools.cli.experiment import add_session_arguments, session_settings
 from torobo.tools.interaction.errors import InteractionError
-from torobo.tools.interaction.experiments import Condition, run_experiment, stamped, summary_text
+from torobo.tools.interaction.experiments import Condition, run_experiment, stamped
+from torobo.tools.interaction.statistics import summary_text
 from torobo.tools.interaction.video import VideoRecorder
 
 DEMO = {"steps": 420, "first": 60, "every": 120}

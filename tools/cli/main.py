@@ -13,21 +13,20 @@ from torobo.hal.gl import prefer_headless_gl
 prefer_headless_gl()  # before any subcommand imports MuJoCo
 
 SUBCOMMANDS = [
-    "torobo.tools.check",
-    "torobo.tools.run",
-    "torobo.tools.bench_cmd",
-    "torobo.tools.dataset",
-    "torobo.tools.train",
-    "torobo.tools.generate",
-    "torobo.tools.analyze",
-    "torobo.tools.regress",
-    "torobo.tools.device",
-    "torobo.tools.export",
-    "torobo.tools.experiment",
-    "torobo.tools.demo",
-    "torobo.tools.teach",
+    "torobo.tools.cli.check",
+    "torobo.tools.cli.run",
+    "torobo.tools.cli.bench",
+    "torobo.tools.cli.dataset",
+    "torobo.tools.cli.train",
+    "torobo.tools.cli.generate",
+    "torobo.tools.cli.analyze",
+    "torobo.tools.cli.regress",
+    "torobo.tools.cli.device",
+    "torobo.tools.cli.export",
+    "torobo.tools.cli.experiment",
+    "torobo.tools.cli.demo",
+    "torobo.tools.cli.teach",
 ]
-
 
 
 def build_parser() -> argparse.ArgumentParser:

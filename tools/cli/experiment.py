@@ -13,16 +13,11 @@ import argparse
 from pathlib import Path
 
 from torobo.configs import DEFAULT_ROBOT, PAPER_MODELS
-from torobo.tools.interaction.experiments import (
-    grid,
-    model_names,
-    run_experiment,
-    stamped,
-    summary_text,
-)
+from torobo.tools.cli.inputs import parse_settings
+from torobo.tools.interaction.experiments import grid, model_names, run_experiment, stamped
 from torobo.tools.interaction.schedule import Schedule
 from torobo.tools.interaction.session import SessionSettings
-from torobo.tools.run import parse_settings
+from torobo.tools.interaction.statistics import summary_text
 
 
 def register(sub: argparse._SubParsersAction) -> None:

@@ -1,0 +1,321 @@
+"""A training run on disk, and training into it.
+
+A run directory holds `model.safetensors` + `model.json` (the latest state and its card),
+`checkpoints/epoch_<N>.safetensors` (with their cards), and `log.csv` (loss, prediction error
+and KL per layer of every epoch). `TrainingRun.start` begins a run, `TrainingRun.resume`
+continues one where its model left off (same data, settings from its card); `export` copies a
+run's model without its training state, with a thinned log (how the bundled models of
+`configs/models/` were made).
+"""
+
+from __future__ import annotations
+
+import csv
+import datetime as dt
+import json
+import math
+import subprocess
+import time
+import tomllib
+from collections.abc import Callable
+from dataclasses import replace
+from importlib import metadata
+from pathlib import Path
+
+import numba
+import torch
+
+from torobo.pvrnn.checkpoint import (
+    FORMAT_NAME,
+    FORMAT_VERSION,
+    MODEL_FILE,
+    load_checkpoint,
+    resolve,
+    save_checkpoint,
+)
+from torobo.pvrnn.config import PvrnnConfig
+from torobo.pvrnn.dataset import TeachingData
+from torobo.pvrnn.errors import CheckpointError, TrainingError
+from torobo.pvrnn.training import EpochLog, Trainer, TrainSettings
+
+LOG_FILE = "log.csv"
+EXPORT_LOG_ROWS = 2000  # rows of the training log an export keeps (evenly spaced epochs)
+
+
+class TrainingRun:
+    """A run directory and the trainer that continues it.
+
+    Args:
+        out: the run directory.
+        trainer: the trainer, at the run's epoch.
+        data_path: the teaching data file (recorded in the card).
+        wall_before: training wall time of the run before this session [s].
+    """
+
+    def __init__(
+        self, out: Path, trainer: Trainer, data_path: str | Path, wall_before: float
+    ) -> None:
+        self.out = out
+        self.trainer = trainer
+        self.wall_before = wall_before
+        data = trainer.data
+        self.source = {
+            "path": str(data_path),
+            "sequences": data.n_sequences,
+            "steps": int(data.lengths.sum()),
+        }
+
+    @property
+    def model_path(self) -> Path:
+        return self.out / MODEL_FILE
+
+    @classmethod
+    def start(
+        cls,
+        out: str | Path,
+        data: TeachingData,
+        data_path: str | Path,
+        cfg: PvrnnConfig,
+        settings: TrainSettings,
+    ) -> TrainingRun:
+        """A new run in `out` of `cfg` on `data` (read from `data_path`).
+
+        Raises:
+            CheckpointError: `out` holds a model already.
+        """
+        out = Path(out)
+        if (out / MODEL_FILE).exists():
+            raise CheckpointError(
+                f"{out} already holds a model; pass --resume to continue it or choose another --out"
+            )
+        return cls(out, Trainer(cfg, data, settings), data_path, 0.0)
+
+    @classmethod
+    def resume(
+        cls, out: str | Path, data: TeachingData, data_path: str | Path, engine: str
+    ) -> TrainingRun:
+        """The run in `out`, continued on `data` (read from `data_path`, the data it was
+        trained on) with the settings of its card (`engine` where the card names none); log
+        rows after its model's epoch are dropped.
+
+        Raises:
+            CheckpointError: no model to resume, or other data than it was trained on.
+        """
+        out = Path(out)
+        model_path = out / MODEL_FILE
+        card = (
+            json.loads(model_path.with_suffix(".json").read_text())
+            if model_path.is_file()
+            else None
+        )
+        if card is None:
+            raise CheckpointError(f"{out}: no {MODEL_FILE} to resume; train without --resume first")
+        ckpt = load_checkpoint(model_path)
+        if ckpt.fingerprint != data.fingerprint():
+            raise CheckpointError(
+                f"{out} was trained on other data (sha256 {ckpt.fingerprint[:16]}, given "
+                f"{data.fingerprint()[:16]}); "
+                "resume with the same data file"
+            )
+        t = card["training"]
+        settings = TrainSettings(
+            lr=t["lr"], seed=t["seed"], dtype=t["dtype"], engine=t.get("engine", engine)
+        )
+        trainer = Trainer(ckpt.cfg, data, settings, resume=ckpt)
+        _truncate_log(out / LOG_FILE, trainer.epoch)
+        return cls(out, trainer, data_path, float(card.get("wall_seconds", 0.0)))
+
+    def train(
+        self,
+        epochs: int,
+        *,
+        checkpoint_every: int,
+        minutes: float | None = None,
+        progress: Callable[[EpochLog, float], None] | None = None,
+        progress_every: int = 10,
+    ) -> bool:
+        """Train until epoch `epochs` (or `minutes` of wall time), logging every epoch,
+        checkpointing every `checkpoint_every`, calling `progress(log, elapsed_s)` every
+        `progress_every` epochs; the model is saved at the end, also when interrupted, unless
+        the loss diverged. Returns True when the time limit ended the training.
+
+        Raises:
+            TrainingError: the loss became non-finite (the last saved model is kept).
+        """
+        trainer, out = self.trainer, self.out
+        self.out.mkdir(parents=True, exist_ok=True)
+        t_start = time.perf_counter()
+        last = None
+        diverged = timed_out = False
+        try:
+            with (out / LOG_FILE).open("a", newline="") as fh:
+                writer = csv.writer(fh)
+                if fh.tell() == 0:
+                    writer.writerow(log_header(len(trainer.cfg.layers)))
+                while trainer.epoch < epochs:
+                    last = trainer.run_epoch()
+                    writer.writerow(log_row(last))
+                    if not math.isfinite(last.loss):
+                        diverged = True
+                        raise TrainingError(
+                            f"the loss became {last.loss} at epoch {last.epoch}; "
+                            f"{self.model_path} keeps the last saved state; retrain with a "
+                            "smaller --lr or resume from a checkpoint in checkpoints/"
+                        )
+                    if last.epoch % progress_every == 0 or last.epoch == epochs:
+                        fh.flush()
+                        if progress is not None:
+                            progress(last, time.perf_counter() - t_start)
+                    if last.epoch % checkpoint_every == 0:
+                        fh.flush()
+                        card = self._card(last, t_start)
+                        name = f"epoch_{last.epoch:06d}.safetensors"
+                        save_checkpoint(out / "checkpoints" / name, trainer.checkpoint(), card)
+                        save_checkpoint(self.model_path, trainer.checkpoint(), card)
+                    if minutes is not None and time.perf_counter() - t_start >= 60.0 * minutes:
+                        timed_out = True
+                        break
+        finally:
+            if not diverged:  # never overwrite the last good model with a diverged one
+                save_checkpoint(self.model_path, trainer.checkpoint(), self._card(last, t_start))
+        return timed_out
+
+    def _card(self, last: EpochLog | None, t_start: float) -> dict:
+        wall = self.wall_before + time.perf_counter() - t_start
+        return model_card(self.trainer, self.source, wall, last)
+
+
+def model_card(trainer: Trainer, source: dict, wall_seconds: float, last: EpochLog | None) -> dict:
+    """The readable description of a checkpoint (written as model.json beside it)."""
+    cfg, s = trainer.cfg, trainer.settings
+    return {
+        "format": FORMAT_NAME,
+        "format_version": FORMAT_VERSION,
+        "model": "PV-RNN (Sawada, Ohata, Tani), layer 1 = bottom",
+        "architecture": cfg.to_dict(),
+        "training": {
+            "epochs": trainer.epoch,
+            "lr": s.lr,
+            "seed": s.seed,
+            "dtype": s.dtype,
+            "engine": s.engine,
+            "optimizer": {"name": "Adam", "beta1": 0.9, "beta2": 0.999, "eps": 1e-8},
+            "loss": "Eq. LossFunction, mean per valid sequence-step; full-batch BPTT over "
+            "whole sequences",
+            "noise": "numpy default_rng([seed, epoch]).standard_normal((N, T, sum z))",
+        },
+        "data": {
+            **source,
+            "sha256": trainer.data.fingerprint(),
+            "joint_names": list(cfg.joint_names),
+        },
+        "last_epoch": None
+        if last is None
+        else {
+            "loss": last.loss,
+            "pred_error": last.pred_error,
+            **{f"kl_layer{i + 1}": k for i, k in enumerate(last.kl)},
+        },
+        "wall_seconds": wall_seconds,
+        "threads": numba.get_num_threads() if s.engine == "fast" else torch.get_num_threads(),
+        "code_version": code_version(),
+        "written": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
+    }
+
+
+def log_header(n_layers: int) -> list[str]:
+    return [
+        "epoch",
+        "loss",
+        "pred_error",
+        *[f"kl_layer{i + 1}" for i in range(n_layers)],
+        "seconds",
+    ]
+
+
+def log_row(log: EpochLog) -> list[str]:
+    return [
+        str(log.epoch),
+        f"{log.loss:.8g}",
+        f"{log.pred_error:.8g}",
+        *[f"{k:.8g}" for k in log.kl],
+        f"{log.seconds:.4f}",
+    ]
+
+
+def read_log(path: Path) -> dict[str, list[float]]:
+    """The columns of a training log by name."""
+    with path.open(newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    return {k: [float(r[k]) for r in rows] for k in (rows[0].keys() if rows else [])}
+
+
+def export(run: str | Path, out: str | Path) -> tuple[Path, int]:
+    """Copy the model of `run` (a run directory or checkpoint) into `out` without its
+    training state (adaptive variables and optimizer moments, which only resuming needs),
+    with its card (the data path reduced to its name) and the run's log up to the model's
+    epoch, thinned. Returns the model's path and epoch."""
+    src = resolve(run)
+    ckpt = load_checkpoint(src)
+    out = Path(out)
+    card_path = src.with_suffix(".json")
+    card = json.loads(card_path.read_text()) if card_path.is_file() else {}
+    if "path" in card.get("data", {}):  # where the data lay on the training machine: its name
+        card["data"]["path"] = Path(card["data"]["path"]).name
+    card["exported_from"] = {
+        "checkpoint": src.name,
+        "epoch": ckpt.epoch,
+        "training_state": "dropped (weights only)",
+    }
+    slim = replace(ckpt, A_mu=[], A_sigma=[], adam=None)
+    path = save_checkpoint(out / MODEL_FILE, slim, card)
+    run_dir = src.parent.parent if src.parent.name == "checkpoints" else src.parent
+    if (run_dir / LOG_FILE).is_file():
+        _thin_log(run_dir / LOG_FILE, out / LOG_FILE, ckpt.epoch)
+    return path, ckpt.epoch
+
+
+def code_version() -> str:
+    """`torobo-hri <version>`, plus the git commit (and `-dirty`) when run from a checkout."""
+    root = Path(__file__).resolve().parent.parent
+    try:
+        version = metadata.version("torobo-hri")
+    except metadata.PackageNotFoundError:  # run from a checkout: read pyproject.toml
+        try:
+            version = tomllib.loads((root / "pyproject.toml").read_text())["project"]["version"]
+        except (OSError, KeyError, tomllib.TOMLDecodeError):
+            version = "unknown"
+
+    def git(*args: str) -> str:
+        return subprocess.run(
+            ["git", "-C", str(root), *args], capture_output=True, text=True, timeout=5, check=True
+        ).stdout.strip()
+
+    try:
+        sha = git("rev-parse", "--short=12", "HEAD")
+        dirty = git("status", "--porcelain", "--untracked-files=no")
+    except (OSError, subprocess.SubprocessError):
+        return f"torobo-hri {version}"
+    return f"torobo-hri {version} (git {sha}{'-dirty' if dirty else ''})"
+
+
+def _truncate_log(path: Path, epoch: int) -> None:
+    """Drop log rows after `epoch` (written after the checkpoint a run resumes from)."""
+    if not path.is_file():
+        return
+    with path.open(newline="") as fh:
+        rows = list(csv.reader(fh))
+    keep = [rows[0]] + [r for r in rows[1:] if int(r[0]) <= epoch] if rows else []
+    with path.open("w", newline="") as fh:
+        csv.writer(fh).writerows(keep)
+
+
+def _thin_log(src: Path, dst: Path, last_epoch: int) -> None:
+    """The log up to `last_epoch`, every k-th epoch so that at most EXPORT_LOG_ROWS remain."""
+    with src.open(newline="") as fh:
+        rows = list(csv.reader(fh))
+    header, body = rows[0], [r for r in rows[1:] if int(r[0]) <= last_epoch]
+    step = max(1, -(-len(body) // EXPORT_LOG_ROWS))
+    kept = body[::step] + ([body[-1]] if body and (len(body) - 1) % step else [])
+    with dst.open("w", newline="") as fh:
+        csv.writer(fh).writerows([header, *kept])

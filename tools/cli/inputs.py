@@ -1,0 +1,36 @@
+"""What the command line's options name, read into objects: `--set KEY=VALUE` settings, and
+teaching specs in YAML or JSON."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import yaml
+
+from torobo.hal.errors import ConfigError
+from torobo.pvrnn.spec import TeachingSpec, paper_spec
+
+
+def load_spec(path: str | Path | None) -> TeachingSpec:
+    """A teaching spec from a .yaml/.yml or .json file; None: the bundled paper spec."""
+    if path is None:
+        return paper_spec()
+    in_yaml = Path(path).suffix.lower() in (".yaml", ".yml")
+    return TeachingSpec.load(path, yaml.safe_load if in_yaml else json.loads)
+
+
+def parse_settings(texts: list[str]) -> dict[str, object]:
+    """`--set KEY=VALUE` options as a dict for `torobo.hal.config.override` (values as YAML)."""
+    return dict(_setting(t) for t in texts)
+
+
+def _setting(text: str) -> tuple[str, object]:
+    key, sep, value = text.partition("=")
+    if not sep or not key:
+        raise ConfigError(f"--set {text}: write KEY=VALUE, e.g. controller.k_p=0.004")
+    try:
+        return key.strip(), yaml.safe_load(value)
+    except yaml.YAMLError as exc:
+        problem = getattr(exc, "problem", None) or exc
+        raise ConfigError(f"--set {text}: the value is not valid YAML ({problem})") from None

@@ -1,0 +1,160 @@
+"""The statistics of an experiment's attempts: per-condition means and standard deviations,
+per-model means, and the tests the paper's findings are checked with; the measures' names and
+labels; the summary as a plain table."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import stats
+
+BASE_MEASURES = ("excess_torque", "prediction_error")
+EXTRA_MEASURES = ("excess_torque_true", "hand_force")
+LABELS = {
+    "excess_torque": "excess torque [N m]",
+    "excess_torque_true": "applied torque (truth) [N m]",
+    "hand_force": "hand force [N]",
+    "prediction_error": "prediction error",
+}
+
+
+def measures(rows: list[dict]) -> list[str]:
+    """The measures of a table: excess torque, prediction error and the KL of each layer."""
+    kl = sorted((k for k in rows[0] if k.startswith("kl_layer")), key=lambda k: int(k[8:]))
+    return [*BASE_MEASURES, *kl] if rows else list(BASE_MEASURES)
+
+
+def label_of(measure: str) -> str:
+    if measure.startswith("kl_layer"):
+        return f"KL layer {measure[8:]}" + (" (bottom)" if measure == "kl_layer1" else "")
+    return LABELS[measure]
+
+
+def summarize(experiment: int, rows: list[dict]) -> dict:
+    """Per-condition mean and standard deviation of every measure over the attempts made, the
+    success counts, each model's means, and the tests: Experiment 1, Kruskal-Wallis across w,
+    pairwise two-sided Mann-Whitney U with Holm's correction, Spearman's rank correlation with
+    w, and Friedman's test on the models' means (models as blocks); Experiment 2, two-sided
+    Mann-Whitney U trained vs untrained and Fisher's exact test on the successes.
+
+    The pooled tests treat the attempts as independent samples, though attempts of one
+    session follow one another and share a model; the per-model means and Friedman's test
+    show whether an effect holds model by model."""
+    made = [r for r in rows if r["transition"]]
+    factor = "w" if experiment == 1 else "condition"
+    levels = sorted({r[factor] for r in made}, key=lambda v: (isinstance(v, str), v))
+    names = [*measures(made), *EXTRA_MEASURES] if made else []
+    groups = {lv: [r for r in made if r[factor] == lv] for lv in levels}
+    models = sorted({r["model"] for r in made})
+    per_model = {
+        model: {
+            str(lv): {m: float(np.mean([r[m] for r in g if r["model"] == model])) for m in names}
+            for lv, g in groups.items()
+            if any(r["model"] == model for r in g)
+        }
+        for model in models
+    }
+    table = {}
+    for lv, g in groups.items():
+        table[str(lv)] = {
+            "attempts": len(g),
+            "succeeded": int(sum(bool(r["success"]) for r in g)),
+            **{m: _mean_sd([r[m] for r in g]) for m in names},
+        }
+    tests: dict[str, dict] = {}
+    for m in names:
+        samples = [np.array([r[m] for r in groups[lv]]) for lv in levels]
+        if any(len(s) < 2 for s in samples) or len(samples) < 2:
+            continue
+        if experiment == 1:
+            h = stats.kruskal(*samples)
+            rho = stats.spearmanr([r["w"] for r in made], [r[m] for r in made])
+            pairs = [(a, b) for i, a in enumerate(levels) for b in levels[i + 1 :]]
+            raw = [stats.mannwhitneyu(*(samples[levels.index(x)] for x in p)).pvalue for p in pairs]
+            tests[m] = {
+                "kruskal_wallis": {"H": float(h.statistic), "p": float(h.pvalue)},
+                "spearman_vs_w": {"rho": float(rho.statistic), "p": float(rho.pvalue)},
+                "mann_whitney_holm": {
+                    f"w={a:g} vs w={b:g}": p for (a, b), p in zip(pairs, _holm(raw), strict=True)
+                },
+            }
+            blocks = [[per_model[md].get(str(lv), {}).get(m) for lv in levels] for md in models]
+            if len(levels) >= 3 and len(models) >= 2 and all(None not in b for b in blocks):
+                f = stats.friedmanchisquare(*np.array(blocks).T)
+                tests[m]["friedman_over_model_means"] = {
+                    "chi2": float(f.statistic),
+                    "p": float(f.pvalue),
+                }
+        else:
+            u = stats.mannwhitneyu(
+                samples[levels.index("trained")], samples[levels.index("untrained")]
+            )
+            tests[m] = {"mann_whitney_u": {"U": float(u.statistic), "p": float(u.pvalue)}}
+    if experiment == 2 and {"trained", "untrained"} <= set(levels):
+        t, u = table["trained"], table["untrained"]
+        odds = stats.fisher_exact(
+            [
+                [t["succeeded"], t["attempts"] - t["succeeded"]],
+                [u["succeeded"], u["attempts"] - u["succeeded"]],
+            ]
+        )
+        tests["success"] = {
+            "fisher_exact": {"odds_ratio": float(odds.statistic), "p": float(odds.pvalue)}
+        }
+    return {
+        "experiment": experiment,
+        "factor": factor,
+        "sessions": len({(r["model"], r["w"], r["condition"]) for r in rows}),
+        "attempts": len(rows),
+        "skipped": [
+            {
+                "model": r["model"],
+                "w": r["w"],
+                "condition": r["condition"],
+                "start": r["start"],
+                "note": r["note"],
+            }
+            for r in rows
+            if not r["transition"]
+        ],
+        "conditions": table,
+        "per_model_means": per_model,
+        "tests": tests,
+    }
+
+
+def _mean_sd(values: list[float]) -> dict[str, float]:
+    x = np.asarray(values, dtype=float)
+    return {"mean": float(x.mean()), "sd": float(x.std(ddof=1)) if x.size > 1 else float("nan")}
+
+
+def _holm(p: list[float]) -> list[float]:
+    """Holm-Bonferroni adjusted p-values, in the input order."""
+    order = np.argsort(p)
+    adjusted = np.empty(len(p))
+    running = 0.0
+    for rank, i in enumerate(order):
+        running = max(running, min(1.0, (len(p) - rank) * p[i]))
+        adjusted[i] = running
+    return [float(x) for x in adjusted]
+
+
+def summary_text(summary: dict) -> str:
+    """The summary as a plain table for the terminal."""
+    factor = summary["factor"]
+    rows = list(summary["conditions"].values())
+    shown = [m for m in (rows[0] if rows else {}) if m in BASE_MEASURES or m.startswith("kl_")]
+    lines = [
+        f"{factor:>10} {'succeeded':>10} " + " ".join(f"{label_of(m)[:22]:>24}" for m in shown)
+    ]
+    for level, row in summary["conditions"].items():
+        cells = " ".join(f"{row[m]['mean']:>12.4g} +- {row[m]['sd']:<8.3g}" for m in shown)
+        lines.append(f"{level:>10} {row['succeeded']:>4}/{row['attempts']:<5} {cells}")
+    for m, t in summary["tests"].items():
+        parts = []
+        for name, v in t.items():
+            if name == "mann_whitney_holm":
+                parts += [f"{k}: p={p:.3g}" for k, p in v.items()]
+            else:
+                parts.append(f"{name} " + ", ".join(f"{k}={x:.3g}" for k, x in v.items()))
+        lines.append(f"  {m}: " + "; ".join(parts))
+    return "\n".join(lines)
