@@ -1,4 +1,11 @@
-"""Shared fixtures: the bundled robot config and helpers to write broken copies of it."""
+"""Shared fixtures: the bundled robot config and helpers to write broken copies of it.
+
+The tests mirror the packages: tests/test_<module>.py tests one module, named with its
+subpackage where module names repeat (test_can_backend.py, test_mujoco_backend.py), and
+test_<module>_<aspect>.py where one module's tests fill several files (test_loop_can.py: the
+loop over the CAN bus); test_layers.py checks the layering, test_docs.py the docs' examples.
+Shared helpers (not tests) are imported as `tests.<module>`.
+"""
 
 from __future__ import annotations
 

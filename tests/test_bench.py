@@ -1,10 +1,11 @@
 """`torobo bench loop | estimator | mujoco_tick | experimenter` on tiny settings: each runs,
 writes the JSON it prints, and reports durations that are positive and ordered.
-(`bench pvrnn` and `bench can` are exercised in test_pvrnn_cli.py and test_can_bench.py.)"""
+(`bench pvrnn` and `bench can` are exercised in test_cli_pvrnn.py and test_bench_can.py.)"""
 
 from __future__ import annotations
 
 import json
+import os
 
 import pytest
 
@@ -31,7 +32,7 @@ def test_bench_writes_its_json(args, tmp_path, capsys):
     result = json.loads(out.read_text())
     assert json.loads(capsys.readouterr().out) == result
     assert result["benchmark"] == args[0]
-    assert result["machine"]["cpus"] >= 1
+    assert result["machine"]["cpus"] == os.cpu_count()
     if args[0] == "loop":
         for case in result["overhead"].values():
             _check_summary(case)

@@ -301,26 +301,3 @@ def test_wrong_shapes_are_rejected():
         ModelConfigError, match=r"layer1.W_dd has shape \(3, 3\), expected \(5, 5\)"
     ):
         check_params(bad, cfg)
-
-
-def test_pvrnn_imports_no_robot_code():
-    """Every pvrnn module imports only the standard library, numpy, torch, safetensors, numba
-    (the compiled fast path), pvrnn itself and the error root (arrows point down)."""
-    import ast
-    import sys
-    from pathlib import Path
-
-    import torobo.pvrnn
-
-    allowed = set(sys.stdlib_module_names) | {"numpy", "torch", "safetensors", "numba"}
-    for path in Path(torobo.pvrnn.__file__).parent.rglob("*.py"):
-        for node in ast.walk(ast.parse(path.read_text())):
-            if isinstance(node, ast.Import):
-                names = [a.name for a in node.names]
-            elif isinstance(node, ast.ImportFrom) and node.level == 0:
-                names = [node.module]
-            else:
-                continue
-            for name in names:
-                ours = name in ("torobo.pvrnn", "torobo.errors") or name.startswith("torobo.pvrnn.")
-                assert ours or name.split(".")[0] in allowed, f"{path.name} imports {name}"

@@ -102,11 +102,19 @@ def _start_child(folder: Path) -> subprocess.Popen:
     ticks = folder / "ticks.npy"
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline:  # wait until a few blocks are on disk
-        if ticks.is_file() and len(np.load(ticks)) >= 2000:
+        if _rows_on_disk(ticks) >= 2000:
             return proc
         time.sleep(0.05)
     proc.kill()
     pytest.fail("the child loop recorded nothing within 60 s")
+
+
+def _rows_on_disk(ticks: Path) -> int:
+    """Rows of the child's ticks.npy so far; 0 while the file or its header is being made."""
+    try:
+        return len(np.load(ticks))
+    except (OSError, EOFError, ValueError):
+        return 0
 
 
 def _check_consistent(ticks: np.ndarray) -> None:

@@ -119,12 +119,10 @@ def run_experiment(
         progress(f"  {_brief(done)}; {time.perf_counter() - t0:.0f} s so far")
     summary = summarize(experiment, rows)
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
-    from torobo.tools.interaction import figures  # matplotlib only when figures are drawn
+    from torobo.tools.interaction.figures import comparison, time_development  # matplotlib
 
-    figures.comparison(experiment, rows, out / f"experiment{experiment}.png")
-    figures.time_development(
-        out / "sessions", rows, out / "time_development.png", base.schedule.duration
-    )
+    comparison(experiment, rows, out / f"experiment{experiment}.png")
+    time_development(out / "sessions", rows, out / "time_development.png", base.schedule.duration)
     return summary
 
 

@@ -1,5 +1,5 @@
-"""`torobo run`: runs the loop on the simulated robot with a chosen planner, records the run,
-prints a summary; bad planner arguments are one-line errors."""
+"""`torobo run`: runs the loop on the simulated robot with a chosen planner (the PV-RNN too),
+records the run, prints a summary; bad planner arguments are one-line errors."""
 
 from __future__ import annotations
 
@@ -90,3 +90,15 @@ def test_run_refuses_bad_values_with_one_line(tmp_path, capsys):
         assert main([*args, "--out", str(tmp_path / "r")]) == 2
         assert message in capsys.readouterr().err
     assert not (tmp_path / "r").exists()
+
+
+def test_run_command_drives_the_robot_with_the_pvrnn(tmp_path):
+    """`torobo run --planner pvrnn` runs the bundled model through the loop and records its
+    diagnostics per planner step."""
+    out = tmp_path / "run"
+    assert (
+        main(["run", "--duration", "1.0", "--out", str(out), "--quiet", "--planner", "pvrnn"]) == 0
+    )
+    run = load_run(out)
+    assert run.planner.shape[0] == 10
+    assert np.all(np.isfinite(run.signal("prediction_error", "planner")))

@@ -1,4 +1,5 @@
-"""The compiled fast path of the control law equals the reference objects (ExcessFilter,
+"""The control law: its parameters, the reference composition of the excess filter and the
+estimate, and the compiled fast path equal to the reference objects (ExcessFilter,
 GainFusion, SafetyLimiter, Pid), tick by tick and over whole runs."""
 
 from __future__ import annotations
@@ -6,13 +7,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from tests.analytic import Pendulum
 from torobo.build import build_law, build_loop
 from torobo.config import load_robot_config, override
 from torobo.configs import DEFAULT_ROBOT
 from torobo.controllers.errors import NonFiniteTargetError
-from torobo.controllers.law import FastLaw, ReferenceLaw
+from torobo.controllers.law import ExcessFilter, FastLaw, LawParams, ReferenceLaw
 from torobo.controllers.planners.replay import ReplayPlanner
 from torobo.controllers.recording.recorder import load_run
+from torobo.estimators import RigidBodyDynamics, RneaResidual
 from torobo.hal.factory import make_robot
 
 SETTINGS = {
@@ -109,3 +112,56 @@ def test_fast_and_reference_loops_record_the_same_run(tmp_path, config):
     for name in runs[True].dtype.names:
         if name not in skip:
             np.testing.assert_allclose(runs[True][name], runs[False][name], rtol=0, atol=1e-12)
+
+
+def _pendulum_law(names: tuple[str, ...], threshold) -> LawParams:
+    """A control law for the pendulum with the deadband `threshold` [N m]."""
+    one = [1.0]
+    return LawParams(
+        joint_names=names,
+        dt=1e-3,
+        threshold=threshold,
+        alpha=0.5,
+        e_max=3.0,
+        planner_indices=[0],
+        k_r=one,
+        k_p=[0.0],
+        home=[0.0],
+        lower=[-3.0],
+        upper=[3.0],
+        margin=0.05,
+        max_speed=[2.0],
+        max_tracking_error=0.3,
+        kp=[10.0],
+        ki=[0.0],
+        kd=one,
+        i_limit=[0.0],
+        torque_limit=[10.0],
+        derivative_cutoff_hz=100.0,
+    )
+
+
+def test_law_runs_the_filter_on_the_estimate():
+    """The control law's excess-torque stages agree with running the estimator and the filter
+    by hand."""
+    p = Pendulum()
+    make = lambda: RneaResidual(RigidBodyDynamics(p.path, p.names), 1e-3, 20.0)  # noqa: E731
+    law = ReferenceLaw(_pendulum_law(tuple(p.names), [0.2]))
+    law.reset(np.zeros(1))
+    pipeline_estimator, estimator, f = make(), make(), ExcessFilter(0.2, 0.5, 3.0)
+    rng = np.random.default_rng(1)
+    for _ in range(50):
+        q, dq, tau = rng.normal(size=(3, 1))
+        out = law.step(pipeline_estimator.update(q, dq, tau), q, dq, q, None).excess
+        raw = estimator.update(q, dq, tau)
+        e, filtered = f.update(raw)
+        np.testing.assert_array_equal(out.raw, raw)
+        np.testing.assert_array_equal(out.thresholded, e)
+        np.testing.assert_array_equal(out.filtered, filtered)
+
+
+def test_law_refuses_wrong_threshold_count():
+    """A deadband with another number of joints than the law's is refused."""
+    p = Pendulum()
+    with pytest.raises(ValueError, match="2 thresholds for 1 joints"):
+        _pendulum_law(tuple(p.names), np.array([0.1, 0.2]))

@@ -1,28 +1,15 @@
-"""Hold and replay planners, and the planner registry `torobo run` chooses from."""
+"""The replay planner: rows in order, then the last one or over again; trajectories from .npy
+and .csv files, and files it refuses."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from torobo.config import load_robot_config
-from torobo.configs import DEFAULT_ROBOT
 from torobo.controllers.errors import PlannerError
-from torobo.controllers.planners.hold import HoldPlanner
-from torobo.controllers.planners.planner import Planner
-from torobo.controllers.planners.registry import PLANNERS, make_planner
 from torobo.controllers.planners.replay import ReplayPlanner
 
 PLANNER = ["left_arm/joint_1", "left_arm/joint_4", "right_arm/joint_1", "right_arm/joint_4"]
-
-
-def test_hold_returns_reset_posture():
-    """Hold returns the angles it was reset with, whatever it observes later."""
-    p = HoldPlanner()
-    p.reset(np.array([0.1, 0.2]))
-    np.testing.assert_array_equal(p.step(np.array([5.0, 5.0])), [0.1, 0.2])
-    assert p.diagnostics() == {}
-    assert isinstance(p, Planner)
 
 
 def test_replay_plays_rows_then_holds_last():
@@ -90,16 +77,3 @@ def test_replay_bad_files_are_refused(tmp_path, content, message):
         path = tmp_path / "none.npy"
     with pytest.raises(PlannerError, match=message):
         ReplayPlanner.from_file(path, PLANNER)
-
-
-def test_registry_builds_planners_and_refuses_bad_usage(tmp_path):
-    """The registry builds hold and replay, and refuses unknown names and wrong arguments."""
-    config = load_robot_config(DEFAULT_ROBOT)
-    assert set(PLANNERS) >= {"hold", "replay"}
-    assert isinstance(make_planner(config, "hold"), HoldPlanner)
-    np.save(tmp_path / "t.npy", np.zeros((3, 4)))
-    assert isinstance(make_planner(config, "replay", [str(tmp_path / "t.npy")]), ReplayPlanner)
-    with pytest.raises(PlannerError, match="unknown planner `dance`; choose one of: hold"):
-        make_planner(config, "dance")
-    with pytest.raises(PlannerError, match=r"planner usage: replay FILE \(got 0 argument"):
-        make_planner(config, "replay")

@@ -16,6 +16,8 @@ def test_bench_can_writes_json(tmp_path, capsys):
     assert set(result["cases"]) == {"mujoco", "can_lockstep", "can_realtime"}
     assert result["cases"]["can_lockstep"]["round_trip"]["n"] == 50
     assert result["cases"]["can_lockstep"]["max_rate_hz"] > 0
-    assert result["cases"]["can_realtime"]["lost_statuses"] >= 0
+    # at most one status per joint and tick can be lost (the run did not fault)
+    statuses = result["ticks_per_case"] * result["joints"]
+    assert 0 <= result["cases"]["can_realtime"]["lost_statuses"] <= statuses
     assert result["can_lockstep_tick_vs_mujoco"] > 1
     assert json.loads(capsys.readouterr().out) == result

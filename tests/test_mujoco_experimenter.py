@@ -594,14 +594,3 @@ def test_values_follow_the_signal_layout(robot):
     assert values["experimenter.grip"] == 1.0
     labels = {name: labels for name, _, labels in SIGNALS}
     assert labels["experimenter.force"][3] == "right_arm/hand.x"
-
-
-def test_docs_usage_example_runs(monkeypatch, capsys):
-    """The Python example of docs/experimenter.md runs from the repository root as written:
-    the guidance ends released (follow) and the PD-held robot made the force saturate."""
-    root = DEFAULT_ROBOT.parents[2]
-    text = (root / "docs" / "experimenter.md").read_text()
-    code = re.search(r"```python\n(.*?)```", text, re.DOTALL).group(1)
-    monkeypatch.chdir(root)
-    exec(compile(code, "docs/experimenter.md", "exec"), {})
-    assert capsys.readouterr().out == "FOLLOW [40. 40.]\n"

@@ -1,0 +1,224 @@
+"""The layering rules of README.md and docs/architecture.md, checked on the source: one import
+root, arrows that point down only (between the packages, and inside the HAL, the controllers
+and the tools), no import circle, and no top-level import of ours but `torobo`.
+
+Every import counts, also one deferred into a function or made for type checking only."""
+
+from __future__ import annotations
+
+import ast
+import re
+import sys
+import tomllib
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PYPROJECT = tomllib.loads((ROOT / "pyproject.toml").read_text())
+FOLDERS = PYPROJECT["tool"]["setuptools"]["package-dir"]  # package: folder
+OLD_NAMES = ("torobo_hal", "estimators", "controllers", "pvrnn", "tools", "configs")
+TEST_HELPERS = tuple(
+    p.stem for p in (ROOT / "tests").glob("*.py") if not p.stem.startswith("test_")
+)
+
+# What each layer may import of ours (the root package's modules are layers of their own:
+# errors and schema at the bottom, config, build and schema_doc composing the layers above).
+BASE = {"torobo.errors", "torobo.schema"}
+LIBRARY = {*BASE, "torobo.configs", "torobo.hal", "torobo.estimators", "torobo.controllers"}
+ALLOWED = {
+    "torobo": set(),
+    "torobo.errors": set(),
+    "torobo.schema": set(),
+    "torobo.configs": set(),
+    "torobo.hal": BASE,
+    "torobo.estimators": BASE,
+    "torobo.pvrnn": {"torobo.errors"},
+    "torobo.controllers": {
+        *BASE,
+        "torobo.configs",
+        "torobo.hal",
+        "torobo.estimators",
+        "torobo.pvrnn",
+    },
+    "torobo.config": LIBRARY,
+    "torobo.build": {*LIBRARY, "torobo.config"},
+    "torobo.schema_doc": {"torobo.config"},
+    "torobo.tools": {
+        *LIBRARY,
+        "torobo.pvrnn",
+        "torobo.config",
+        "torobo.build",
+        "torobo.schema_doc",
+    },
+}
+# Inside a package: each part may import the parts listed before it, not those after.
+ORDER = {
+    "torobo.controllers": ["errors", "law", "planners", "recording", "runtime"],
+    "torobo.tools": ["bench", "interaction", "cli"],
+}
+HAL_BACKENDS = ("torobo.hal.can", "torobo.hal.mujoco")
+
+
+def _modules() -> dict[str, Path]:
+    """Every module of the installed tree by its import name."""
+    out = {}
+    for package, folder in FOLDERS.items():
+        base = ROOT / folder
+        for path in base.rglob("*.py"):
+            parts = path.relative_to(base).with_suffix("").parts
+            if package == "torobo" and len(parts) > 1:
+                continue  # torobo/ holds modules only; its subpackages live in other folders
+            name = ".".join((package, *parts)).removesuffix(".__init__")
+            out[name] = path
+    return out
+
+
+MODULES = _modules()
+
+
+def _imports(path: Path) -> list[str]:
+    """The modules `path` imports, by absolute name (`from a import b` names a.b when b is
+    a module)."""
+    names = []
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            names += [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.level == 0:
+            names.append(node.module)
+            names += [f"{node.module}.{a.name}" for a in node.names]
+    return [n for n in names if n in MODULES or n.split(".")[0] != "torobo"]
+
+
+def _ours(path: Path) -> set[str]:
+    return {n for n in _imports(path) if n in MODULES}
+
+
+def _layer(module: str) -> str:
+    return max((k for k in ALLOWED if module == k or module.startswith(k + ".")), key=len)
+
+
+def _within(module: str, package: str) -> bool:
+    return module == package or module.startswith(package + ".")
+
+
+def test_one_import_root():
+    """pyproject installs every package folder, each under `torobo` and nothing else."""
+    listed = set(PYPROJECT["tool"]["setuptools"]["packages"])
+    packages = {m for m, p in MODULES.items() if p.name == "__init__.py"}
+    assert listed == packages
+    assert all(_within(p, "torobo") for p in listed)
+    assert PYPROJECT["project"]["scripts"]["torobo"].startswith("torobo.")
+
+
+@pytest.mark.parametrize("module", sorted(MODULES))
+def test_arrows_point_down(module):
+    """Each module imports only its own package and the layers below it."""
+    layer = _layer(module)
+    allowed = ALLOWED[layer]
+    for name in _ours(MODULES[module]):
+        if not _within(name, layer):
+            assert any(_within(name, a) for a in allowed), f"{module} imports {name}"
+
+
+def test_pvrnn_imports_no_robot_code():
+    """Every pvrnn module imports only the standard library, numpy, torch, safetensors, numba
+    (the compiled fast path), pvrnn itself and the error root (arrows point down)."""
+    allowed = set(sys.stdlib_module_names) | {"numpy", "torch", "safetensors", "numba"}
+    for module, path in MODULES.items():
+        if _within(module, "torobo.pvrnn"):
+            for name in _imports(path):
+                ours = _within(name, "torobo.pvrnn") or name == "torobo.errors"
+                assert ours or name.split(".")[0] in allowed, f"{module} imports {name}"
+
+
+def test_only_the_planner_registry_knows_the_pvrnn():
+    """The controllers reach the PV-RNN through the planner registry alone: the planner is a
+    plug-in, matched by its protocol."""
+    for module, path in MODULES.items():
+        if _within(module, "torobo.controllers"):
+            pvrnn = {n for n in _ours(path) if _within(n, "torobo.pvrnn")}
+            assert not pvrnn or module == "torobo.controllers.planners.registry", module
+
+
+@pytest.mark.parametrize("package", sorted(ORDER))
+def test_parts_of_a_package_point_down(package):
+    """Inside controllers/ (errors, law, planners, recording, runtime) and tools/ (bench,
+    interaction, cli) a part imports only the parts before it."""
+    parts = ORDER[package]
+    for module, path in MODULES.items():
+        part = module.removeprefix(package + ".").split(".")[0]
+        if not _within(module, package) or part not in parts:
+            continue
+        for name in _ours(path):
+            other = name.removeprefix(package + ".").split(".")[0]
+            if _within(name, package) and other in parts:
+                assert parts.index(other) <= parts.index(part), f"{module} imports {name}"
+
+
+def test_hal_backends_do_not_know_each_other():
+    """The MuJoCo and CAN backends import neither each other nor the factory; the HAL's
+    interface, config and helpers import no backend: only the factory knows them all."""
+    for module, path in MODULES.items():
+        if not _within(module, "torobo.hal"):
+            continue
+        mine = next((b for b in HAL_BACKENDS if _within(module, b)), None)
+        for name in _ours(path):
+            assert name != "torobo.hal.factory" or mine is None or module == name, module
+            backend = next((b for b in HAL_BACKENDS if _within(name, b)), None)
+            if backend is not None and backend != mine:
+                assert module == "torobo.hal.factory", f"{module} imports {name}"
+
+
+def test_interaction_is_a_library():
+    """The interaction experiments use no argparse: the command line parses, they run."""
+    for module, path in MODULES.items():
+        if _within(module, "torobo.tools.interaction"):
+            assert "argparse" not in _imports(path), module
+
+
+def test_no_import_circle():
+    """No module reaches itself through the modules it imports."""
+    graph = {m: _ours(p) - {m} for m, p in MODULES.items()}
+    done: set[str] = set()
+
+    def visit(module: str, path: list[str]) -> None:
+        if module in path:
+            raise AssertionError("import circle: " + " -> ".join([*path, module]))
+        if module in done:
+            return
+        for name in graph[module]:
+            visit(name, [*path, module])
+        done.add(module)
+
+    for module in graph:
+        visit(module, [])
+
+
+def _sources() -> list[tuple[str, str]]:
+    """Every Python source of the project, with the docs' Python examples."""
+    files = [p for p in ROOT.rglob("*.py") if not ({".venv", "build"} & set(p.parts))]
+    out = [(str(p.relative_to(ROOT)), p.read_text()) for p in files]
+    for doc in [*(ROOT / "docs").glob("*.md"), ROOT / "README.md"]:
+        for k, code in enumerate(re.findall(r"```python\n(.*?)```", doc.read_text(), re.DOTALL)):
+            out.append((f"{doc.name} example {k + 1}", code))
+    return out
+
+
+def test_no_bare_top_level_import_of_ours():
+    """Nothing imports the old top-level names (`import tools`, `from pvrnn ...`) or a test
+    helper without its package (`tests.`), and nothing runs `python -m` on an old name."""
+    bare = (*OLD_NAMES, *TEST_HELPERS)
+    for where, text in _sources():
+        for node in ast.walk(ast.parse(text)):
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.level == 0:
+                names = [node.module]
+            else:
+                continue
+            for name in names:
+                assert name.split(".")[0] not in bare, f"{where} imports {name}"
+        for name in OLD_NAMES:
+            assert f'"-m", "{name}"' not in text, where
+            assert f"-m {name} " not in text, where
