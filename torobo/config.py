@@ -21,7 +21,6 @@ from pydantic import Field, ValidationError, model_validator
 
 from torobo.controllers.law.config import ControllerConfig, SafetyConfig
 from torobo.estimators.config import EstimatorConfig
-from torobo.hal.can.arrangement import check_arrangement
 from torobo.hal.config import HalConfig
 from torobo.hal.errors import ConfigError
 from torobo.hal.model_check import check_against_model
@@ -41,6 +40,8 @@ class RobotConfig(HalConfig):
         self.controller.check(self.planner_joints)
         self.safety.check(self.joints)
         if self.backend.type == "can":
+            from torobo.hal.can.arrangement import check_arrangement  # cantools for CAN only
+
             check_arrangement(self)
         return self
 
