@@ -10,3 +10,12 @@ INTERACTION = ROBOTS_DIR / "interaction.yaml"
 MODELS_DIR = Path(__file__).parent / "models"
 PAPER_MODELS = {f"model{k}": MODELS_DIR / "paper" / f"model{k}" for k in (1, 2, 3)}
 DEFAULT_MODEL = PAPER_MODELS["model1"]
+
+__all__ = [
+    "DEFAULT_MODEL",
+    "DEFAULT_ROBOT",
+    "INTERACTION",
+    "MODELS_DIR",
+    "PAPER_MODELS",
+    "ROBOTS_DIR",
+]

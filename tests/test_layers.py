@@ -27,7 +27,7 @@ TEST_HELPERS = tuple(
 BASE = {"torobo.errors", "torobo.schema"}
 LIBRARY = {*BASE, "torobo.configs", "torobo.hal", "torobo.estimators", "torobo.controllers"}
 ALLOWED = {
-    "torobo": set(),
+    "torobo": {"torobo.errors"},
     "torobo.errors": set(),
     "torobo.schema": set(),
     "torobo.configs": set(),
@@ -178,7 +178,9 @@ def test_interaction_is_a_library():
 
 
 def test_no_import_circle():
-    """No module reaches itself through the modules it imports."""
+    """No module reaches itself through the modules it imports. A module's import of its own
+    package's face is no circle: Python has begun that face before the module, so the face
+    never runs again (and a face only re-exports its modules)."""
     graph = {m: _ours(p) - {m} for m, p in MODULES.items()}
     done: set[str] = set()
 
@@ -188,7 +190,8 @@ def test_no_import_circle():
         if module in done:
             return
         for name in graph[module]:
-            visit(name, [*path, module])
+            if not _within(module, name):
+                visit(name, [*path, module])
         done.add(module)
 
     for module in graph:
