@@ -16,15 +16,15 @@ import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import torch
-from safetensors import SafetensorError
-from safetensors.torch import safe_open, save_file
+import numpy as np
+from safetensors import SafetensorError, safe_open
+from safetensors.numpy import save_file
 
 from torobo.pvrnn.adam import AdamState
 from torobo.pvrnn.config import PvrnnConfig
 from torobo.pvrnn.encoding import SoftmaxEncoding
 from torobo.pvrnn.errors import CheckpointError, ModelConfigError
-from torobo.pvrnn.model import Params, check_params, param_shapes
+from torobo.pvrnn.params import Params, check_params, param_shapes
 
 FORMAT_NAME = "torobo-pvrnn-checkpoint"
 FORMAT_VERSION = 1
@@ -39,8 +39,8 @@ class Checkpoint:
     cfg: PvrnnConfig
     params: Params
     epoch: int = 0
-    A_mu: list[torch.Tensor] = field(default_factory=list)
-    A_sigma: list[torch.Tensor] = field(default_factory=list)
+    A_mu: list[np.ndarray] = field(default_factory=list)
+    A_sigma: list[np.ndarray] = field(default_factory=list)
     adam: AdamState | None = None
     spec: dict | None = None
     fingerprint: str = ""
@@ -58,9 +58,10 @@ class PvrnnModel:
     def encoding(self) -> SoftmaxEncoding:
         return SoftmaxEncoding(self.cfg.joint_ranges, self.cfg.n_soft, self.cfg.soft_sigma)
 
-    def to(self, dtype: torch.dtype) -> PvrnnModel:
+    def to(self, dtype) -> PvrnnModel:
+        """The same network with its parameters in the numpy dtype `dtype` (copies)."""
         return PvrnnModel(
-            self.cfg, {k: v.detach().to(dtype) for k, v in self.params.items()}, self.spec
+            self.cfg, {k: np.array(v, dtype=dtype) for k, v in self.params.items()}, self.spec
         )
 
 
@@ -68,14 +69,14 @@ def save_checkpoint(path: str | Path, ckpt: Checkpoint, card: dict | None = None
     """Write `ckpt` to `path` (.safetensors) and, when given, `card` to `path` with .json."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tensors = {name: t.detach().contiguous() for name, t in ckpt.params.items()}
+    tensors = {name: np.ascontiguousarray(t) for name, t in ckpt.params.items()}
     for i, (am, asg) in enumerate(zip(ckpt.A_mu, ckpt.A_sigma, strict=True)):
-        tensors[f"train.layer{i + 1}.A_mu"] = am.detach().contiguous()
-        tensors[f"train.layer{i + 1}.A_sigma"] = asg.detach().contiguous()
+        tensors[f"train.layer{i + 1}.A_mu"] = np.ascontiguousarray(am)
+        tensors[f"train.layer{i + 1}.A_sigma"] = np.ascontiguousarray(asg)
     if ckpt.adam is not None:
         for name in ckpt.adam.m:
-            tensors[f"adam.m.{name}"] = ckpt.adam.m[name].contiguous()
-            tensors[f"adam.v.{name}"] = ckpt.adam.v[name].contiguous()
+            tensors[f"adam.m.{name}"] = np.ascontiguousarray(ckpt.adam.m[name])
+            tensors[f"adam.v.{name}"] = np.ascontiguousarray(ckpt.adam.v[name])
     meta = {
         "format": FORMAT_NAME,
         "format_version": str(FORMAT_VERSION),
@@ -111,7 +112,7 @@ def load_checkpoint(path: str | Path, expect: PvrnnConfig | None = None) -> Chec
     n_soft) to equal that config's. Raises CheckpointError with what differs."""
     path = resolve(path)
     try:
-        with safe_open(str(path), framework="pt") as f:
+        with safe_open(str(path), framework="numpy") as f:
             meta = f.metadata() or {}
             tensors = {k: f.get_tensor(k) for k in f.keys()}  # noqa: SIM118 (safe_open has no iterator)
     except (SafetensorError, OSError, ValueError) as exc:
@@ -183,7 +184,7 @@ def load_checkpoint(path: str | Path, expect: PvrnnConfig | None = None) -> Chec
     )
 
 
-def load_model(path: str | Path, dtype: torch.dtype = torch.float64) -> PvrnnModel:
-    """The trained network of a checkpoint (file or run directory), in `dtype`."""
+def load_model(path: str | Path, dtype=np.float64) -> PvrnnModel:
+    """The trained network of a checkpoint (file or run directory), in the numpy `dtype`."""
     ckpt = load_checkpoint(path)
     return PvrnnModel(ckpt.cfg, ckpt.params, ckpt.spec).to(dtype)

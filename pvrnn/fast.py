@@ -1,43 +1,44 @@
 """The fast path of the PV-RNN: the compiled kernels of `torobo.pvrnn.kernels` behind the
 reference's interfaces. `FastTraining` computes one training pass with all gradients;
-`FastWindow` runs the window operations of online error regression. The reference
-(`torobo.pvrnn.model`, torch autograd) stays beside it, and tests hold the two equal.
+`FastWindow` runs the window operations of online error regression; `run_prior` runs the
+network free (prior generation). The reference (`torobo.pvrnn.model`, torch autograd) stays
+beside it, and tests hold the two equal. Nothing here imports torch.
 
-Weight gradients are formed after the time loop as matrix products over all steps of the
-per-step input gradients the backward kernel stores (e.g. dW_dd = sum_t dF/du_t d_{t-1}^T),
-which BLAS does far faster than accumulating outer products step by step.
+Training splits the batch into two fixed halves, each a part the kernels run on its own
+(with two threads at once, the kernels release the GIL); the weight gradients are the sum of
+the halves', so results do not depend on the thread count, bit for bit.
 """
 
 from __future__ import annotations
 
-import itertools
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
-import numba
 import numpy as np
-import torch
+from threadpoolctl import ThreadpoolController
 
 from torobo.pvrnn import kernels
 from torobo.pvrnn.config import PvrnnConfig
-from torobo.pvrnn.model import Params
+from torobo.pvrnn.params import Params
 
 ENGINES = ("fast", "reference")
 """The two implementations: these kernels, or the reference on torch autograd."""
-DTYPES = {"float32": torch.float32, "float64": torch.float64}
-NP_DTYPES = {torch.float32: np.float32, torch.float64: np.float64}
+DTYPES = {"float32": np.float32, "float64": np.float64}
 
+TRAIN_CHUNK = 50
+"""Steps per chunk of training's backward buffers (`torobo.pvrnn.kernels`): enough rows for
+efficient BLAS products, little memory."""
+_SCRATCH = 4096  # elements of the kernels' int64 scratch (vectorized exp in pieces)
+_BLAS = ThreadpoolController()
 
 _HELPER: list[ThreadPoolExecutor] = []
 
 
-def helper_thread() -> ThreadPoolExecutor | None:
-    """One helper thread for the serial parts of a training epoch (weight gradients, the next
-    epoch's noise) while numba runs on more than one thread; None on one thread."""
-    if numba.get_num_threads() < 2:
-        return None
+def helper_thread() -> ThreadPoolExecutor:
+    """The one helper thread of training with two threads: the first half of the batch, the
+    next epoch's noise."""
     if not _HELPER:
-        _HELPER.append(ThreadPoolExecutor(1, thread_name_prefix="pvrnn-helper"))
+        _HELPER.append(ThreadPoolExecutor(1, thread_name_prefix="pvrnn-half"))
     return _HELPER[0]
 
 
@@ -52,222 +53,273 @@ def kl_weights(cfg: PvrnnConfig, steps: int, w, beta, at_start: bool, dtype) -> 
     return out
 
 
+def xlogx_sum(q: np.ndarray) -> np.ndarray:
+    """Sum over the last axis of q ln q, with 0 ln 0 = 0."""
+    return np.where(q > 0, q * np.log(np.where(q > 0, q, 1.0)), 0.0).sum(-1)
+
+
 class PackedNet:
-    """The parameters in the kernels' layout, in one dtype: per layer Wc = [W_dd | W_zd | W_td]
-    and its transpose, Wp = [W_dmu; W_dsigma], the output W_o and its transpose."""
+    """The parameters in the kernels' layout (`net` of `torobo.pvrnn.kernels.forward`), in one
+    dtype: per layer Win = [W_zd | W_td], W_dd and Wp = [W_dmu; W_dsigma], and for the forward
+    products their transposes with the biases as an extra row."""
 
     def __init__(self, cfg: PvrnnConfig, dtype) -> None:
         self.cfg, self.dtype = cfg, dtype
         n = len(cfg.layers)
         self.nin = [
-            la.d + la.z + (cfg.layers[i + 1].d if i < n - 1 else 0)
-            for i, la in enumerate(cfg.layers)
+            la.z + (cfg.layers[i + 1].d if i < n - 1 else 0) for i, la in enumerate(cfg.layers)
         ]
-        self.Wc = tuple(np.zeros((la.d, self.nin[i]), dtype) for i, la in enumerate(cfg.layers))
-        self.Wp = tuple(np.zeros((2 * la.z, la.d), dtype) for la in cfg.layers)
-        self.WcT = tuple(np.zeros(w.shape[::-1], dtype) for w in self.Wc)
-        self.bh = tuple(np.zeros(la.d, dtype) for la in cfg.layers)
-        self.bp = tuple(np.zeros(2 * la.z, dtype) for la in cfg.layers)
-        self.Wo = np.zeros((cfg.n_out, cfg.layers[0].d), dtype)
-        self.WoT = np.zeros(self.Wo.shape[::-1], dtype)
-        self.bo = np.zeros(cfg.n_out, dtype)
-        self.inv_tau = np.array([1.0 / la.tau for la in cfg.layers])
+        zeros = lambda *shape: np.zeros(shape, dtype)  # noqa: E731
+        layers = list(enumerate(cfg.layers))
+        self.Win = tuple(zeros(la.d, self.nin[i]) for i, la in layers)
+        self.Wdd = tuple(zeros(la.d, la.d) for la in cfg.layers)
+        self.Wp = tuple(zeros(2 * la.z, la.d) for la in cfg.layers)
+        self.WinT = tuple(zeros(self.nin[i], la.d) for i, la in layers)
+        self.WddbT = tuple(zeros(la.d + 1, la.d) for la in cfg.layers)
+        self.WpbT = tuple(zeros(la.d + 1, 2 * la.z) for la in cfg.layers)
+        self.Wo = zeros(cfg.n_out, cfg.layers[0].d)
+        self.WobT = zeros(cfg.layers[0].d + 1, cfg.n_out)
+        self.inv_tau = np.array([1.0 / la.tau for la in cfg.layers], dtype)
 
     def load(self, params: Params) -> PackedNet:
-        """Copy the values of `params` (names of `torobo.pvrnn.model.param_shapes`) in."""
-        n = len(self.cfg.layers)
+        """Copy the values of `params` (names of `torobo.pvrnn.params.param_shapes`) in."""
         for i, la in enumerate(self.cfg.layers):
             p = f"layer{i + 1}."
-            wc, wp = self.Wc[i], self.Wp[i]
-            wc[:, : la.d] = _np(params[p + "W_dd"])
-            wc[:, la.d : la.d + la.z] = _np(params[p + "W_zd"])
-            if i < n - 1:
-                wc[:, la.d + la.z :] = _np(params[p + "W_td"])
-            wp[: la.z] = _np(params[p + "W_dmu"])
-            wp[la.z :] = _np(params[p + "W_dsigma"])
-            self.WcT[i][...] = wc.T
-            self.bh[i][...] = _np(params[p + "b_h"])
-            self.bp[i][: la.z] = _np(params[p + "b_mu"])
-            self.bp[i][la.z :] = _np(params[p + "b_sigma"])
-        self.Wo[...] = _np(params["output.W_o"])
-        self.WoT[...] = self.Wo.T
-        self.bo[...] = _np(params["output.b_o"])
+            d, z = la.d, la.z
+            self.Win[i][:, :z] = params[p + "W_zd"]
+            if i < len(self.cfg.layers) - 1:
+                self.Win[i][:, z:] = params[p + "W_td"]
+            self.Wdd[i][...] = params[p + "W_dd"]
+            self.Wp[i][:z] = params[p + "W_dmu"]
+            self.Wp[i][z:] = params[p + "W_dsigma"]
+            self.WinT[i][...] = self.Win[i].T
+            self.WddbT[i][:d] = self.Wdd[i].T
+            self.WddbT[i][d] = params[p + "b_h"]
+            self.WpbT[i][:d] = self.Wp[i].T
+            self.WpbT[i][d, :z] = params[p + "b_mu"]
+            self.WpbT[i][d, z:] = params[p + "b_sigma"]
+        self.Wo[...] = params["output.W_o"]
+        self.WobT[:-1] = self.Wo.T
+        self.WobT[-1] = params["output.b_o"]
         return self
 
-    def kernel_net(self) -> tuple:
-        """The network as the kernels take it (`net` of `torobo.pvrnn.kernels.forward`)."""
-        return (
-            self.WcT,
-            self.bh,
+    def kernel_net(self) -> kernels.Net:
+        return kernels.Net(
+            self.WinT,
+            self.Win,
+            self.WddbT,
+            self.Wdd,
+            self.WpbT,
             self.Wp,
-            self.bp,
-            self.WoT,
-            self.bo,
-            self.Wc,
+            self.WobT,
             self.Wo,
             self.inv_tau,
             self.cfg.n_soft,
         )
 
-    def weight_grads(self, ws: Workspace, seqs: slice = slice(None)) -> dict[str, np.ndarray]:
-        """The gradient of every parameter from the per-step gradients of a backward pass, over
-        the sequences `seqs` of the batch."""
-        cfg, n = self.cfg, len(self.cfg.layers)
-        rows = len(range(ws.B)[seqs]) * ws.T
-        ones = ws.ones[:rows]
+    def new_grads(self) -> tuple:
+        """Weight gradients in the kernels' layout (`gW` of `kernels.backward`), zero."""
+        with_bias = lambda w: np.zeros((w.shape[0], w.shape[1] + 1), self.dtype)  # noqa: E731
+        return (
+            tuple(np.zeros_like(w) for w in self.Win),
+            tuple(with_bias(w) for w in self.Wdd),
+            tuple(with_bias(w) for w in self.Wp),
+            with_bias(self.Wo),
+        )
+
+    def named(self, grads: tuple) -> dict[str, np.ndarray]:
+        """Weight gradients in the kernels' layout -> by parameter name."""
+        gWin, gU, gP, gO = grads
         out: dict[str, np.ndarray] = {}
-        for i, la in enumerate(cfg.layers):
+        for i, la in enumerate(self.cfg.layers):
             p = f"layer{i + 1}."
-            gu = ws.GU[i][seqs].reshape(rows, la.d)
-            x = ws.X[i][seqs].reshape(rows, self.nin[i])
-            gap = ws.GAP[i][seqs].reshape(rows, 2 * la.z)
-            gwc = gu.T @ x
-            gwp = (gap.T @ x)[:, : la.d]  # the whole x: a strided slice would be copied
-            out[p + "W_dd"] = gwc[:, : la.d]
-            out[p + "W_zd"] = gwc[:, la.d : la.d + la.z]
-            if i < n - 1:
-                out[p + "W_td"] = gwc[:, la.d + la.z :]
-            out[p + "b_h"] = ones @ gu  # sums over steps as BLAS products
-            out[p + "W_dmu"] = gwp[: la.z]
-            out[p + "W_dsigma"] = gwp[la.z :]
-            gbp = ones @ gap
-            out[p + "b_mu"] = gbp[: la.z]
-            out[p + "b_sigma"] = gbp[la.z :]
-        go = ws.GO[seqs].reshape(rows, cfg.n_out)
-        out["output.W_o"] = go.T @ ws.D[0][seqs].reshape(rows, cfg.layers[0].d)
-        out["output.b_o"] = ones @ go
+            d, z = la.d, la.z
+            out[p + "W_dd"] = gU[i][:, :d]
+            out[p + "b_h"] = gU[i][:, d]
+            out[p + "W_zd"] = gWin[i][:, :z]
+            if i < len(self.cfg.layers) - 1:
+                out[p + "W_td"] = gWin[i][:, z:]
+            out[p + "W_dmu"] = gP[i][:z, :d]
+            out[p + "W_dsigma"] = gP[i][z:, :d]
+            out[p + "b_mu"] = gP[i][:z, d]
+            out[p + "b_sigma"] = gP[i][z:, d]
+        out["output.W_o"] = gO[:, :-1]
+        out["output.b_o"] = gO[:, -1]
         return out
 
 
 class Workspace:
-    """Every array the kernels write, for B sequences of T steps of which the first Tq sample
-    the posterior (the rest the prior), with K noise samples."""
+    """Every array the kernels write for a part of B sequences over T steps, of which the
+    first Tq sample the posterior (the rest the prior), in chunks of C steps: `forward` (a
+    `kernels.Forward`) and, when `backward`, `backward(gA_mu, gA_ls)` (a `kernels.Backward`)."""
 
-    def __init__(self, cfg: PvrnnConfig, B: int, T: int, Tq: int, dtype, nin: list[int]) -> None:
+    def __init__(
+        self, net: PackedNet, B: int, T: int, Tq: int, C: int, backward: bool = False
+    ) -> None:
+        cfg, dtype = net.cfg, net.dtype
         self.B, self.T, self.Tq = B, T, Tq
         z = lambda *shape: np.zeros(shape, dtype)  # noqa: E731
         layers = cfg.layers
-        self.X = tuple(z(B, T, nin[i]) for i in range(len(layers)))
-        self.AP = tuple(z(B, T, 2 * la.z) for la in layers)
-        self.H = tuple(z(B, T, la.d) for la in layers)
-        self.D = tuple(z(B, T, la.d) for la in layers)
-        self.MUQ, self.LSQ, self.SQ = (tuple(z(B, Tq, la.z) for la in layers) for _ in range(3))
-        self.MUP, self.LSP, self.SP = (tuple(z(B, T, la.z) for la in layers) for _ in range(3))
-        self.LOGP = z(B, T, cfg.n_out)
-        self.PROB = z(B, T, cfg.n_out)
-        self.E = z(B, Tq)
-        self.KL = tuple(z(B, Tq) for _ in layers)
-        self.gA_mu = tuple(z(B, Tq, la.z) for la in layers)
-        self.gA_ls = tuple(z(B, Tq, la.z) for la in layers)
-        self.GU = tuple(z(B, T, la.d) for la in layers)
-        self.GAP = tuple(z(B, T, 2 * la.z) for la in layers)
-        self.GO = z(B, T, cfg.n_out)
-        self.ones = np.ones(B * T, dtype)
-
-    def forward_outputs(self) -> tuple:
-        return (
-            self.X,
-            self.AP,
-            self.H,
-            self.D,
-            self.MUQ,
-            self.LSQ,
-            self.SQ,
-            self.MUP,
-            self.LSP,
-            self.SP,
-            self.LOGP,
-            self.PROB,
+        DX = tuple(z(T + 1, B, la.d + 1) for la in layers)
+        for dx in DX:
+            dx[..., -1] = 1.0  # [d, 1]: the biases ride along as a weight row
+        SI = np.zeros(_SCRATCH, np.int64 if np.dtype(dtype).itemsize == 8 else np.int32)
+        self.forward = kernels.Forward(
+            XI=tuple(z(T, B, n) for n in net.nin),
+            DX=DX,
+            H=tuple(z(C + 1, B, la.d) for la in layers),
+            U=tuple(z(C, B, la.d) for la in layers),
+            HB=tuple(z(B, la.d) for la in layers),
+            AP=tuple(z(T, B, 2 * la.z) for la in layers),
+            MUP=tuple(z(T, B, la.z) for la in layers),
+            LSP=tuple(z(T, B, la.z) for la in layers),
+            SP=tuple(z(T, B, la.z) for la in layers),
+            MUQ=tuple(z(Tq, B, la.z) for la in layers),
+            LSQ=tuple(z(Tq, B, la.z) for la in layers),
+            SQ=tuple(z(Tq, B, la.z) for la in layers),
+            PROB=z(T, B, cfg.n_out),
+            E=z(Tq, B),
+            KL=tuple(z(Tq, B) for _ in layers),
+            F=z(B),
+            R=tuple(z(1, B, la.d) for la in layers),
+            S=z((T + Tq) * B * cfg.n_joints),
+            SI=SI,
+            SF=SI.view(dtype),
+            SW=z(_SCRATCH),
         )
+        if backward:
+            self._backward = (
+                z(C, B, cfg.n_out),
+                z(C, B, layers[0].d),
+                tuple(z(C + 1, B, la.d) for la in layers),
+                tuple(z(C + 1, B, 2 * la.z) for la in layers),
+                tuple(z(C, B, la.d) for la in layers),
+                tuple(z(C, B, n) for n in net.nin),
+                tuple(z(B, la.d) for la in layers),
+            )
 
-    def loss_outputs(self) -> tuple:
-        return (self.E, self.KL)
+    def backward(self, gA_mu: tuple, gA_ls: tuple) -> kernels.Backward:
+        """The backward buffers, with the arrays (batch, Tq, z) the gradients of A go to."""
+        return kernels.Backward(*self._backward, gA_mu, gA_ls)
 
-    def backward_outputs(self) -> tuple:
-        return (self.gA_mu, self.gA_ls, self.GU, self.GAP, self.GO)
-
-
-def split_noise(eps: np.ndarray, cfg: PvrnnConfig, dtype) -> tuple[np.ndarray, ...]:
-    """(K, B, T, sum z) noise of `torobo.pvrnn.noise.draw` -> per layer contiguous
-    (K, B, T, z_l)."""
-    bounds = np.cumsum((0, *cfg.z_sizes))
-    return tuple(
-        np.ascontiguousarray(eps[..., a:b], dtype=dtype) for a, b in itertools.pairwise(bounds)
-    )
+    @property
+    def d(self) -> list[np.ndarray]:
+        """Per layer d (T + 1, B, d_l): row 0 the state before the first step."""
+        return [x[..., :-1] for x in self.forward.DX]
 
 
-def xlogx_sum(q: np.ndarray) -> np.ndarray:
-    """Sum over the last axis of q ln q, with 0 ln 0 = 0."""
-    return np.where(q > 0, q * np.log(np.where(q > 0, q, 1.0)), 0.0).sum(-1)
+def time_major(x: np.ndarray, dtype) -> np.ndarray:
+    """(B, T, ...) -> a contiguous (T, B, ...) copy in `dtype`."""
+    return np.ascontiguousarray(np.swapaxes(x, 0, 1), dtype=dtype)
 
 
 class FastTraining:
     """One training pass of `torobo.pvrnn.training.Trainer` on the kernels: the loss of Eq.
     LossFunction over all sequences (from t = 1, zero initial state) and its gradients.
 
-    targets (B, T, J, n_soft) target softmax, mask (B, T); both fixed for the run.
+    targets (B, T, J, n_soft) target softmax, mask (B, T); both fixed for the run. threads:
+    1, or 2 and more for the two halves of the batch at once (the result is the same).
     """
 
-    def __init__(self, cfg: PvrnnConfig, targets: np.ndarray, mask: np.ndarray, dtype) -> None:
+    def __init__(
+        self, cfg: PvrnnConfig, targets: np.ndarray, mask: np.ndarray, dtype, threads: int = 1
+    ) -> None:
         B, T = mask.shape
-        self.cfg, self.dtype = cfg, dtype
+        self.cfg, self.dtype, self.threads = cfg, dtype, threads
         self.net = PackedNet(cfg, dtype)
-        self.ws = Workspace(cfg, B, T, T, dtype, self.net.nin)
-        self.Q = np.ascontiguousarray(targets.reshape(B, T, cfg.n_out), dtype=dtype)
-        self.qlogq = np.ascontiguousarray(xlogx_sum(self.Q), dtype=dtype)
-        self.mask = np.ascontiguousarray(mask, dtype=dtype)
-        self.h0 = tuple(np.zeros((B, la.d), dtype) for la in cfg.layers)
-        self.kl_weight = kl_weights(
+        Q = targets.reshape(B, T, cfg.n_out)
+        kl_weight = kl_weights(
             cfg, T, [la.w for la in cfg.layers], [la.beta for la in cfg.layers], True, dtype
         )
+        self.gA_mu = tuple(np.zeros((B, T, la.z), dtype) for la in cfg.layers)
+        self.gA_ls = tuple(np.zeros((B, T, la.z), dtype) for la in cfg.layers)
+        half = B // 2
+        chunk = min(TRAIN_CHUNK, T)
+        self._parts = []
+        for b0, b1 in ((0, half), (half, B)) if B > 1 else ((0, B),):
+            q = Q[b0:b1]
+            self._parts.append(
+                _Part(
+                    b0,
+                    Workspace(self.net, b1 - b0, T, T, chunk, backward=True),
+                    kernels.Targets(
+                        time_major(q, dtype),
+                        time_major(xlogx_sum(q), dtype),
+                        time_major(mask[b0:b1], dtype),
+                        kl_weight,
+                    ),
+                    self.net,
+                )
+            )
 
     def run(
-        self,
-        params: Params,
-        A_mu: list[torch.Tensor],
-        A_sigma: list[torch.Tensor],
-        eps: np.ndarray,
+        self, params: Params, A_mu: list[np.ndarray], A_sigma: list[np.ndarray], eps: np.ndarray
     ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """Loss per sequence (B,) and the gradients of the summed loss, by parameter name and
-        `A_mu<l>` / `A_sigma<l>` (l = 0 bottom). eps: (B, T, sum z) noise."""
-        net, ws = self.net.load(params), self.ws
-        a_mu = tuple(_np(a) for a in A_mu)
-        a_ls = tuple(_np(a) for a in A_sigma)
-        targets = (self.Q, self.qlogq, self.mask, self.kl_weight)
-        F = kernels.train_pass(
-            net.kernel_net(),
-            a_mu,
-            a_ls,
-            split_noise(eps[None], self.cfg, self.dtype),
-            self.h0,
-            self.h0,
-            True,
-            targets,
-            ws.forward_outputs(),
-            ws.loss_outputs(),
-            ws.backward_outputs(),
-        )
-        grads = self._weight_grads(ws)
-        for i in range(len(self.cfg.layers)):
-            grads[f"A_mu{i}"] = ws.gA_mu[i]
-            grads[f"A_sigma{i}"] = ws.gA_ls[i]
-        return F, grads
+        `A_mu<l>` / `A_sigma<l>` (l = 0 bottom). A_mu, A_sigma: per layer (B, T, z) in the
+        engine's dtype; eps: (B, T, sum z) noise."""
+        net = self.net.load(params).kernel_net()
+        post = (tuple(A_mu), tuple(A_sigma))
+        noise = np.ascontiguousarray(eps[None], dtype=self.dtype)
 
-    def _weight_grads(self, ws: Workspace) -> dict[str, np.ndarray]:
-        """The weight gradients as the sum of those of the batch's two halves: with more than
-        one numba thread the first half runs on a helper thread (BLAS releases the GIL), so
-        the cores share this serial part of the epoch too. Always two halves, so the sums and
-        the results do not depend on the thread count."""
-        half = ws.B // 2
-        first, second = slice(0, half), slice(half, ws.B)
-        pool = helper_thread()
-        if pool is not None:
-            pending = pool.submit(self.net.weight_grads, ws, first)
-            b = self.net.weight_grads(ws, second)
-            a = pending.result()
-        else:
-            a, b = self.net.weight_grads(ws, first), self.net.weight_grads(ws, second)
-        return {name: a[name] + b[name] for name in a}
+        def run_part(part: _Part) -> None:
+            ws = part.ws
+            kernels.train_part(
+                net,
+                post,
+                noise,
+                part.b0,
+                part.state,
+                part.targets,
+                ws.forward,
+                ws.backward(self.gA_mu, self.gA_ls),
+                part.grads,
+            )
+
+        with _BLAS.limit(limits=1, user_api="blas"):  # the threads are the halves'
+            if self.threads > 1 and len(self._parts) > 1:
+                pending = helper_thread().submit(run_part, self._parts[0])
+                run_part(self._parts[1])
+                pending.result()
+            else:
+                for part in self._parts:
+                    run_part(part)
+        grads = self.net.named(self._parts[0].grads[0])
+        for part in self._parts[1:]:
+            for name, g in self.net.named(part.grads[0]).items():
+                grads[name] = grads[name] + g
+        for i in range(len(self.cfg.layers)):
+            grads[f"A_mu{i}"] = self.gA_mu[i]
+            grads[f"A_sigma{i}"] = self.gA_ls[i]
+        return np.concatenate([p.ws.forward.F for p in self._parts]), grads
+
+    def masked_sums(self) -> tuple[float, list[float]]:
+        """Of the last pass: the prediction error and each layer's KL summed over the valid
+        sequence-steps."""
+        e = 0.0
+        kl = [0.0] * len(self.cfg.layers)
+        for part in self._parts:
+            mask = part.targets[2]
+            e += float((part.ws.forward.E * mask).sum())
+            for i, k in enumerate(part.ws.forward.KL):
+                kl[i] += float((k * mask).sum())
+        return e, kl
+
+
+@dataclass
+class _Part:
+    """One fixed part of the batch: its first sequence, workspace, time-major targets, zero
+    start state and weight gradients (with their scratch)."""
+
+    b0: int
+    ws: Workspace
+    targets: tuple
+    net: PackedNet
+
+    def __post_init__(self) -> None:
+        zeros = tuple(np.zeros((self.ws.B, la.d), self.net.dtype) for la in self.net.cfg.layers)
+        self.state = (zeros, zeros)
+        self.grads = (self.net.new_grads(), self.net.new_grads())
 
 
 @dataclass
@@ -288,33 +340,31 @@ class WindowTrace:
     d: list[np.ndarray]
 
 
+class _WindowSpace:
+    """What one window length needs: the regression's workspace (its window in one chunk),
+    the prediction's, the gradients of A and Adam's moments."""
+
+    def __init__(self, net: PackedNet, W: int) -> None:
+        cfg, dtype = net.cfg, net.dtype
+        self.fit = Workspace(net, 1, W, W, W, backward=True)
+        self.predict = Workspace(net, 1, W + 1, W, W + 1)
+        shapes = [(1, W, la.z) for la in cfg.layers]
+        self.gA = tuple(tuple(np.zeros(s, dtype) for s in shapes) for _ in range(2))
+        self.moments = tuple(tuple(np.zeros(s, dtype) for s in shapes) for _ in range(4))
+        self.mask = np.ones((W, 1), dtype)
+        self.kl_weight: dict[tuple, np.ndarray] = {}
+
+
 class FastWindow:
     """Steps 2 and 3 of `torobo.pvrnn.regression.ErrorRegression` on the kernels: all iterations
-    (forward, backward and Adam on A) in one compiled call, then the window and one prior step.
-    Workspaces are kept per window length."""
+    (forward, backward and Adam on A), then the window and one prior step, in one compiled
+    call. Workspaces are kept per window length."""
 
     def __init__(self, model, dtype) -> None:
         self.cfg, self.dtype = model.cfg, dtype
         self.net = PackedNet(model.cfg, dtype).load(model.params)
-        self._spaces: dict[tuple[int, int], Workspace] = {}
-        self._adam: dict[int, tuple] = {}
-        self._constants: dict[tuple, tuple] = {}
-
-    def _step_constants(self, W: int, w, beta, at_start: bool) -> tuple:
-        """(mask, KL weights, zero KL weights) of a window: the same from step to step."""
-        key = (W, tuple(w), tuple(beta), at_start)
-        if key not in self._constants:
-            self._constants[key] = (
-                np.ones((1, W), self.dtype),
-                kl_weights(self.cfg, W, w, beta, at_start, self.dtype),
-                np.zeros((W, len(self.cfg.layers)), self.dtype),
-            )
-        return self._constants[key]
-
-    def _space(self, T: int, Tq: int) -> Workspace:
-        if (T, Tq) not in self._spaces:
-            self._spaces[T, Tq] = Workspace(self.cfg, 1, T, Tq, self.dtype, self.net.nin)
-        return self._spaces[T, Tq]
+        self._kernel_net = self.net.kernel_net()
+        self._spaces: dict[int, _WindowSpace] = {}
 
     def run(
         self, A_mu, A_sigma, targets, qlogq, eps, state, at_start, w, beta, lr, adam_eps
@@ -323,65 +373,74 @@ class FastWindow:
         len(eps) - 1 Adam updates on F^int, then predict. targets (1, W, J, n_soft) and qlogq
         (1, W) their sum of Q ln Q; eps (iterations + 1, 1, W + 1, sum z): sample k < iterations
         is iteration k's noise over the window, the last sample the prediction pass's."""
-        cfg, net, dt = self.cfg, self.net, self.dtype
+        cfg, dt = self.cfg, self.dtype
         W = targets.shape[1]
-        iterations = eps.shape[0] - 1
-        Q = np.ascontiguousarray(targets.reshape(1, W, cfg.n_out), dtype=dt)
-        qlogq = np.ascontiguousarray(qlogq, dtype=dt)
-        noise = split_noise(eps, cfg, dt)
-        h0, d0 = (tuple(np.ascontiguousarray(x, dtype=dt) for x in xs) for xs in state)
-        a_mu, a_ls = tuple(A_mu), tuple(A_sigma)
-        mask, kl_weight, no_kl_weight = self._step_constants(W, w, beta, at_start)
-        ws = self._space(W, W)
-        if W not in self._adam:
-            self._adam[W] = tuple(
-                tuple(np.zeros_like(a) for a in group) for group in (a_mu, a_mu, a_ls, a_ls)
-            )
-        targets = (Q, qlogq, mask, kl_weight)
+        space = self._spaces.get(W)
+        if space is None:
+            space = self._spaces[W] = _WindowSpace(self.net, W)
+        key = (tuple(w), tuple(beta), at_start)
+        kl_weight = space.kl_weight.get(key)
+        if kl_weight is None:
+            kl_weight = space.kl_weight[key] = kl_weights(cfg, W, w, beta, at_start, dt)
+        h0, d0 = state
         kernels.regress(
-            net.kernel_net(),
-            a_mu,
-            a_ls,
-            noise,
-            h0,
-            d0,
+            self._kernel_net,
+            (tuple(A_mu), tuple(A_sigma)),
+            np.ascontiguousarray(eps, dtype=dt),
             at_start,
-            targets,
+            (tuple(h0), tuple(d0)),
+            kernels.Targets(  # one sequence: (1, W, ...) is (W, 1, ...), time-major
+                np.ascontiguousarray(targets.reshape(W, 1, cfg.n_out), dtype=dt),
+                np.ascontiguousarray(qlogq.reshape(W, 1), dtype=dt),
+                space.mask,
+                kl_weight,
+            ),
             (lr, 0.9, 0.999, adam_eps),
-            iterations,
-            ws.forward_outputs(),
-            ws.loss_outputs(),
-            ws.backward_outputs(),
-            self._adam[W],
+            eps.shape[0] - 1,
+            space.fit.forward,
+            space.fit.backward(*space.gA),
+            space.moments,
+            space.predict.forward,
         )  # Eq. LossFunction_interaction
-        ws = self._space(W + 1, W)  # the window on the posterior, then one prior step
-        kernels.forward(
-            0,
-            iterations,
-            net.kernel_net(),
-            a_mu,
-            a_ls,
-            noise,
-            h0,
-            d0,
-            at_start,
-            ws.forward_outputs(),
-        )
-        kernels.losses(0, (Q, qlogq, mask, no_kl_weight), ws.forward_outputs(), ws.loss_outputs())
+        fw = space.predict.forward
+        first = lambda xs: [x[:, 0] for x in xs]  # noqa: E731
         return WindowTrace(
-            prob=ws.PROB[0].reshape(W + 1, cfg.n_joints, cfg.n_soft),
-            e=ws.E[0],
-            kl=[k[0] for k in ws.KL],
-            mu_q=[x[0] for x in ws.MUQ],
-            sigma_q=[x[0] for x in ws.SQ],
-            mu_p=[x[0] for x in ws.MUP],
-            sigma_p=[x[0] for x in ws.SP],
-            h=[x[0] for x in ws.H],
-            d=[x[0] for x in ws.D],
+            prob=fw.PROB[:, 0].reshape(W + 1, cfg.n_joints, cfg.n_soft),
+            e=fw.E[:, 0],
+            kl=first(fw.KL),
+            mu_q=first(fw.MUQ),
+            sigma_q=first(fw.SQ),
+            mu_p=first(fw.MUP),
+            sigma_p=first(fw.SP),
+            h=[x[1:, 0] for x in fw.H],
+            d=[x[1:, 0] for x in space.predict.d],
         )
 
 
-def _np(t: torch.Tensor | np.ndarray) -> np.ndarray:
-    """A tensor's values as a C-contiguous numpy array, shared when possible."""
-    a = t.detach().numpy() if isinstance(t, torch.Tensor) else t
-    return np.ascontiguousarray(a)
+def run_prior(net: PackedNet, eps: np.ndarray, chunk: int = 1024) -> Workspace:
+    """Run the network free from t = 1 (zero state, z from the prior at every step) for the
+    sequences and steps of eps (B, T, sum z); returns the workspace of that forward pass."""
+    B, T, _ = eps.shape
+    dtype = net.dtype
+    ws = Workspace(net, B, T, 0, min(chunk, T))
+    empty = tuple(np.zeros((B, 0, la.z), dtype) for la in net.cfg.layers)
+    state = tuple(np.zeros((B, la.d), dtype) for la in net.cfg.layers)
+    no_targets = kernels.Targets(
+        np.zeros((0, B, net.cfg.n_out), dtype),
+        np.zeros((0, B), dtype),
+        np.zeros((0, B), dtype),
+        np.zeros((0, len(net.cfg.layers)), dtype),
+    )
+    with _BLAS.limit(limits=1, user_api="blas"):
+        kernels.forward(
+            net.kernel_net(),
+            (empty, empty),
+            np.ascontiguousarray(eps[None], dtype=dtype),
+            0,
+            0,
+            True,
+            (state, state),
+            no_targets,
+            ws.forward,
+        )
+    return ws

@@ -8,12 +8,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import torch
 
 from torobo.pvrnn import noise
 from torobo.pvrnn.checkpoint import PvrnnModel
 from torobo.pvrnn.errors import PvrnnError
-from torobo.pvrnn.model import forward
+from torobo.pvrnn.fast import PackedNet, run_prior
 
 GENERATED_FORMAT = "torobo-pvrnn-generated"
 
@@ -32,28 +31,28 @@ class Generated:
 def generate(
     model: PvrnnModel, steps: int = 40_000, seed: int = 0, batch: int = 1, latents: bool = False
 ) -> Generated:
-    """`batch` independent runs of `steps` steps; noise from numpy default_rng(seed) drawn as
-    one (batch, steps, sum z) array (`torobo.pvrnn.noise.draw`)."""
+    """`batch` independent runs of `steps` steps in the model's dtype, on the fast path (tests
+    hold it equal to the reference's forward pass); noise from numpy default_rng(seed) drawn
+    as one (batch, steps, sum z) array (`torobo.pvrnn.noise.draw`)."""
     if steps < 1 or batch < 1:
         raise PvrnnError(f"steps and batch must be >= 1, got {steps}, {batch}")
     cfg = model.cfg
-    dtype = next(iter(model.params.values())).dtype
-    eps = noise.split(noise.draw(np.random.default_rng(seed), cfg, batch, steps), cfg, dtype)
-    empty = [torch.zeros(batch, 0, z, dtype=dtype) for z in cfg.z_sizes]
-    with torch.no_grad():
-        trace = forward(model.params, cfg, empty, empty, eps)
-    probs = trace.log_p.exp().numpy()
+    net = PackedNet(cfg, next(iter(model.params.values())).dtype).load(model.params)
+    ws = run_prior(net, noise.draw(np.random.default_rng(seed), cfg, batch, steps))
+    batch_major = lambda x: np.ascontiguousarray(x.swapaxes(0, 1))  # noqa: E731
+    fw = ws.forward
+    probs = batch_major(fw.PROB).reshape(batch, steps, cfg.n_joints, cfg.n_soft)
     out = Generated(angles=model.encoding.decode(probs), softmax=probs)
     if latents:
         out.latents = {}
-        for i in range(len(cfg.layers)):
+        for i, la in enumerate(cfg.layers):
             for name, x in (
-                ("d", trace.d),
-                ("z", trace.z),
-                ("mu_p", trace.mu_p),
-                ("sigma_p", trace.sigma_p),
+                ("d", ws.d[i][1:]),
+                ("z", fw.XI[i][..., : la.z]),
+                ("mu_p", fw.MUP[i]),
+                ("sigma_p", fw.SP[i]),
             ):
-                out.latents[f"{name}_layer{i + 1}"] = x[i].numpy()
+                out.latents[f"{name}_layer{i + 1}"] = batch_major(x)
     return out
 
 

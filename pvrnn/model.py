@@ -1,10 +1,13 @@
 """The PV-RNN's mathematics as plain functions on named tensors (the reference implementation).
 
 Everything another implementation needs to reproduce a result is an explicit input: the
-parameters (`Params`, names and shapes in `param_shapes`), the adaptive variables A^mu, A^sigma
-((B, T, z) per layer), the Gaussian noise eps ((B, T, z) per layer, drawn by the caller, see
-`torobo.pvrnn.noise`) and the state at the start (`State`). `forward` runs the network over time and
-returns a `Trace`; `free_energy` turns a trace into the loss.
+parameters (`Tensors`, names and shapes in `torobo.pvrnn.params.param_shapes`), the adaptive
+variables A^mu, A^sigma ((B, T, z) per layer), the Gaussian noise eps ((B, T, z) per layer,
+drawn by the caller, see `torobo.pvrnn.noise`) and the state at the start (`State`). `forward`
+runs the network over time and returns a `Trace`; `free_energy` turns a trace into the loss.
+The rest of the package holds parameters as numpy arrays (`torobo.pvrnn.params`);
+`torobo.pvrnn.reference` converts at the boundary, so torch is imported only when the reference
+is chosen.
 
 Layers are indexed bottom first: index 0 is layer 1 (next to the output), index L-1 the top.
 Tensor names use the paper's layer numbers: `layer1.W_dd`, ..., `output.W_o`.
@@ -18,77 +21,16 @@ as torch.clamp does. With finite inputs no NaN or inf can arise.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
-import numpy as np
 import torch
 
 from torobo.pvrnn.config import PvrnnConfig
 from torobo.pvrnn.errors import ModelConfigError
+from torobo.pvrnn.params import LOG_SIGMA_MAX, LOG_SIGMA_MIN
 
-LOG_SIGMA_MIN = math.log(1e-4)
-LOG_SIGMA_MAX = math.log(10.0)
-
-Params = dict[str, torch.Tensor]
-
-
-def param_shapes(cfg: PvrnnConfig) -> dict[str, tuple[int, ...]]:
-    """Name -> shape of every weight and bias, bottom layer first.
-
-    Per layer l (1-based, d = d_l, z = z_l, d' = d_{l+1}):
-      W_dd (d, d) recurrent, W_zd (d, z) from z, W_td (d, d') top-down from layer l+1 (absent in
-      the top layer), b_h (d,), W_dmu (z, d), b_mu (z,) prior mean, W_dsigma (z, d),
-      b_sigma (z,) prior log-sigma. Output: W_o (J * n_soft, d_1), b_o (J * n_soft,), row
-      j * n_soft + i is softmax unit i of joint j.
-    """
-    shapes: dict[str, tuple[int, ...]] = {}
-    n = len(cfg.layers)
-    for i, layer in enumerate(cfg.layers):
-        p = f"layer{i + 1}."
-        shapes[p + "W_dd"] = (layer.d, layer.d)
-        shapes[p + "W_zd"] = (layer.d, layer.z)
-        if i < n - 1:
-            shapes[p + "W_td"] = (layer.d, cfg.layers[i + 1].d)
-        shapes[p + "b_h"] = (layer.d,)
-        shapes[p + "W_dmu"] = (layer.z, layer.d)
-        shapes[p + "b_mu"] = (layer.z,)
-        shapes[p + "W_dsigma"] = (layer.z, layer.d)
-        shapes[p + "b_sigma"] = (layer.z,)
-    shapes["output.W_o"] = (cfg.n_out, cfg.layers[0].d)
-    shapes["output.b_o"] = (cfg.n_out,)
-    return shapes
-
-
-def init_params(cfg: PvrnnConfig, seed: int, dtype: torch.dtype = torch.float32) -> Params:
-    """Weights Glorot-normal (std sqrt(2 / (fan_in + fan_out))), biases zero; drawn with numpy
-    from `seed` in `param_shapes` order so that any implementation can reproduce them."""
-    rng = np.random.default_rng(seed)
-    params: Params = {}
-    for name, shape in param_shapes(cfg).items():
-        if len(shape) == 2:
-            std = math.sqrt(2.0 / (shape[0] + shape[1]))
-            value = rng.standard_normal(shape) * std
-        else:
-            value = np.zeros(shape)
-        params[name] = torch.tensor(value, dtype=dtype)
-    return params
-
-
-def check_params(params: Params, cfg: PvrnnConfig) -> None:
-    """Raise ModelConfigError unless `params` has exactly the tensors `cfg` needs."""
-    shapes = param_shapes(cfg)
-    missing = sorted(set(shapes) - set(params))
-    extra = sorted(set(params) - set(shapes))
-    if missing or extra:
-        raise ModelConfigError(
-            f"parameters do not fit the architecture: missing {missing}, unexpected {extra}"
-        )
-    for name, shape in shapes.items():
-        if tuple(params[name].shape) != shape:
-            raise ModelConfigError(
-                f"parameter {name} has shape {tuple(params[name].shape)}, expected {shape}"
-            )
+Tensors = dict[str, torch.Tensor]
+"""The parameters as tensors, names and shapes of `torobo.pvrnn.params.param_shapes`."""
 
 
 @dataclass
@@ -163,7 +105,7 @@ def _log_sigma(pre: torch.Tensor) -> torch.Tensor:
 
 
 def forward(
-    params: Params,
+    params: Tensors,
     cfg: PvrnnConfig,
     A_mu: list[torch.Tensor],
     A_sigma: list[torch.Tensor],
@@ -280,7 +222,7 @@ def forward(
     )
 
 
-def _prior(params: Params, i: int, d_prev: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+def _prior(params: Tensors, i: int, d_prev: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """Prior mean and log-sigma of layer i from its d_{t-1} (..., d).  # Eq. p"""
     p = f"layer{i + 1}."
     mu = torch.tanh(d_prev @ params[p + "W_dmu"].T + params[p + "b_mu"])
@@ -288,7 +230,7 @@ def _prior(params: Params, i: int, d_prev: torch.Tensor) -> tuple[torch.Tensor, 
 
 
 def _mtrnn_step(
-    params: Params,
+    params: Tensors,
     cfg: PvrnnConfig,
     h: list[torch.Tensor],
     d: list[torch.Tensor],

@@ -11,7 +11,6 @@ from __future__ import annotations
 import itertools
 
 import numpy as np
-import torch
 
 from torobo.pvrnn.config import PvrnnConfig
 
@@ -21,11 +20,12 @@ def draw(rng: np.random.Generator, cfg: PvrnnConfig, batch: int, steps: int) -> 
     return rng.standard_normal((batch, steps, sum(cfg.z_sizes)))
 
 
-def split(eps: np.ndarray, cfg: PvrnnConfig, dtype: torch.dtype) -> list[torch.Tensor]:
-    """(..., sum z) -> per layer (..., z_l) tensors, bottom first."""
+def split(eps: np.ndarray, cfg: PvrnnConfig, dtype=np.float64) -> list[np.ndarray]:
+    """(..., sum z) -> per layer contiguous (..., z_l) arrays in `dtype`, bottom first."""
     bounds = np.cumsum((0, *cfg.z_sizes))
-    t = torch.as_tensor(np.ascontiguousarray(eps), dtype=dtype)
-    return [t[..., a:b] for a, b in itertools.pairwise(bounds)]
+    return [
+        np.ascontiguousarray(eps[..., a:b], dtype=dtype) for a, b in itertools.pairwise(bounds)
+    ]
 
 
 def epoch_rng(seed: int, epoch: int) -> np.random.Generator:

@@ -22,8 +22,9 @@ Noise: per observation one draw rng.standard_normal((iterations + 1, W + 1, sum 
 window length at this observation); iteration k uses [k, :W], the prediction pass [iterations].
 
 Two engines run steps 2 and 3 on the same numpy window state: `reference` (torch autograd,
-`torobo.pvrnn.model`) and `fast` (the compiled kernels, `torobo.pvrnn.fast`, the default); tests
-hold their trajectories equal.
+`torobo.pvrnn.model` through `torobo.pvrnn.reference`, imported only when chosen) and `fast`
+(the compiled kernels, `torobo.pvrnn.fast`, the default); tests hold their trajectories
+equal.
 """
 
 from __future__ import annotations
@@ -31,14 +32,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import torch
 
-from torobo.pvrnn import noise
-from torobo.pvrnn.adam import AdamSettings, AdamState, adam_step
 from torobo.pvrnn.checkpoint import PvrnnModel
 from torobo.pvrnn.errors import RegressionError
-from torobo.pvrnn.fast import DTYPES, ENGINES, NP_DTYPES, FastWindow, WindowTrace, xlogx_sum
-from torobo.pvrnn.model import State, forward, free_energy
+from torobo.pvrnn.fast import DTYPES, ENGINES, FastWindow, WindowTrace, xlogx_sum
 
 
 @dataclass(frozen=True)
@@ -111,14 +108,18 @@ class ErrorRegression:
 
     def __init__(self, model: PvrnnModel, settings: RegressionSettings | None = None) -> None:
         self.settings = settings or RegressionSettings()
-        self.model = model.to(DTYPES[self.settings.dtype])
-        self.dtype = NP_DTYPES[DTYPES[self.settings.dtype]]
+        self.dtype = DTYPES[self.settings.dtype]
+        self.model = model.to(self.dtype)
         self.w = self._per_layer("w", self.settings.w, [la.w for la in model.cfg.layers])
         self.beta = self._per_layer(
             "beta", self.settings.beta, [la.beta for la in model.cfg.layers]
         )
-        engine = FastWindow if self.settings.engine == "fast" else ReferenceWindow
-        self.engine = engine(self.model, self.dtype)
+        if self.settings.engine == "fast":
+            self.engine = FastWindow(self.model, self.dtype)
+        else:  # imported only here: the fast path never loads torch
+            from torobo.pvrnn.reference import ReferenceWindow
+
+            self.engine = ReferenceWindow(self.model, self.dtype)
         self._encoding = self.model.encoding
         self.reset()
 
@@ -228,95 +229,6 @@ class ErrorRegression:
                 f"({len(self.model.cfg.layers)}), got {values}"
             )
         return values
-
-
-class ReferenceWindow:
-    """Steps 2 and 3 of error regression on torch autograd (`torobo.pvrnn.model`), the reference."""
-
-    def __init__(self, model: PvrnnModel, dtype) -> None:
-        self.model, self.cfg = model, model.cfg
-        self.torch_dtype = next(iter(model.params.values())).dtype
-
-    def _tensors(self, arrays: list[np.ndarray]) -> list[torch.Tensor]:
-        return [torch.tensor(a, dtype=self.torch_dtype) for a in arrays]
-
-    def _state(self, state) -> State:
-        h, d = state
-        return State(h=self._tensors(h), d=self._tensors(d))
-
-    def run(
-        self, A_mu, A_sigma, targets, qlogq, eps, state, at_start, w, beta, lr, adam_eps
-    ) -> WindowTrace:
-        """As `FastWindow.run`: regress A in place, then predict."""
-        W = targets.shape[1]
-        self._optimize(
-            A_mu, A_sigma, targets, eps[:-1, :, :W], state, at_start, w, beta, lr, adam_eps
-        )
-        return self._predict(A_mu, A_sigma, targets, eps[-1:], state, at_start)
-
-    def _optimize(
-        self, A_mu, A_sigma, targets, eps, state, at_start, w, beta, lr, adam_eps
-    ) -> None:
-        """`len(eps)` Adam updates of A_mu, A_sigma (in place) on F^int; eps (K, 1, W, sum z)."""
-        cfg = self.cfg
-        names = [f"A_mu{i}" for i in range(len(cfg.layers))] + [
-            f"A_sigma{i}" for i in range(len(cfg.layers))
-        ]
-        leaves = dict(zip(names, self._tensors([*A_mu, *A_sigma]), strict=True))
-        a_mu, a_sigma = (
-            list(leaves.values())[: len(cfg.layers)],
-            list(leaves.values())[len(cfg.layers) :],
-        )
-        tgt = torch.tensor(targets, dtype=self.torch_dtype)
-        start = self._state(state)
-        adam = AdamState()  # moments reset at every observation
-        settings = AdamSettings(lr=lr, eps=adam_eps)
-        for k in range(eps.shape[0]):
-            for v in leaves.values():
-                v.requires_grad_(True)
-            trace = forward(
-                self.model.params,
-                cfg,
-                a_mu,
-                a_sigma,
-                noise.split(eps[k], cfg, self.torch_dtype),
-                state=start,
-                at_start=at_start,
-                targets=tgt,
-            )
-            loss = free_energy(trace, cfg, w, beta, at_start=at_start).sum()
-            grads = dict(zip(names, torch.autograd.grad(loss, list(leaves.values())), strict=True))
-            for v in leaves.values():
-                v.requires_grad_(False)
-            adam_step(leaves, grads, adam, settings)
-        for dst, src in zip([*A_mu, *A_sigma], leaves.values(), strict=True):
-            dst[...] = src.numpy()
-
-    def _predict(self, A_mu, A_sigma, targets, eps, state, at_start) -> WindowTrace:
-        """The window on the posterior, then one prior step; eps (1, 1, W + 1, sum z)."""
-        with torch.no_grad():
-            t = forward(
-                self.model.params,
-                self.cfg,
-                self._tensors(A_mu),
-                self._tensors(A_sigma),
-                noise.split(eps[0], self.cfg, self.torch_dtype),
-                state=self._state(state),
-                at_start=at_start,
-                targets=torch.tensor(targets, dtype=self.torch_dtype),
-            )
-        first = lambda xs: [x[0].numpy() for x in xs]  # noqa: E731
-        return WindowTrace(
-            prob=t.log_p[0].exp().numpy(),
-            e=t.e[0].numpy(),
-            kl=first(t.kl),
-            mu_q=first(t.mu_q),
-            sigma_q=first(t.sigma_q),
-            mu_p=first(t.mu_p),
-            sigma_p=first(t.sigma_p),
-            h=first(t.h),
-            d=first(t.d),
-        )
 
 
 def regress_sequence(

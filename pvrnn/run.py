@@ -22,9 +22,6 @@ from dataclasses import replace
 from importlib import metadata
 from pathlib import Path
 
-import numba
-import torch
-
 from torobo.pvrnn.checkpoint import (
     FORMAT_NAME,
     FORMAT_VERSION,
@@ -92,11 +89,16 @@ class TrainingRun:
 
     @classmethod
     def resume(
-        cls, out: str | Path, data: TeachingData, data_path: str | Path, engine: str
+        cls,
+        out: str | Path,
+        data: TeachingData,
+        data_path: str | Path,
+        engine: str,
+        threads: int = 1,
     ) -> TrainingRun:
         """The run in `out`, continued on `data` (read from `data_path`, the data it was
-        trained on) with the settings of its card (`engine` where the card names none); log
-        rows after its model's epoch are dropped.
+        trained on) with the settings of its card (`engine` where the card names none) on
+        `threads` threads; log rows after its model's epoch are dropped.
 
         Raises:
             CheckpointError: no model to resume, or other data than it was trained on.
@@ -119,7 +121,11 @@ class TrainingRun:
             )
         t = card["training"]
         settings = TrainSettings(
-            lr=t["lr"], seed=t["seed"], dtype=t["dtype"], engine=t.get("engine", engine)
+            lr=t["lr"],
+            seed=t["seed"],
+            dtype=t["dtype"],
+            engine=t.get("engine", engine),
+            threads=threads,
         )
         trainer = Trainer(ckpt.cfg, data, settings, resume=ckpt)
         _truncate_log(out / LOG_FILE, trainer.epoch)
@@ -217,7 +223,7 @@ def model_card(trainer: Trainer, source: dict, wall_seconds: float, last: EpochL
             **{f"kl_layer{i + 1}": k for i, k in enumerate(last.kl)},
         },
         "wall_seconds": wall_seconds,
-        "threads": numba.get_num_threads() if s.engine == "fast" else torch.get_num_threads(),
+        "threads": s.threads,
         "code_version": code_version(),
         "written": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
     }

@@ -14,7 +14,6 @@ from concurrent.futures import Future
 from dataclasses import dataclass, field
 
 import numpy as np
-import torch
 
 from torobo.pvrnn import noise
 from torobo.pvrnn.adam import AdamSettings, AdamState, adam_step
@@ -23,20 +22,23 @@ from torobo.pvrnn.config import PvrnnConfig
 from torobo.pvrnn.dataset import TeachingData
 from torobo.pvrnn.encoding import SoftmaxEncoding
 from torobo.pvrnn.errors import CheckpointError, ModelConfigError
-from torobo.pvrnn.fast import DTYPES, ENGINES, NP_DTYPES, FastTraining, helper_thread
-from torobo.pvrnn.model import forward, free_energy, init_params
+from torobo.pvrnn.fast import DTYPES, ENGINES, FastTraining, helper_thread
+from torobo.pvrnn.params import init_params
 
 
 @dataclass(frozen=True)
 class TrainSettings:
     """lr: Adam learning rate; seed: of the initial weights and of every epoch's noise;
     dtype: "float32" or "float64"; engine: "fast" (compiled kernels, `torobo.pvrnn.fast`) or
-    "reference" (torch autograd, `torobo.pvrnn.model`), which compute the same epoch."""
+    "reference" (torch autograd, `torobo.pvrnn.model`), which compute the same epoch;
+    threads: 1, or 2 and more to run the batch's two halves at once and draw the next
+    epoch's noise while Adam runs (the result does not depend on it)."""
 
     lr: float = 1e-3
     seed: int = 0
     dtype: str = "float32"
     engine: str = "fast"
+    threads: int = 1
 
     def __post_init__(self) -> None:
         if self.dtype not in DTYPES:
@@ -45,6 +47,8 @@ class TrainSettings:
             raise ModelConfigError(f"engine {self.engine!r}: use one of {list(ENGINES)}")
         if not (self.lr > 0 and np.isfinite(self.lr)):
             raise ModelConfigError(f"learning rate must be > 0, got {self.lr}")
+        if not (isinstance(self.threads, int) and self.threads >= 1):
+            raise ModelConfigError(f"threads must be an integer >= 1, got {self.threads!r}")
 
 
 @dataclass
@@ -79,12 +83,12 @@ class Trainer:
         dtype = DTYPES[settings.dtype]
         n, t = data.n_sequences, data.n_steps
         enc = SoftmaxEncoding(cfg.joint_ranges, cfg.n_soft, cfg.soft_sigma)
-        self.targets = torch.tensor(enc.encode(data.angles), dtype=dtype)
-        self.mask = torch.tensor(data.mask(), dtype=dtype)
+        targets = enc.encode(data.angles).astype(dtype)
+        self.mask = data.mask().astype(dtype)
         if resume is None:
             self.params = init_params(cfg, settings.seed, dtype)
-            self.A_mu = [torch.zeros(n, t, la.z, dtype=dtype) for la in cfg.layers]
-            self.A_sigma = [torch.zeros(n, t, la.z, dtype=dtype) for la in cfg.layers]
+            self.A_mu = [np.zeros((n, t, la.z), dtype) for la in cfg.layers]
+            self.A_sigma = [np.zeros((n, t, la.z), dtype) for la in cfg.layers]
             self.adam = AdamState()
             self.epoch = 0
         else:
@@ -100,22 +104,24 @@ class Trainer:
                     f"= {shape}, "
                     f"the data has {(n, t)}"
                 )
-            self.params = {k: v.to(dtype).clone() for k, v in resume.params.items()}
-            self.A_mu = [a.to(dtype).clone() for a in resume.A_mu]
-            self.A_sigma = [a.to(dtype).clone() for a in resume.A_sigma]
+            copy = lambda a: np.array(a, dtype=dtype)  # noqa: E731 (contiguous, own memory)
+            self.params = {k: copy(v) for k, v in resume.params.items()}
+            self.A_mu = [copy(a) for a in resume.A_mu]
+            self.A_sigma = [copy(a) for a in resume.A_sigma]
             self.adam = resume.adam or AdamState()
-            self.adam.m = {k: v.to(dtype) for k, v in self.adam.m.items()}
-            self.adam.v = {k: v.to(dtype) for k, v in self.adam.v.items()}
+            self.adam.m = {k: copy(v) for k, v in self.adam.m.items()}
+            self.adam.v = {k: copy(v) for k, v in self.adam.v.items()}
             self.epoch = resume.epoch
         self.adam_settings = AdamSettings(lr=settings.lr)
         self._next_noise: tuple[int, Future] | None = None
-        self._fast = (
-            FastTraining(cfg, self.targets.numpy(), self.mask.numpy(), NP_DTYPES[dtype])
-            if settings.engine == "fast"
-            else None
-        )
+        if settings.engine == "fast":
+            self._engine = FastTraining(cfg, targets, self.mask, dtype, settings.threads)
+        else:  # imported only here: the fast path never loads torch
+            from torobo.pvrnn.reference import ReferenceTraining
 
-    def _trained(self) -> dict[str, torch.Tensor]:
+            self._engine = ReferenceTraining(cfg, targets, self.mask, dtype, settings.threads)
+
+    def _trained(self) -> dict[str, np.ndarray]:
         out = dict(self.params)
         for i in range(len(self.cfg.layers)):
             out[f"train.layer{i + 1}.A_mu"] = self.A_mu[i]
@@ -126,22 +132,24 @@ class Trainer:
         """One forward pass over all sequences, one backward pass, one Adam update."""
         t0 = time.perf_counter()
         eps = self._noise(self.epoch)
-        leaves = self._trained()
-        count = self.mask.sum()
-        if self._fast is not None:
-            loss, pred_error, kl, grads = self._fast_gradients(eps, leaves, float(count))
-        else:
-            loss, pred_error, kl, grads = self._reference_gradients(eps, leaves, count)
-        pool = helper_thread()  # draw the next epoch's noise while Adam runs
-        if pool is not None:
+        F, g = self._engine.run(self.params, self.A_mu, self.A_sigma, eps)
+        count = float(self.mask.sum())
+        e_sum, kl_sums = self._engine.masked_sums()
+        grads = dict(g)
+        for i in range(len(self.cfg.layers)):
+            grads[f"train.layer{i + 1}.A_mu"] = grads.pop(f"A_mu{i}")
+            grads[f"train.layer{i + 1}.A_sigma"] = grads.pop(f"A_sigma{i}")
+        if self.settings.threads > 1:  # draw the next epoch's noise while Adam runs
+            pool = helper_thread()
             self._next_noise = (self.epoch + 1, pool.submit(self._draw, self.epoch + 1))
-        adam_step(leaves, grads, self.adam, self.adam_settings)
+        # the loss is the mean per sequence-step: its gradients, scaled inside Adam
+        adam_step(self._trained(), grads, self.adam, self.adam_settings, 1.0 / count)
         self.epoch += 1
         return EpochLog(
             epoch=self.epoch,
-            loss=loss,
-            pred_error=pred_error,
-            kl=kl,
+            loss=float(F.sum()) / count,
+            pred_error=e_sum / count,
+            kl=[k / count for k in kl_sums],
             seconds=time.perf_counter() - t0,
         )
 
@@ -155,41 +163,6 @@ class Trainer:
         if ahead is not None and ahead[0] == epoch:
             return ahead[1].result()
         return self._draw(epoch)
-
-    def _reference_gradients(self, eps: np.ndarray, leaves: dict, count: torch.Tensor):
-        dtype = DTYPES[self.settings.dtype]
-        for v in leaves.values():
-            v.requires_grad_(True)
-        trace = forward(
-            self.params,
-            self.cfg,
-            self.A_mu,
-            self.A_sigma,
-            noise.split(eps, self.cfg, dtype),
-            targets=self.targets,
-        )
-        loss = free_energy(trace, self.cfg, mask=self.mask).sum() / count
-        grads = dict(zip(leaves, torch.autograd.grad(loss, list(leaves.values())), strict=True))
-        for v in leaves.values():
-            v.requires_grad_(False)
-        with torch.no_grad():
-            pred_error = float((trace.e * self.mask).sum() / count)
-            kl = [float((k * self.mask).sum() / count) for k in trace.kl]
-        return float(loss.detach()), pred_error, kl, grads
-
-    def _fast_gradients(self, eps: np.ndarray, leaves: dict, count: float):
-        F, g = self._fast.run(self.params, self.A_mu, self.A_sigma, eps)
-        ws, mask = self._fast.ws, self._fast.mask
-        grads = {}
-        for name in leaves:
-            key = name
-            if name.startswith("train.layer"):  # train.layer<l>.A_mu -> A_mu<l-1>
-                layer, kind = name.removeprefix("train.layer").split(".")
-                key = f"{kind}{int(layer) - 1}"
-            grads[name] = torch.from_numpy(np.asarray(g[key] / count, dtype=ws.E.dtype))
-        pred_error = float((ws.E * mask).sum() / count)
-        kl = [float((k * mask).sum() / count) for k in ws.KL]
-        return float(F.sum() / count), pred_error, kl, grads
 
     def checkpoint(self) -> Checkpoint:
         return Checkpoint(
