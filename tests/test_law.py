@@ -31,9 +31,20 @@ SETTINGS = {
 }
 
 
-@pytest.fixture(scope="module")
-def config():
-    return override(load_robot_config(DEFAULT_ROBOT), SETTINGS)
+INTERACTION_TERMS = {  # the torque assist, the planner joints' own and band-pass damping
+    "controller.assist": 4.0,
+    "controller.assist_limit": 6.0,
+    "controller.damping": 1.5,
+    "controller.resonance_damping": 12.0,
+    "controller.resonance_hz": 9.0,
+    "controller.resonance_q": 0.8,
+}
+
+
+@pytest.fixture(scope="module", params=["paper", "interaction"])
+def config(request):
+    extra = INTERACTION_TERMS if request.param == "interaction" else {}
+    return override(load_robot_config(DEFAULT_ROBOT), {**SETTINGS, **extra})
 
 
 def _pair(config):
@@ -43,9 +54,10 @@ def _pair(config):
 
 @pytest.mark.parametrize("mode", ["torque", "position", "hold"])
 def test_kernel_equals_reference_on_random_ticks(config, mode):
-    """Random readings, estimates and planner outputs (with saturation, speed, tracking and
-    range limiting, integral windup): the kernel's outputs and limiter counts equal the
-    reference objects' exactly."""
+    """Random readings, estimates, planner outputs and reference velocities (with
+    saturation, speed, tracking and range limiting, integral windup, and, in the interaction
+    settings, the torque assist at its bound and the band-pass damping): the kernel's outputs
+    and limiter counts equal the reference objects' exactly."""
     ref, fast = _pair(config)
     rng = np.random.default_rng(7)
     home = config.joint_array("home")
@@ -59,17 +71,17 @@ def test_kernel_equals_reference_on_random_ticks(config, mode):
         raw = rng.normal(0, 4.0, n)
         theta_bar = home[idx] + rng.normal(0, 0.5 if k % 50 == 0 else 0.05, len(idx))
         gravity = rng.normal(0, 5.0, n)
+        velocity = rng.normal(0, 1.0, len(idx)) if k % 3 else None
         hold = home + 0.1 if mode == "hold" else None
-        out = fast.step(raw, q, dq, theta_bar, gravity, limit_only=mode == "position", hold=hold)
-        e, ef = ref.excess_filter.update(raw)
-        target_raw = hold if hold is not None else ref.fusion.target(q, theta_bar, ef)
-        target = ref.limiter.limit(target_raw, q)
-        np.testing.assert_array_equal(out.excess.thresholded, e)
-        np.testing.assert_array_equal(out.excess.filtered, ef)
-        np.testing.assert_array_equal(out.target_raw, target_raw)
-        np.testing.assert_array_equal(out.target, target)
+        kwargs = {"theta_bar_velocity": velocity, "limit_only": mode == "position", "hold": hold}
+        out = fast.step(raw, q, dq, theta_bar, gravity, **kwargs)
+        expected = ref.step(raw, q, dq, theta_bar, gravity, **kwargs)
+        np.testing.assert_array_equal(out.excess.thresholded, expected.excess.thresholded)
+        np.testing.assert_array_equal(out.excess.filtered, expected.excess.filtered)
+        np.testing.assert_array_equal(out.target_raw, expected.target_raw)
+        np.testing.assert_array_equal(out.target, expected.target)
         if mode != "position":
-            np.testing.assert_array_equal(out.torque, ref.pid.update(target, q, dq, gravity))
+            np.testing.assert_array_equal(out.torque, expected.torque)
     s_ref, s_fast = ref.limiter.stats, fast.stats
     for rule in ("range", "speed", "tracking"):
         np.testing.assert_array_equal(getattr(s_fast, rule), getattr(s_ref, rule))

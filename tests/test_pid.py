@@ -70,3 +70,18 @@ def test_pid_anti_windup_freezes_while_saturated():
     np.testing.assert_array_equal(pid.integral, [0.0, 0.0])
     pid.update(np.full(2, 0.01), np.zeros(2), np.zeros(2))  # small error: integrates again
     np.testing.assert_allclose(pid.integral, [1e-3, 1e-3])
+
+
+def test_pid_damping_follows_the_target_laws_planner_term():
+    """With a derivative scale s (k_r on a planner joint) and a base damping b, the damping is
+    kd s (v_ref - dq) - b dq: at k_r = 0 only b damps, a reference velocity is not damped
+    against, and a hold gets the full kd + b whatever s is."""
+    pid = _pid(derivative_scale=np.array([0.0, 1.0]), damping=np.array([2.0, 0.0]))
+    dq = np.array([1.0, 1.0])
+    np.testing.assert_allclose(pid.update(np.zeros(2), np.zeros(2), dq), [-2.0, -5.0])
+    pid = _pid(derivative_scale=np.array([0.0, 1.0]), damping=np.array([2.0, 0.0]))
+    u = pid.update(np.zeros(2), np.zeros(2), dq, reference_velocity=np.array([1.0, 1.0]))
+    np.testing.assert_allclose(u, [-2.0, 0.0])  # joint 1 moves with its reference: no damping
+    pid = _pid(derivative_scale=np.array([0.0, 1.0]), damping=np.array([2.0, 0.0]))
+    u = pid.update(np.zeros(2), np.zeros(2), dq, reference_velocity=np.ones(2), hold=True)
+    np.testing.assert_allclose(u, [-12.0, -5.0])  # a hold damps with kd + b, ignores v_ref

@@ -37,7 +37,7 @@ class RobotConfig(HalConfig):
     @model_validator(mode="after")
     def _check_sections(self) -> RobotConfig:
         self.estimator.check(self.joints, 1.0 / self.control.rate_hz)
-        self.controller.check(self.planner_joints)
+        self.controller.check(self.planner_joints, self.control.rate_hz)
         self.safety.check(self.joints)
         if self.backend.type == "can":
             from torobo.hal.can.arrangement import check_arrangement  # cantools for CAN only

@@ -47,6 +47,49 @@ class ControllerConfig(Section):
         description="corner frequency of the low-pass on the velocity in the PID's "
         "derivative term [Hz]",
     )
+    interpolation: Literal["hold", "smooth"] = Field(
+        "hold",
+        description="the planner reference between planner steps: `hold` the last output "
+        "(the target jumps once per planner period), `smooth` move to it over one planner "
+        "period with continuous position, velocity and acceleration, within the speed bound",
+    )
+    inertia_feedforward: bool = Field(
+        False,
+        description="torque command: add M(q) k_r a, the inertia torque of the planner "
+        "reference's acceleration a (with `smooth`), to the PID",
+    )
+    assist: PerJointFinite = Field(
+        0.0,
+        description="torque feed-forward of the filtered excess torque, c e~ (the arm feels "
+        "its inertia, damping and stiffness divided by 1 + c), >= 0: one value or planner "
+        "joint: value [1]",
+    )
+    assist_limit: PerJointFinite = Field(
+        20.0,
+        description="bound of the assist torque, >= 0: one value or planner joint: value [N m]",
+    )
+    damping: PerJointFinite | None = Field(
+        None,
+        description="velocity damping of the planner joints that k_r does not scale (the "
+        "PID's kd is scaled by k_r on them), >= 0: one value or planner joint: value "
+        "[N m s/rad]; unset: (1 - k_r) kd, so that a planner joint is damped by its kd "
+        "whatever k_r",
+    )
+    resonance_damping: PerJointFinite = Field(
+        0.0,
+        description="velocity damping of the planner joints through a band-pass around "
+        "resonance_hz (damps the oscillation with a stiff partner, not the guided motion), "
+        ">= 0: one value or planner joint: value [N m s/rad]",
+    )
+    resonance_hz: PositiveFloat = Field(
+        10.0,
+        allow_inf_nan=False,
+        description="centre frequency of the resonance damping's band-pass, below half the "
+        "control rate [Hz]",
+    )
+    resonance_q: PositiveFloat = Field(
+        1.0, allow_inf_nan=False, description="quality factor of that band-pass [1]"
+    )
 
     @property
     def mode(self) -> CommandMode:
@@ -58,15 +101,24 @@ class ControllerConfig(Section):
         """Whether the model's gravity torque is added to the PID's (torque command only)."""
         return self.gravity_feedforward and self.command == "torque"
 
-    def check(self, planner_joints: Collection[str]) -> None:
-        """Against the robot: gains for exactly the `planner_joints`, no negative k_r.
+    def check(self, planner_joints: Collection[str], rate_hz: float) -> None:
+        """Against the robot: gains for exactly the `planner_joints`, none negative but k_p,
+        and a resonance band below half the control rate `rate_hz` [Hz].
 
         Raises:
             ValueError: naming the key and the problem.
         """
-        check_per_joint("controller.k_r", self.k_r, planner_joints)
-        check_per_joint("controller.k_p", self.k_p, planner_joints)
-        check_non_negative("controller.k_r", self.k_r)
+        for key in ("k_r", "k_p", "assist", "assist_limit", "damping", "resonance_damping"):
+            if getattr(self, key) is None:
+                continue
+            check_per_joint(f"controller.{key}", getattr(self, key), planner_joints)
+            if key != "k_p":
+                check_non_negative(f"controller.{key}", getattr(self, key))
+        if self.resonance_hz >= rate_hz / 2:
+            raise ValueError(
+                f"controller.resonance_hz: {self.resonance_hz} Hz must be below half the "
+                f"control rate ({rate_hz / 2:g} Hz)"
+            )
 
 
 class SafetyConfig(Section):

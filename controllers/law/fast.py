@@ -1,6 +1,7 @@
 """The fast implementation of the control law: the deadband and time filter (Eq.
-ExcessTorque), the target law (Eq. target joint angle), the safety limiter and the PID in one
-compiled kernel.
+ExcessTorque), the target law (Eq. target joint angle), the safety limiter and the PID with its
+feed-forward (the torque assist, the resonance damping, the model torque) in one compiled
+kernel.
 
 Run one after the other, the reference classes (`reference.py`) cost about forty numpy calls
 per tick (about 15 us for 20 joints); this kernel does the same arithmetic, operation for
@@ -19,23 +20,28 @@ from torobo.controllers.errors import NonFiniteTargetError
 from torobo.controllers.law.excess_filter import ExcessTorque
 from torobo.controllers.law.law import LawOutput, LawParams
 from torobo.controllers.law.limiter import LimiterStats
+from torobo.controllers.law.resonance import band_pass
 from torobo.estimators.filters import FirstOrderLowpass
 
 # Rows of the parameter matrix `par` (one column per joint, config order).
 _THRESHOLD, _E_MAX, _HOME, _K_R, _K_P, _PLANNER = 0, 1, 2, 3, 4, 5
 _MAX_STEP, _MAX_ERROR, _LOWER, _UPPER = 6, 7, 8, 9
-_KP, _KD, _KI_DT, _I_LIMIT, _TORQUE_LIMIT, _VELOCITY_A = 10, 11, 12, 13, 14, 15
+_KP, _KD_SCALED, _KI_DT, _I_LIMIT, _TORQUE_LIMIT, _VELOCITY_A = 10, 11, 12, 13, 14, 15
+_DAMPING_LAW, _DAMPING_HOLD, _ASSIST, _ASSIST_LIMIT, _RESONANCE = 16, 17, 18, 19, 20
 # Rows of the state matrix `st`.
 _FILTERED, _PREVIOUS, _VELOCITY, _INTEGRAL = 0, 1, 2, 3
+_BP_X0, _BP_X1, _BP_Y0, _BP_Y1 = 4, 5, 6, 7  # the band-pass's last inputs and outputs
 # Rows of the output matrix `out`.
-_E, _E_FILTERED, _TARGET_RAW, _TARGET, _TORQUE = 0, 1, 2, 3, 4
+_E, _E_FILTERED, _TARGET_RAW, _TARGET, _TORQUE, _MODEL = 0, 1, 2, 3, 4, 5
 
 
 @numba.njit(cache=True)
-def _kernel(raw, q, dq, gravity, theta_bar, par, st, out, counts, flags, alpha):
-    """One tick. flags: [started, integrates, feedforward, limit_only, hold]; with hold, the
-    target law is replaced by the targets in `theta_bar` (full length). Returns the index of
-    the first joint with a non-finite target, or -1. Mirrors the reference classes."""
+def _kernel(raw, q, dq, feedforward, theta_bar, velocity, par, bp, st, out, counts, flags, alpha):
+    """One tick. flags: [started, integrates, feedforward, limit_only, hold, velocity]; with
+    hold, the target law is replaced by the targets in `theta_bar` (full length). `velocity`
+    is the planner reference's velocity (full length, zero off the planner joints), `bp` the
+    band-pass (b0, b1, b2, a1, a2). Returns the index of the first joint with a non-finite
+    target, or -1. Mirrors the reference classes."""
     n = q.shape[0]
     started = flags[0] != 0
     for i in range(n):
@@ -84,6 +90,24 @@ def _kernel(raw, q, dq, gravity, theta_bar, par, st, out, counts, flags, alpha):
             counts[0, i] += 1
         st[_PREVIOUS, i] = ranged
         out[_TARGET, i] = ranged
+    hold = flags[4] != 0
+    for i in range(n):
+        # ResonanceDamper (every tick), TorqueAssist (not in a hold): the PID's feed-forward
+        r = 0.0
+        if par[_PLANNER, i] != 0.0:
+            v = dq[i]
+            y = bp[0] * v + bp[1] * st[_BP_X0, i] + bp[2] * st[_BP_X1, i]
+            y = y - bp[3] * st[_BP_Y0, i] - bp[4] * st[_BP_Y1, i]
+            st[_BP_X1, i] = st[_BP_X0, i]
+            st[_BP_X0, i] = v
+            st[_BP_Y1, i] = st[_BP_Y0, i]
+            st[_BP_Y0, i] = y
+            r = -par[_RESONANCE, i] * y
+        if not hold:
+            lim = par[_ASSIST_LIMIT, i]
+            a = par[_ASSIST, i] * out[_E_FILTERED, i]
+            r = r + min(max(a, -lim), lim)
+        out[_MODEL, i] = r
     if flags[3] != 0:
         return -1
     for i in range(n):
@@ -96,9 +120,13 @@ def _kernel(raw, q, dq, gravity, theta_bar, par, st, out, counts, flags, alpha):
         else:
             y = dq[i]
         st[_VELOCITY, i] = y
-        u -= par[_KD, i] * y
+        u -= (par[_DAMPING_HOLD, i] if hold else par[_DAMPING_LAW, i]) * y
+        if flags[5] != 0 and not hold:
+            u += par[_KD_SCALED, i] * velocity[i]
+        m = out[_MODEL, i]
         if flags[2] != 0:
-            u += gravity[i]
+            m += feedforward[i]
+        u += m
         if flags[1] != 0:
             lim = par[_I_LIMIT, i]
             integral = st[_INTEGRAL, i] + par[_KI_DT, i] * error
@@ -123,7 +151,7 @@ class FastLaw:
     def __init__(self, params: LawParams) -> None:
         p = self.params = params
         n = p.n_joints
-        par = np.zeros((16, n))
+        par = np.zeros((21, n))
         par[_THRESHOLD] = p.threshold
         par[_E_MAX] = p.e_max
         par[_HOME] = p.home
@@ -134,15 +162,24 @@ class FastLaw:
         par[_MAX_ERROR] = p.max_tracking_error
         par[_LOWER] = p.lower + p.margin
         par[_UPPER] = p.upper - p.margin
-        par[_KP], par[_KD], par[_KI_DT] = p.kp, p.kd, p.ki * p.dt
+        kd_scaled = p.kd * p.derivative_scale()
+        par[_KP], par[_KD_SCALED], par[_KI_DT] = p.kp, kd_scaled, p.ki * p.dt
         par[_I_LIMIT], par[_TORQUE_LIMIT] = p.i_limit, p.torque_limit
         par[_VELOCITY_A] = FirstOrderLowpass.gain(p.derivative_cutoff_hz, p.dt)
+        par[_DAMPING_LAW] = kd_scaled + p.planner_damping()
+        par[_DAMPING_HOLD] = p.kd + p.planner_damping()
+        par[_ASSIST, p.planner_indices] = p.assist
+        par[_ASSIST_LIMIT, p.planner_indices] = p.assist_limit
+        par[_RESONANCE, p.planner_indices] = p.resonance_gain
+        b, a = band_pass(p.resonance_hz, p.resonance_q, p.dt)
+        self._band_pass = np.array([b[0], b[1], b[2], a[1], a[2]])
         self._params = par
-        self._state = np.zeros((4, n))
-        self._out = np.zeros((5, n))
+        self._state = np.zeros((8, n))
+        self._out = np.zeros((6, n))
         self._theta_bar = np.zeros(n)
+        self._velocity = np.zeros(n)
         self._alpha = float(p.alpha)
-        self._flags = np.array([0, int(np.any(p.ki > 0)), 0, 0, 0], dtype=np.int64)
+        self._flags = np.array([0, int(np.any(p.ki > 0)), 0, 0, 0, 0], dtype=np.int64)
         self._counts = np.zeros((3, n), dtype=np.int64)  # rows: range, speed, tracking
         self.stats = LimiterStats(*self._counts)
         self._zero = np.zeros(n)
@@ -157,7 +194,9 @@ class FastLaw:
             z,
             z,
             z,
+            z,
             self._params,
+            self._band_pass,
             self._state.copy(),
             self._out.copy(),
             self._counts.copy(),
@@ -176,8 +215,9 @@ class FastLaw:
         q: np.ndarray,
         dq: np.ndarray,
         theta_bar: np.ndarray,
-        gravity: np.ndarray | None,
+        feedforward: np.ndarray | None,
         *,
+        theta_bar_velocity: np.ndarray | None = None,
         limit_only: bool = False,
         hold: np.ndarray | None = None,
     ) -> LawOutput:
@@ -185,16 +225,21 @@ class FastLaw:
             self._theta_bar[self.params.planner_indices] = theta_bar
         else:
             self._theta_bar[:] = hold
-        self._flags[2] = int(gravity is not None)
+        if theta_bar_velocity is not None:
+            self._velocity[self.params.planner_indices] = theta_bar_velocity
+        self._flags[2] = int(feedforward is not None)
         self._flags[3] = int(limit_only)
         self._flags[4] = int(hold is not None)
+        self._flags[5] = int(theta_bar_velocity is not None)
         j = _kernel(
             raw,
             q,
             dq,
-            self._zero if gravity is None else gravity,
+            self._zero if feedforward is None else feedforward,
             self._theta_bar,
+            self._velocity,
             self._params,
+            self._band_pass,
             self._state,
             self._out,
             self._counts,

@@ -15,6 +15,7 @@ from typing import NamedTuple, Protocol
 import numpy as np
 
 from torobo.controllers.errors import ControlSettingError
+from torobo.controllers.law.assist import check_assist
 from torobo.controllers.law.excess_filter import ExcessTorque, check_filter_settings
 from torobo.controllers.law.fusion import check_gains
 from torobo.controllers.law.limiter import LimiterStats, check_margin
@@ -32,6 +33,8 @@ _PER_JOINT = {
     "i_limit": "integral bounds",
     "torque_limit": "torque limits",
 }
+# The per-planner-joint arrays of the interaction terms, with their defaults (off).
+_PER_PLANNER_JOINT = ("assist", "assist_limit", "damping", "resonance_gain")
 
 
 @dataclass(frozen=True)
@@ -58,6 +61,13 @@ class LawParams:
         torque_limit: bound of the commanded torque [N m].
         derivative_cutoff_hz: corner of the low-pass on the velocity of the derivative term
             [Hz].
+        assist: the torque feed-forward of the filtered excess torque, c [1], planner order
+            (`TorqueAssist`); assist_limit: its bound [N m], planner order.
+        damping: velocity damping b of the planner joints that k_r does not scale
+            [N m s/rad], planner order (`Pid`).
+        resonance_gain, resonance_hz, resonance_q: the band-pass velocity damping of the
+            planner joints [N m s/rad], its centre [Hz] and quality factor
+            (`ResonanceDamper`).
 
     Raises:
         ControlSettingError: arrays of the wrong length, or settings the filter or the
@@ -84,9 +94,18 @@ class LawParams:
     i_limit: np.ndarray
     torque_limit: np.ndarray
     derivative_cutoff_hz: float
+    assist: np.ndarray | None = None
+    assist_limit: np.ndarray | None = None
+    damping: np.ndarray | None = None
+    resonance_gain: np.ndarray | None = None
+    resonance_hz: float = 10.0
+    resonance_q: float = 1.0
 
     def __post_init__(self) -> None:
-        for name in ("planner_indices", "k_r", "k_p", *_PER_JOINT):
+        for name in _PER_PLANNER_JOINT:
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, np.zeros(len(self.planner_indices)))
+        for name in ("planner_indices", "k_r", "k_p", *_PER_JOINT, *_PER_PLANNER_JOINT):
             array = np.array(getattr(self, name), np.int64 if name == "planner_indices" else float)
             array.flags.writeable = False
             object.__setattr__(self, name, array)
@@ -99,11 +118,31 @@ class LawParams:
                 )
         check_filter_settings(self.threshold, self.alpha, self.e_max)
         check_gains(self.k_r, self.k_p, self.planner_indices)
+        for name in _PER_PLANNER_JOINT:
+            if getattr(self, name).shape != self.planner_indices.shape:
+                raise ControlSettingError(
+                    f"the law has {getattr(self, name).size} {name} values for "
+                    f"{self.planner_indices.size} planner joints"
+                )
+        check_assist(self.assist, self.assist_limit)
         check_margin(self.lower, self.upper, self.margin, self.joint_names)
 
     @property
     def n_joints(self) -> int:
         return len(self.joint_names)
+
+    def derivative_scale(self) -> np.ndarray:
+        """s of the PID's derivative term per joint, config order: k_r on the planner joints,
+        1 elsewhere (`Pid`)."""
+        scale = np.ones(self.n_joints)
+        scale[self.planner_indices] = self.k_r
+        return scale
+
+    def planner_damping(self) -> np.ndarray:
+        """b per joint, config order: `damping` on the planner joints, 0 elsewhere."""
+        out = np.zeros(self.n_joints)
+        out[self.planner_indices] = self.damping
+        return out
 
 
 class LawOutput(NamedTuple):
@@ -138,15 +177,18 @@ class ControlLaw(Protocol):
         q: np.ndarray,
         dq: np.ndarray,
         theta_bar: np.ndarray,
-        gravity: np.ndarray | None,
+        feedforward: np.ndarray | None,
         *,
+        theta_bar_velocity: np.ndarray | None = None,
         limit_only: bool = False,
         hold: np.ndarray | None = None,
     ) -> LawOutput:
         """One tick from the raw excess torque [N m], the measured position [rad] and
-        velocity [rad/s], the planner output [rad, planner order] and the gravity torque to
-        feed forward [N m] (or None). `hold` (targets of all joints [rad]) replaces the target
-        law, as in the loop's stop phase; with `limit_only` the PID is not run.
+        velocity [rad/s], the planner reference [rad, planner order] and its velocity
+        [rad/s, planner order; None: at rest], and the model torque to feed forward [N m]
+        (gravity, and the reference's inertia; or None). `hold` (targets of all joints [rad])
+        replaces the target law, as in the loop's stop phase, and turns the torque assist off;
+        with `limit_only` the PID is not run.
 
         Raises:
             NonFiniteTargetError: a non-finite target, carrying this step's excess torque and
