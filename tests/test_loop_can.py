@@ -10,6 +10,7 @@ from tests.can_bench_tools import private_config
 from torobo.build import build_dynamics, build_estimator, build_law
 from torobo.config import load_robot_config
 from torobo.configs import DEFAULT_ROBOT
+from torobo.controllers.law.feedforward import ModelFeedforward
 from torobo.controllers.planners.replay import ReplayPlanner
 from torobo.controllers.recording.recorder import Recorder, load_run
 from torobo.controllers.runtime.clock import Lockstep
@@ -34,7 +35,8 @@ def _run(config, robot, folder) -> object:
         build_estimator(config, dynamics),
         build_law(config),
         planner_every=config.planner_period_ticks,
-        gravity=dynamics.gravity,  # the bundled robot's torque command with gravity feedforward
+        # the bundled robot's torque command with gravity feedforward
+        feedforward=ModelFeedforward(dynamics, config.planner_indices, np.ones(4), False),
         clock=Lockstep(),  # the CAN robot's virtual device steps once per write, in lockstep
         recorder=Recorder(folder, {"backend": config.backend.type}),
         stop_hold_s=config.safety.stop_hold_s,

@@ -8,9 +8,12 @@ import datetime
 from collections.abc import Sequence
 from pathlib import Path
 
+import numpy as np
+
 from torobo.config import RobotConfig
 from torobo.controllers.errors import ControllerError
 from torobo.controllers.law import LawParams
+from torobo.controllers.law.feedforward import ModelFeedforward
 from torobo.controllers.planners.planner import Planner
 from torobo.controllers.recording.ground_truth import ExternalTorqueTruth
 from torobo.controllers.recording.recorder import Recorder
@@ -40,6 +43,12 @@ def build_law(config: RobotConfig) -> LawParams:
     `config.controller` (target law, PID filter), `config.safety` and the joints."""
     est, ctl, safety = config.estimator, config.controller, config.safety
     joints = list(config.joints.values())
+    k_r = config.per_joint(ctl.k_r, config.planner_joints)
+    if ctl.damping is None:  # a planner joint keeps its kd however k_r scales the PID's part
+        kd = np.array([config.joints[j].pid.kd for j in config.planner_joints])
+        damping = (1.0 - k_r) * kd
+    else:
+        damping = config.per_joint(ctl.damping, config.planner_joints)
     return LawParams(
         joint_names=config.joint_names,
         dt=1.0 / config.control.rate_hz,
@@ -47,7 +56,7 @@ def build_law(config: RobotConfig) -> LawParams:
         alpha=est.alpha,
         e_max=est.e_max,
         planner_indices=config.planner_indices,
-        k_r=config.per_joint(ctl.k_r, config.planner_joints),
+        k_r=k_r,
         k_p=config.per_joint(ctl.k_p, config.planner_joints),
         home=config.joint_array("home"),
         lower=[j.position_limits[0] for j in joints],
@@ -61,6 +70,12 @@ def build_law(config: RobotConfig) -> LawParams:
         i_limit=[j.pid.i_limit for j in joints],
         torque_limit=config.joint_array("torque_limit"),
         derivative_cutoff_hz=ctl.derivative_cutoff_hz,
+        assist=config.per_joint(ctl.assist, config.planner_joints),
+        assist_limit=config.per_joint(ctl.assist_limit, config.planner_joints),
+        damping=damping,
+        resonance_gain=config.per_joint(ctl.resonance_damping, config.planner_joints),
+        resonance_hz=ctl.resonance_hz,
+        resonance_q=ctl.resonance_q,
     )
 
 
@@ -136,14 +151,21 @@ def build_loop(
             },
         )
     ctl = config.controller
+    law = build_law(config)
+    feedforward = None
+    if ctl.feedforward:
+        feedforward = ModelFeedforward(
+            dynamics, law.planner_indices, law.k_r, ctl.inertia_feedforward
+        )
     return ControlLoop(
         robot,
         planner,
         build_estimator(config, dynamics),
-        build_law(config),
+        law,
         planner_every=config.planner_period_ticks,
         mode=ctl.mode,
-        gravity=dynamics.gravity if ctl.feedforward else None,
+        feedforward=feedforward,
+        interpolation=ctl.interpolation,
         clock=clock,
         recorder=recorder,
         hooks=hooks,

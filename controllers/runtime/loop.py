@@ -3,9 +3,11 @@ meet. One tick reads like the paper:
 
     state  = robot.read()                                  q, dq, tau        [rad, rad/s, N m]
     raw    = estimate(q, dq, tau)                          Eq. ExcessTorque, first line
-    theta_bar = planner.step(q[planner joints])            every N ticks (held in between)
+    theta_bar = planner.step(q[planner joints])            every N ticks; the reference goes
+                                                           there (held, or along a cubic)
     excess, target, u = law.step(raw, q, dq, theta_bar)    deadband and time filter, target
-                                                           law, limiter (NaN: fault), PID + g(q)
+                                                           law, limiter (NaN: fault), PID with
+                                                           the assist and g(q) (+ M(q) a)
     robot.write(u); record(...)                            (the target, in position mode)
 
 Modes (`clock.py`): lockstep (the simulation advances one period per write and waits for the
@@ -36,6 +38,7 @@ import numpy as np
 
 from torobo.controllers.errors import ControllerError, NonFiniteTargetError
 from torobo.controllers.law import ControlLaw, FastLaw, LawOutput, LawParams, ReferenceLaw
+from torobo.controllers.law.feedforward import ModelFeedforward
 from torobo.controllers.planners.planner import Planner, PlannerStep
 from torobo.controllers.recording.planner_steps import AppliedStep, PlannerTable
 from torobo.controllers.recording.recorder import Recorder
@@ -48,6 +51,7 @@ from torobo.controllers.runtime.planner_runner import (
     ThreadedRunner,
 )
 from torobo.controllers.runtime.process import run_settings
+from torobo.controllers.runtime.reference import Interpolation, PlannerReference
 from torobo.controllers.runtime.statistics import (
     LoopStats,
     RunResult,
@@ -69,8 +73,10 @@ class ControlLoop:
         law: the control law's parameters (the control period and the planner joints too).
         planner_every: ticks per planner step.
         mode: TORQUE (the PID's torque is sent) or POSITION (the safe target is sent).
-        gravity: gravity torque g(q) [N m] of a position [rad] for the PID's feedforward, or
-            None for none.
+        feedforward: the model torque the PID feeds forward (gravity, and the reference's
+            inertia), or None for none.
+        interpolation: how the planner reference moves between planner steps (`hold` or
+            `cubic`, `PlannerReference`).
         clock: `Lockstep()` (default), `WallClock(period)` or `DeviceClock(period)`; a real-time
             clock runs the planner in a worker thread.
         recorder: where to record the run, or None.
@@ -89,7 +95,8 @@ class ControlLoop:
         *,
         planner_every: int,
         mode: CommandMode = CommandMode.TORQUE,
-        gravity: Callable[[np.ndarray], np.ndarray] | None = None,
+        feedforward: ModelFeedforward | None = None,
+        interpolation: Interpolation = "hold",
         clock: Clock | None = None,
         recorder: Recorder | None = None,
         hooks: Sequence[TickHook] = (),
@@ -104,7 +111,12 @@ class ControlLoop:
         self.planner_every = planner_every
         self.planner_indices = law.planner_indices
         self.mode = mode
-        self.gravity = gravity
+        self.feedforward = feedforward
+        # the reference keeps a tenth below the limiter's speed bound: the target adds the
+        # excess-torque term to it
+        self.reference = PlannerReference(
+            interpolation, planner_every, law.dt, 0.9 * law.max_speed[law.planner_indices]
+        )
         self.clock = clock if clock is not None else Lockstep()
         self.recorder = recorder
         self.hooks = tuple(hooks)
@@ -208,7 +220,8 @@ class ControlLoop:
         self.law = (FastLaw if self.fast else ReferenceLaw)(self.params)
         self.law.reset(q)
         self.planner.reset(theta.copy())
-        self.theta_bar = theta.copy()
+        self.reference.reset(theta)
+        self.theta_bar = self.reference.position
         self._hold_target = q.copy()
         runner = ThreadedRunner(self.planner) if self.clock.realtime else InlineRunner(self.planner)
         self._schedule = PlannerSchedule(runner, self.planner_every, self.planner_indices)
@@ -310,6 +323,8 @@ class ControlLoop:
         q = state.position
         raw = self.estimator.update(q, state.velocity, state.torque)
         step = self._plan(period, q, float(state.time)) if phase == "run" else None
+        self.reference.advance()
+        self.theta_bar = self.reference.position
         fault = step.error if step is not None else None
         try:
             out, command = self._control(phase, state, raw)
@@ -351,9 +366,21 @@ class ControlLoop:
         faulted robot drops."""
         q, dq = state.position, state.velocity
         torque = self.mode is CommandMode.TORQUE and phase != "fault"
-        gravity = self.gravity(q) if torque and self.gravity is not None else None
         hold = None if phase == "run" else self._hold_target
-        out = self.law.step(raw, q, dq, self.theta_bar, gravity, limit_only=not torque, hold=hold)
+        feedforward = None
+        if torque and self.feedforward is not None:
+            reference = self.reference.acceleration if hold is None else None
+            feedforward = self.feedforward.torque(q, reference)
+        out = self.law.step(
+            raw,
+            q,
+            dq,
+            self.theta_bar,
+            feedforward,
+            theta_bar_velocity=self.reference.velocity if hold is None else None,
+            limit_only=not torque,
+            hold=hold,
+        )
         if torque:
             return out, Command(CommandMode.TORQUE, out.torque)
         return out, Command(CommandMode.POSITION, out.target)
@@ -364,7 +391,7 @@ class ControlLoop:
         if step is None:
             return None
         if step.error is None:
-            self.theta_bar = step.theta_bar
+            self.reference.apply(step.theta_bar)
             self.planner_diagnostics = step.diagnostics
         if self._planner_table is not None:
             self._planner_table.write(AppliedStep(self._n, t, step))
