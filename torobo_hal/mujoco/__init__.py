@@ -3,6 +3,7 @@ extras (perturbations and their ground truth, offscreen frames, the simulated ex
 tests and experiments."""
 
 from torobo.hal.mujoco.backend import MujocoRobot, SimStats
+from torobo.hal.mujoco.effort import Cocontraction, Effort
 from torobo.hal.mujoco.experimenter import (
     CartesianPath,
     Experimenter,
@@ -16,6 +17,8 @@ from torobo.hal.mujoco.render import Marker
 __all__ = [
     "AppliedWrench",
     "CartesianPath",
+    "Cocontraction",
+    "Effort",
     "Experimenter",
     "HandImpedance",
     "HandKinematics",

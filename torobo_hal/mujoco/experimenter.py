@@ -52,6 +52,7 @@ import numpy as np
 from torobo.hal.config import HalConfig
 from torobo.hal.errors import ConfigError, ExperimenterError
 from torobo.hal.mujoco.backend import MujocoRobot
+from torobo.hal.mujoco.effort import Cocontraction, Effort
 from torobo.hal.mujoco.perturbation import Perturbation, Wrench
 
 HANDS: tuple[str, str] = ("left_arm/hand", "right_arm/hand")
@@ -67,17 +68,20 @@ _HAND_AXES = tuple(f"{hand}.{axis}" for hand in HANDS for axis in "xyz")
 
 SIGNALS: tuple[tuple[str, str, tuple[str, ...] | None], ...] = (
     ("experimenter.force", "N", _HAND_AXES),
+    ("experimenter.torque", "N m", _HAND_AXES),
     ("experimenter.anchor", "m", _HAND_AXES),
     ("experimenter.hand", "m", _HAND_AXES),
     ("experimenter.saturated", "1", HANDS),
     ("experimenter.grip", "1", None),
     ("experimenter.mode", "code", None),
+    ("experimenter.stiffness", "N/m", HANDS),
 )
 """What `Experimenter.values()` returns, as (name, unit, column labels or None for one column):
-per hand and axis (left x, y, z, right x, y, z) the force on the robot hand [N], the anchor and
-the hand site position [m]; per hand whether the force limit clipped the force (0/1); the grip
-weight w; the mode (`Mode` code). All of the last physics step. A control loop's recorder
-signal is `Signal(*entry)` of each entry."""
+per hand and axis (left x, y, z, right x, y, z) the force [N] and torque [N m] on the robot
+hand, the anchor and the hand site position [m]; per hand whether the force limit clipped the
+force (0/1); the grip weight w; the mode (`Mode` code); per hand the grip's stiffness K [N/m]
+(the relaxed one, or as the effort raised it). All of the last physics step. A control loop's
+recorder signal is `Signal(*entry)` of each entry."""
 
 
 class Mode(enum.IntEnum):
@@ -118,16 +122,35 @@ class HandImpedance:
         force_limit: F_max [N], the largest force per hand. Default 40 N: our choice of a firm
             but comfortable guiding pull of one hand, well below what an arm can exert; no
             source measured it for this task.
+        rotational_stiffness: K_R [N m/rad] of the grip's hold on the hand's orientation,
+            used when a path gives orientations. Default 8 N m/rad: our choice; a hand that
+            grips another transmits torque as well as force, and the order of magnitude is
+            that of the human wrist's stiffness, a few N m/rad relaxed and rising with
+            co-contraction. It is what lets two hands set both a shoulder and an elbow: on
+            Torobo those two move the hand along similar directions (at home their hand
+            Jacobian columns are 25 degrees apart), so a grip on position alone leaves their
+            split to the robot.
+        rotational_damping: D_R [N m s/rad]; default 0.4, B = 0.05 s x K_R as for D.
+        torque_limit: T_max [N m], the largest torque per hand; default 4 N m (our choice).
     """
 
     stiffness: float = 300.0
     damping: float = 15.0
     force_limit: float = 40.0
+    rotational_stiffness: float = 8.0
+    rotational_damping: float = 0.4
+    torque_limit: float = 4.0
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "stiffness", _real(self.stiffness, "stiffness", "N/m", ">= 0"))
-        object.__setattr__(self, "damping", _real(self.damping, "damping", "N s/m", ">= 0"))
-        object.__setattr__(self, "force_limit", _real(self.force_limit, "force_limit", "N", "> 0"))
+        for name, unit, bound in (
+            ("stiffness", "N/m", ">= 0"),
+            ("damping", "N s/m", ">= 0"),
+            ("force_limit", "N", "> 0"),
+            ("rotational_stiffness", "N m/rad", ">= 0"),
+            ("rotational_damping", "N m s/rad", ">= 0"),
+            ("torque_limit", "N m", "> 0"),
+        ):
+            object.__setattr__(self, name, _real(getattr(self, name), name, unit, bound))
 
 
 class CartesianPath:
@@ -139,14 +162,23 @@ class CartesianPath:
     velocity is the exact derivative. Before `start_time` it rests at the first sample; from the
     last sample on it holds the last one (arriving there at zero velocity).
 
+    With `orientations` the path also turns the hands: between samples the orientation turns
+    about the fixed axis from one sample's to the next at a constant rate (slerp).
+
     Args:
         samples: (n_steps >= 1, 2, 3) world positions [m] of the hands (`HANDS` order, x y z).
         start_time: sim time [s] of sample 0 (may lie in the past: the path is then under way).
         step_period: time between samples [s], the planner period by default.
+        orientations: (n_steps, 2, 3, 3) world orientations of the hands (rotation matrices,
+            the hand sites' frames), or None.
     """
 
     def __init__(
-        self, samples: np.ndarray, start_time: float, step_period: float = PLANNER_PERIOD
+        self,
+        samples: np.ndarray,
+        start_time: float,
+        step_period: float = PLANNER_PERIOD,
+        orientations: np.ndarray | None = None,
     ) -> None:
         p = np.array(samples, dtype=float)  # a copy: later changes by the caller do not leak in
         if p.ndim != 3 or p.shape[0] < 1 or p.shape[1:] != (2, 3):
@@ -178,6 +210,11 @@ class CartesianPath:
             [p0, m0, 3 * (p1 - p0) - 2 * m0 - m1, 2 * (p0 - p1) + m0 + m1], axis=1
         )
         self._coefficients = coefficients.reshape(len(p) - 1, 4, 6)
+        self.orientations = None if orientations is None else _rotations(orientations, p.shape)
+        if self.orientations is not None:
+            # per segment and hand: the rotation vector from one sample's frame to the next's
+            turns = np.einsum("kaij,kalj->kail", self.orientations[1:], self.orientations[:-1])
+            self._turns = np.array([[rotation_vector(r) for r in hands] for hands in turns])
 
     @property
     def end_time(self) -> float:
@@ -195,6 +232,52 @@ class CartesianPath:
         powers = np.array([[1.0, s, s * s, s * s * s], [0.0, 1.0, 2.0 * s, 3.0 * s * s]])
         position, per_step = powers @ self._coefficients[k]  # p(s) and dp/ds
         return position.reshape(2, 3), per_step.reshape(2, 3) / self.step_period
+
+    def turn_at(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """Orientation (2, 3, 3) and angular velocity [rad/s] (2, 3) of both hands at sim time
+        `t` [s]; the path must have orientations."""
+        u = (t - self.start_time) / self.step_period
+        last = len(self.samples) - 1
+        if u <= 0.0 or u >= last:
+            return self.orientations[0 if u <= 0.0 else last].copy(), np.zeros((2, 3))
+        k = min(int(u), last - 1)
+        turn = self._turns[k]
+        frames = np.stack(
+            [rotation_matrix((u - k) * turn[h]) @ self.orientations[k, h] for h in range(2)]
+        )
+        return frames, turn / self.step_period
+
+
+def rotation_vector(r: np.ndarray) -> np.ndarray:
+    """The rotation vector [rad] (axis times angle, angle in [0, pi]) of a rotation matrix."""
+    quaternion = np.zeros(4)
+    mujoco.mju_mat2Quat(quaternion, np.ascontiguousarray(r, dtype=float).reshape(9))
+    out = np.zeros(3)
+    mujoco.mju_quat2Vel(out, quaternion, 1.0)
+    return out
+
+
+def rotation_matrix(v: np.ndarray) -> np.ndarray:
+    """The rotation matrix of a rotation vector [rad]."""
+    quaternion, out = np.zeros(4), np.zeros(9)
+    angle = float(np.linalg.norm(v))
+    mujoco.mju_axisAngle2Quat(quaternion, v / angle if angle > 0 else np.array([1.0, 0, 0]), angle)
+    mujoco.mju_quat2Mat(out, quaternion)
+    return out.reshape(3, 3)
+
+
+def _rotations(orientations: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
+    r = np.array(orientations, dtype=float)
+    if r.shape != (shape[0], 2, 3, 3) or not np.isfinite(r).all():
+        raise ExperimenterError(
+            f"experimenter: hand orientations must be finite rotation matrices of shape "
+            f"({shape[0]}, 2, 3, 3) (one per path sample and hand), got shape {r.shape}"
+        )
+    gram = np.einsum("kaij,kalj->kail", r, r)
+    if np.abs(gram - np.eye(3)).max() > 1e-6:
+        raise ExperimenterError("experimenter: hand orientations must be rotation matrices")
+    r.flags.writeable = False
+    return r
 
 
 @dataclass(frozen=True)
@@ -230,6 +313,8 @@ class Experimenter:
         impedance: one `HandImpedance` for both hands, or a pair (left, right).
         blend_time: duration [s] of the grip ramps when guidance starts and when it is released
             (0: switch at once, with a force jump when the anchor is off the hand).
+        effort: how the grip firms up while the robot lags and loosens when it shakes
+            (`Effort`, Eq. Effort); None: the constant impedance of `impedance`.
     """
 
     def __init__(
@@ -238,6 +323,7 @@ class Experimenter:
         impedance: HandImpedance | Sequence[HandImpedance] = HandImpedance(),
         *,
         blend_time: float = DEFAULT_BLEND_TIME,
+        effort: Effort | None = None,
     ) -> None:
         if isinstance(impedance, HandImpedance):
             pair = (impedance, impedance)
@@ -268,14 +354,23 @@ class Experimenter:
         self._kinematics: HandKinematics | None = None
         # ground truth of the last physics step, per hand (rows: HANDS order)
         self._force = np.zeros((2, 3))
+        self._torque = np.zeros((2, 3))
         self._hand = np.zeros((2, 3))
         self._hand_velocity = np.zeros((2, 3))
         self._saturated = np.zeros(2, dtype=bool)
         self._grip = 0.0
         self._mode = Mode.FOLLOW
         self._step_time = math.nan  # sim time of the physics step the values below belong to
+        self._lag = np.zeros(2)  # how far each hand was behind the path in that step [m]
+        self._effort_time = math.nan  # sim time of the step `_lag` belongs to
+        relaxed = np.array([h.stiffness for h in pair])
+        self._cocontraction = (
+            None if effort is None else Cocontraction(effort, relaxed, robot.model.opt.timestep)
+        )
         self._target = np.zeros((2, 3))  # path position p [m] and velocity v_p [m/s] then
         self._target_velocity = np.zeros((2, 3))
+        self._target_frame: np.ndarray | None = None  # and orientation, angular velocity
+        self._target_spin = np.zeros((2, 3))
         self._handles: list[Perturbation] = [
             robot.add_wrench_hook(_HandSpring(self, i, sid), site=name)
             for i, (name, sid) in enumerate(zip(HANDS, sites, strict=True))
@@ -289,6 +384,7 @@ class Experimenter:
         *,
         step_period: float = PLANNER_PERIOD,
         release_at_end: bool = False,
+        orientations: np.ndarray | None = None,
     ) -> CartesianPath:
         """Guide both hands along `path` from now on.
 
@@ -301,6 +397,9 @@ class Experimenter:
             step_period: time between samples [s] (the planner period by default).
             release_at_end: start the release by itself at the last sample's time; otherwise
                 the anchor holds the last sample until `follow()`.
+            orientations: (n_steps, 2, 3, 3) hand orientations of the samples (e.g.
+                `HandKinematics.orientations` of the same trajectory): the grip then also
+                turns the hands, with the rotational impedance; None: force only.
 
         Returns the `CartesianPath` followed (its `end_time` says when the samples end).
         Raises ExperimenterError when not following (guide only from follow mode; after
@@ -315,7 +414,8 @@ class Experimenter:
                 f"experimenter: guide() at t = {now:.4f} s while in mode {mode.name.lower()}; "
                 "call follow() and let the release end (mode follow) before guiding again"
             )
-        timed = CartesianPath(path, now if start_time is None else start_time, step_period)
+        start = now if start_time is None else start_time
+        timed = CartesianPath(path, start, step_period, orientations)
         self._path = timed
         self._ramp = _Ramp(max(now, timed.start_time), self.blend_time, 0.0, 1.0)
         self._release_at_end = bool(release_at_end)
@@ -337,6 +437,7 @@ class Experimenter:
         self._handles = []
         self._path, self._ramp = None, None
         self._force[:] = 0.0
+        self._torque[:] = 0.0
         self._saturated[:] = False
         self._grip, self._mode = 0.0, Mode.FOLLOW
         self._step_time = math.nan
@@ -364,6 +465,12 @@ class Experimenter:
     def forces(self) -> np.ndarray:
         """(2, 3) force [N] on each robot hand, world frame, during the last physics step."""
         return self._force.copy()
+
+    @property
+    def torques(self) -> np.ndarray:
+        """(2, 3) torque [N m] on each robot hand, world frame, during the last physics step
+        (zero unless the path has orientations)."""
+        return self._torque.copy()
 
     @property
     def anchors(self) -> np.ndarray:
@@ -406,12 +513,21 @@ class Experimenter:
         describes the forces that acted during that period's last physics step."""
         return {
             "experimenter.force": self._force.reshape(6).copy(),
+            "experimenter.torque": self._torque.reshape(6).copy(),
             "experimenter.anchor": self.anchors.reshape(6),
             "experimenter.hand": self._hand.reshape(6).copy(),
             "experimenter.saturated": self._saturated.astype(float),
             "experimenter.grip": np.array(self._grip),
             "experimenter.mode": np.array(float(self._mode)),
+            "experimenter.stiffness": self.stiffness,
         }
+
+    @property
+    def stiffness(self) -> np.ndarray:
+        """(2,) the grip's stiffness K of each hand [N/m] in the last physics step."""
+        if self._cocontraction is None:
+            return np.array([h.stiffness for h in self.impedance])
+        return self._cocontraction.stiffness.copy()
 
     # -- internals -------------------------------------------------------------------------
     def _release(self, t: float) -> None:
@@ -434,16 +550,34 @@ class Experimenter:
         return Mode.RELEASE
 
     def _begin_step(self, t: float) -> None:
-        """Mode, grip and path point of the physics step at sim time `t`, for both hands."""
+        """Mode, grip and path point of the physics step at sim time `t`, for both hands; the
+        effort advanced by the step before."""
+        if self._cocontraction is not None and t != self._effort_time:
+            if not math.isnan(self._effort_time):
+                self._cocontraction.advance(self._lag, self._hand_velocity)
+            self._effort_time = t
+            self._lag = np.zeros(2)
         self._step_time = t
         self._mode = self._update(t)
         self._grip = self._ramp.at(t) if self._path is not None else 0.0
+        self._target_frame = None
         if self._grip != 0.0:
             self._target, self._target_velocity = self._path.at(t)
+            if self._path.orientations is not None:
+                self._target_frame, self._target_spin = self._path.turn_at(t)
 
-    def _record(self, i: int, t: float, x: np.ndarray, v: np.ndarray) -> np.ndarray | None:
-        """Hand i's force [N] at sim time t for hand position x [m], velocity v [m/s] (None:
-        no force), recorded with the hand's state."""
+    def _record(
+        self,
+        i: int,
+        t: float,
+        x: np.ndarray,
+        v: np.ndarray,
+        frame: np.ndarray,
+        spin: np.ndarray,
+    ) -> Wrench | None:
+        """Hand i's wrench at sim time t for hand position x [m], velocity v [m/s],
+        orientation `frame` (3, 3) and angular velocity `spin` [rad/s] (None: no force),
+        recorded with the hand's state."""
         if t != self._step_time:  # the first hand of this physics step
             self._begin_step(t)
         self._hand[i] = x
@@ -451,17 +585,41 @@ class Experimenter:
         w = self._grip
         if w == 0.0:
             self._force[i] = 0.0
+            self._torque[i] = 0.0
             self._saturated[i] = False
             return None
         gains = self.impedance[i]
         p, v_p = self._target[i], self._target_velocity[i]
-        force = w * (gains.stiffness * (p - x) + gains.damping * (v_p - v))  # Eq. HandCoupling
-        norm = math.sqrt(force.dot(force))
-        self._saturated[i] = norm > gains.force_limit
-        if self._saturated[i]:
-            force *= gains.force_limit / norm
+        scale = 1.0
+        if self._cocontraction is not None:
+            scale = self._cocontraction.scale()[i]
+            self._lag[i] = w * math.dist(p, x)
+        force = w * scale * (gains.stiffness * (p - x) + gains.damping * (v_p - v))
+        force = _clip_norm(force, gains.force_limit)  # Eq. HandCoupling
+        force, self._saturated[i] = force
+        torque = np.zeros(3)
+        if self._target_frame is not None:  # Eq. HandCoupling, rotational
+            turn = rotation_vector(self._target_frame[i] @ frame.T)
+            torque = (
+                w
+                * scale
+                * (
+                    gains.rotational_stiffness * turn
+                    + gains.rotational_damping * (self._target_spin[i] - spin)
+                )
+            )
+            torque = _clip_norm(torque, gains.torque_limit)[0]
         self._force[i] = force
-        return force
+        self._torque[i] = torque
+        return Wrench(force, torque)
+
+
+def _clip_norm(vector: np.ndarray, limit: float) -> tuple[np.ndarray, bool]:
+    """`vector` scaled down to the norm `limit` if it is longer, and whether it was."""
+    norm = math.sqrt(float(vector.dot(vector)))
+    if norm > limit:
+        return vector * (limit / norm), True
+    return vector, False
 
 
 class _HandSpring:
@@ -478,9 +636,15 @@ class _HandSpring:
         mujoco.mj_objectVelocity(
             model, data, mujoco.mjtObj.mjOBJ_SITE, self._site, self._velocity, 0
         )
-        x, v = data.site_xpos[self._site], self._velocity[3:]
-        force = self._experimenter._record(self._i, float(data.time), x, v)
-        return None if force is None else Wrench(force)
+        frame = data.site_xmat[self._site].reshape(3, 3)
+        return self._experimenter._record(
+            self._i,
+            float(data.time),
+            data.site_xpos[self._site],
+            self._velocity[3:],
+            frame,
+            self._velocity[:3],
+        )
 
 
 class HandKinematics:
@@ -527,6 +691,11 @@ class HandKinematics:
     def path(self, trajectory: np.ndarray) -> np.ndarray:
         """(n_steps, 2, 3) world positions [m] of the hand sites (`HANDS` order) for a
         trajectory (n_steps, n_planner) of the planner joints [rad], `planner_joints` order."""
+        return self.frames(trajectory)[0]
+
+    def frames(self, trajectory: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The hand sites' world positions [m] (n_steps, 2, 3) and orientations (n_steps, 2,
+        3, 3) (rotation matrices) for a planner-joint trajectory, as `path`."""
         q = np.asarray(trajectory, dtype=float)
         names = self.config.planner_joints
         if q.ndim != 2 or q.shape[1] != len(names) or q.shape[0] < 1:
@@ -549,8 +718,10 @@ class HandKinematics:
         model, data = self._model, self._data
         data.qpos[self._home_qadr] = self._home
         hands = np.empty((len(q), 2, 3))
+        frames = np.empty((len(q), 2, 3, 3))
         for k, row in enumerate(q):
             data.qpos[self._planner_qadr] = row
             mujoco.mj_kinematics(model, data)
             hands[k] = data.site_xpos[self._sites]
-        return hands
+            frames[k] = data.site_xmat[self._sites].reshape(2, 3, 3)
+        return hands, frames
