@@ -66,7 +66,8 @@ class PvrnnPlanner:
         self.regression.set_meta_priors(w, beta)
 
     def diagnostics(self) -> dict[str, float | np.ndarray]:
-        """The last step's prediction error (window mean and this step's), KL per layer, prior
+        """The last step's prediction error (window mean and this step's), the window's free
+        energy F^int and whether the proposal's window was taken (1/0), KL per layer, prior
         and posterior means and sigmas of the current step, the prior of the predicted step;
         layer l (1 = bottom) under keys ending in `_layer<l>`. Empty before the first step."""
         s = self._last
@@ -76,6 +77,8 @@ class PvrnnPlanner:
             "window": float(s.window),
             "prediction_error": s.error,
             "step_error": s.step_error,
+            "free_energy": s.free_energy,
+            "proposal_taken": float(s.proposal_taken),
             "prediction": s.prediction.copy(),
         }
         for i in range(len(s.kl)):

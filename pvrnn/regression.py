@@ -28,7 +28,7 @@ hold their trajectories equal.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import torch
@@ -37,7 +37,15 @@ from torobo.pvrnn import noise
 from torobo.pvrnn.adam import AdamSettings, AdamState, adam_step
 from torobo.pvrnn.checkpoint import PvrnnModel
 from torobo.pvrnn.errors import RegressionError
-from torobo.pvrnn.fast import DTYPES, ENGINES, NP_DTYPES, FastWindow, WindowTrace, xlogx_sum
+from torobo.pvrnn.fast import (
+    DTYPES,
+    ENGINES,
+    NP_DTYPES,
+    FastWindow,
+    WindowTrace,
+    kl_weights,
+    xlogx_sum,
+)
 from torobo.pvrnn.model import State, forward, free_energy
 
 
@@ -46,7 +54,10 @@ class RegressionSettings:
     """window: longest past window t_w [steps]; iterations: Adam updates per observation;
     lr: Adam learning rate; adam_eps: Adam's epsilon; seed: of the noise; w, beta: meta-priors
     per layer (bottom first; None: the trained ones); engine: "fast" or "reference";
-    dtype: "float32" or "float64" (the model is converted)."""
+    dtype: "float32" or "float64" (the model is converted); proposal: None, or a factor
+    r in (0, 1): a second regression at the meta-priors r w (a posterior freer to follow the
+    observations) runs beside, and its window is taken over whenever its free energy F^int at
+    w is lower (`ErrorRegression`)."""
 
     window: int = 30
     iterations: int = 30
@@ -57,6 +68,7 @@ class RegressionSettings:
     beta: tuple[float, ...] | None = None
     engine: str = "fast"
     dtype: str = "float32"
+    proposal: float | None = None
 
     def __post_init__(self) -> None:
         if not (isinstance(self.window, int) and self.window >= 1):
@@ -71,6 +83,12 @@ class RegressionSettings:
             raise RegressionError(f"engine {self.engine!r}: use one of {list(ENGINES)}")
         if self.dtype not in DTYPES:
             raise RegressionError(f"dtype {self.dtype!r}: use one of {list(DTYPES)}")
+        if self.proposal is not None and not (
+            isinstance(self.proposal, int | float) and 0 < self.proposal < 1
+        ):
+            raise RegressionError(
+                f"proposal must be None or a factor of w in (0, 1), got {self.proposal!r}"
+            )
 
 
 @dataclass
@@ -99,6 +117,8 @@ class RegressionStep:
     next_mu_p: list[np.ndarray]
     next_sigma_p: list[np.ndarray]
     d: list[np.ndarray]
+    free_energy: float = float("nan")
+    proposal_taken: bool = False
 
 
 class ErrorRegression:
@@ -107,6 +127,18 @@ class ErrorRegression:
     The window state is numpy: `targets` (the window's target softmaxes), `A_mu`, `A_sigma`
     (per layer (1, W, z)), `start_state` (h, d per layer (1, d_l) before the window) and
     `at_start` (the window still begins at t = 1).
+
+    With `settings.proposal` = r, a second regression (the proposal) runs beside it on the same
+    observations at the meta-priors r w, with its own window state and noise. After every
+    observation the two windows' free energies F^int are evaluated at w, this regression's
+    meta-priors; when the proposal's is lower, this regression takes its window over (and
+    the proposal goes on from its own). Why: Adam from this window cannot leave the basin of
+    the pattern the network is playing once w makes the KL barrier to another pattern high
+    (measured: a model that follows a switch at w = 0.01 and is then set to 0.1 keeps
+    following; at 0.1 from the start it never switches). The proposal, at r w, crosses the
+    barrier with the observations; the objective at w decides whether the switch pays, so w
+    still weighs the intention against the observations and only the optimizer's trap is
+    removed. It doubles the cost of a step.
     """
 
     def __init__(self, model: PvrnnModel, settings: RegressionSettings | None = None) -> None:
@@ -120,6 +152,11 @@ class ErrorRegression:
         engine = FastWindow if self.settings.engine == "fast" else ReferenceWindow
         self.engine = engine(self.model, self.dtype)
         self._encoding = self.model.encoding
+        self._proposal: ErrorRegression | None = None
+        if self.settings.proposal is not None:
+            r = self.settings.proposal
+            settings = replace(self.settings, w=tuple(r * x for x in self.w), proposal=None)
+            self._proposal = ErrorRegression(model, settings)
         self.reset()
 
     def reset(self) -> None:
@@ -136,6 +173,9 @@ class ErrorRegression:
         )
         self.at_start = True
         self.last_prediction: np.ndarray | None = None
+        if self._proposal is not None:
+            self._proposal.reset()
+            self._proposal.rng = np.random.default_rng([self.settings.seed, 1])  # its own noise
 
     def set_meta_priors(
         self, w: list[float] | None = None, beta: list[float] | None = None
@@ -145,10 +185,53 @@ class ErrorRegression:
             self.w = self._per_layer("w", w, self.w)
         if beta is not None:
             self.beta = self._per_layer("beta", beta, self.beta)
+        if self._proposal is not None:
+            r = self.settings.proposal
+            self._proposal.set_meta_priors([r * x for x in self.w], self.beta)
 
     def step(self, angles: np.ndarray) -> RegressionStep:
         """Take the observed angles (J,) rad of the current step; return the prediction of the
         next step and the diagnostics. Angles are clipped to the joint ranges."""
+        if self._proposal is None:
+            return self._step(angles, self.w, self.beta)
+        mine = self._step(angles, self.w, self.beta)
+        proposal = self._proposal
+        theirs = proposal._step(angles, self.w, self.beta)
+        if theirs.free_energy < mine.free_energy:
+            self._restore(proposal._window())
+            theirs.proposal_taken = True
+            return theirs
+        return mine
+
+    def _window(self) -> tuple:
+        """A copy of the window state (what `_restore` puts back)."""
+        copy = lambda xs: [x.copy() for x in xs]  # noqa: E731
+        h, d = self.start_state
+        last = None if self.last_prediction is None else self.last_prediction.copy()
+        return (
+            self.targets.copy(),
+            self._qlogq.copy(),
+            copy(self.A_mu),
+            copy(self.A_sigma),
+            (copy(h), copy(d)),
+            self.at_start,
+            last,
+        )
+
+    def _restore(self, window: tuple) -> None:
+        (
+            self.targets,
+            self._qlogq,
+            self.A_mu,
+            self.A_sigma,
+            self.start_state,
+            self.at_start,
+            self.last_prediction,
+        ) = window
+
+    def _step(self, angles: np.ndarray, w: list[float], beta: list[float]) -> RegressionStep:
+        """One observation with this regression's own meta-priors; the result's
+        `free_energy` is the window's F^int after regression at `w`, `beta`."""
         cfg = self.model.cfg
         angles = np.asarray(angles, dtype=float)
         if angles.shape != (cfg.n_joints,):
@@ -187,6 +270,8 @@ class ErrorRegression:
             s.adam_eps,
         )
         probs = win.prob[n].copy()  # the engine reuses its buffers
+        weights = kl_weights(cfg, n, w, beta, self.at_start, np.float64)
+        f_int = float(np.sum(win.e) + sum(weights[:, i] @ k for i, k in enumerate(win.kl)))
         result = RegressionStep(
             prediction=enc.decode(probs),
             prediction_softmax=probs,
@@ -201,6 +286,7 @@ class ErrorRegression:
             next_mu_p=[x[n].copy() for x in win.mu_p],
             next_sigma_p=[x[n].copy() for x in win.sigma_p],
             d=[x[n - 1].copy() for x in win.d],
+            free_energy=f_int,
         )
         self._slide(win)
         self.last_prediction = probs

@@ -3,6 +3,8 @@ procedure, meta-priors, determinism, following a switching sequence, the planner
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import pytest
 import torch
@@ -202,3 +204,35 @@ def test_window_of_one_keeps_the_warm_start(untrained, spec):
     er.step(spec.patterns["A"][0])
     assert er.A_mu[0].shape[1] == 1
     assert np.abs(er.A_mu[0]).max() > 0.0
+
+
+def test_proposal_keeps_the_window_of_lower_free_energy(trained, spec):
+    """With a proposal, each step reports the lower of the two windows' free energies F^int at
+    w: what the regression alone, and what the proposal at r w, would have reached from the
+    state before the step (replayed on copies). On a switching sequence at a high w the
+    proposal's window is taken at some steps and not at others; the same seed repeats it."""
+    x = np.concatenate([spec.patterns[p] for p in "ACDAB"])
+    settings = RegressionSettings(window=8, iterations=8, lr=0.1, w=(0.5, 0.5), proposal=0.1)
+    er = ErrorRegression(trained, settings)
+    taken, predictions = [], []
+    for q in x:
+        alone = copy.deepcopy(er)
+        alone_step = alone._step(q, alone.w, alone.beta)
+        proposal = copy.deepcopy(er._proposal)
+        proposal_step = proposal._step(q, er.w, er.beta)
+        step = er.step(q)
+        assert step.free_energy == min(alone_step.free_energy, proposal_step.free_energy)
+        taken.append(step.proposal_taken)
+        predictions.append(step.prediction)
+    assert any(taken)
+    assert not all(taken)
+    again = ErrorRegression(trained, settings)
+    np.testing.assert_array_equal(
+        np.stack(predictions), np.stack([again.step(q).prediction for q in x])
+    )
+
+
+def test_proposal_setting_is_checked():
+    for bad in (0.0, 1.0, -0.5, "0.1"):
+        with pytest.raises(RegressionError, match=r"proposal must be None or a factor of w"):
+            RegressionSettings(proposal=bad)
