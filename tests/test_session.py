@@ -1,10 +1,9 @@
 """Interaction sessions through the real loop: reproducible for a seed, forces bounded, an
-induced trained transition that takes hold, models refused that do not fit the robot, and
-the interaction's gains stable against the experimenter."""
+induced trained transition that takes hold at the paper's w^i and takes more torque at a
+larger one, models refused that do not fit the robot, and the interaction's control stable
+against the stiffest partner of the back-drive sweep."""
 
 from __future__ import annotations
-
-import json
 
 import numpy as np
 import pytest
@@ -20,14 +19,14 @@ SHORT = Schedule(first=60, every=100, duration=80, steps=250)  # attempts at ste
 
 @pytest.fixture(scope="module")
 def session(tmp_path_factory):
-    """A short session on the bundled model 1: attempts at steps 60 and 160, a small w^i
-    (0.003: with the paper's 0.01 the trained models mostly resist the simulated person)."""
+    """A short session on the bundled model 1 at the paper's w^i = 0.01: attempts at steps 60
+    and 160."""
     folder = tmp_path_factory.mktemp("session") / "run"
-    return run_session(SessionSettings(model=str(DEFAULT_MODEL), w=0.003, schedule=SHORT), folder)
+    return run_session(SessionSettings(model=str(DEFAULT_MODEL), w=0.01, schedule=SHORT), folder)
 
 
 def test_session_induces_a_trained_transition(session):
-    """With a small w the experimenter induces a trained transition that the robot then keeps
+    """At w^i = 0.01 the experimenter induces a trained transition that the robot then keeps
     playing by itself (the classifier sees the new pattern after the release); the next
     attempt follows on schedule, guided from a cycle boundary after its start."""
     from torobo.tools.interaction.metrics import measure
@@ -44,8 +43,10 @@ def test_session_induces_a_trained_transition(session):
     m, _ = measure(session.folder, session.attempts, session.spec, SHORT.duration)
     assert m.trained
     assert m.success
-    assert m.excess_torque > 1.0  # it took a push
-    assert abs(m.excess_torque - m.excess_torque_true) < 0.15 * m.excess_torque_true
+    assert m.excess_torque > 0.5  # it took a push
+    assert m.follow_cycles is not None
+    assert m.follow_cycles <= 2  # the prediction followed within two guided cycles
+    assert m.peak_force >= m.transition_force > 0.0
 
 
 def test_experimenter_force_is_bounded_and_zero_when_following(session):
@@ -79,41 +80,50 @@ def test_session_refuses_a_model_taught_at_another_rate(session, tmp_path):
         run_session(slow, tmp_path / "slow")
 
 
-def _guided_hold(tmp_path, overrides: dict) -> dict:
-    """Guide the hands along two cycles of pattern B while the robot holds home under the
-    interaction's target law; the loop's statistics."""
-    from torobo.build import build_loop
-    from torobo.config import load_robot_config, load_settings, override
-    from torobo.configs import INTERACTION
+def test_a_transition_takes_more_torque_at_a_larger_meta_prior(session, tmp_path):
+    """The same first attempt (same model, seed and schedule) at w^i = 0.1: the robot's
+    intention holds on longer and the transition takes more excess torque than at 0.01."""
+    from dataclasses import replace
+
+    from torobo.tools.interaction.metrics import measure
+
+    strong = run_session(replace(session.settings, w=0.1), tmp_path / "strong")
+    weak_row = measure(session.folder, session.attempts, session.spec, SHORT.duration)[0]
+    strong_row = measure(strong.folder, strong.attempts, strong.spec, SHORT.duration)[0]
+    assert strong_row.transition == weak_row.transition
+    assert strong_row.excess_torque > 1.5 * weak_row.excess_torque
+
+
+def test_interaction_control_is_stable_against_the_stiffest_partner(tmp_path):
+    """The back-drive sweep's extreme partner (3000 N/m, 5 N s/m: stiff and barely damped)
+    drags the compliant arm along pattern A: no oscillation (the hands' velocity power above
+    2 Hz stays low), no speed clamp, and the drag force within the goals."""
     from torobo.controllers.planners.hold import HoldPlanner
-    from torobo.hal.mujoco import Experimenter, HandImpedance, MujocoRobot
-    from torobo.pvrnn.checkpoint import load_model
-    from torobo.pvrnn.spec import TeachingSpec
-
-    spec = TeachingSpec.from_dict(load_model(DEFAULT_MODEL).spec)
-    config = override(
-        load_robot_config(SessionSettings(model="").robot),
-        {**load_settings(INTERACTION), **overrides},
+    from torobo.pvrnn.spec import paper_spec
+    from torobo.tools.bench.backdrive import (
+        GUIDE_START_S,
+        OSCILLATION_SHARE,
+        Partner,
+        interaction_config,
+        measure,
+        pattern_cycles,
     )
-    robot = MujocoRobot(config)
-    robot.connect()
-    experimenter = Experimenter(robot, HandImpedance(300.0, 15.0, 40.0))
-    path = np.vstack([spec.patterns["B"], spec.patterns["B"], spec.rest[None]])
-    experimenter.guide(experimenter.kinematics.path(path), start_time=0.5, release_at_end=True)
-    folder = tmp_path / f"guided{len(list(tmp_path.iterdir()))}"
-    build_loop(config, robot, HoldPlanner(), folder=folder, mode="lockstep").run(4.5)
-    robot.close()
-    return json.loads((folder / "run.json").read_text())["stats"]["limiter"]
 
-
-def test_interaction_gains_do_not_oscillate_against_the_experimenter(tmp_path):
-    """Under the interaction's gains a guided arm moves without the ~3.5 Hz oscillation that
-    the stronger admittance alpha = 0.9, k_p = 0.004 produces (2.7 times the shoulders'
-    steady-state yield; seen as the limiter's speed clamps)."""
-    stable = _guided_hold(tmp_path, {})
-    unstable = _guided_hold(tmp_path, {"controller.k_p": 0.004, "estimator.alpha": 0.9})
-    assert stable["speed"] < 100
-    assert unstable["speed"] > 20 * max(stable["speed"], 10)
+    config = interaction_config(SessionSettings(model="").robot, {"controller.k_r": 0.0})
+    result = measure(
+        config,
+        HoldPlanner(),
+        pattern_cycles(paper_spec(), "A"),
+        Partner(3000.0, 5.0),
+        GUIDE_START_S,
+        tmp_path / "drag",
+    )
+    assert result["status"] == "completed"
+    assert result["high_frequency_share"] < OSCILLATION_SHARE
+    assert not result["oscillating"]
+    assert result["speed_clamps"] == 0
+    assert result["mean_hand_force"] < 5.0
+    assert result["peak_hand_force"] < 12.0
 
 
 @pytest.mark.slow

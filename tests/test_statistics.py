@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
+from torobo.tools.interaction.metrics import ONSETS
 from torobo.tools.interaction.statistics import _holm, summarize
 
 
@@ -35,8 +36,12 @@ def test_summary_statistics():
                             "kl_layer2",
                             "excess_torque_true",
                             "hand_force",
+                            "transition_force",
+                            "peak_force",
                         )
                     },
+                    "follow_cycles": 1 + k % 4 if k < 8 else None,
+                    **{f"onset_{e}": k for e in ONSETS},
                 }
             )
     s = summarize(1, rows)
@@ -59,3 +64,54 @@ def test_summary_statistics():
 def test_holm_adjustment():
     """Holm's step-down adjustment on a textbook example."""
     assert _holm([0.01, 0.04, 0.03]) == pytest.approx([0.03, 0.06, 0.06])
+
+
+def test_summary_orders_follow_and_event_lags():
+    """Per model, whether the means rise (torque, prediction error) or fall (KL) with w^i as
+    the paper found; the share of attempts whose prediction followed within 2 cycles; and the
+    median lag of each event's onset after the excess torque's."""
+    rows = []
+    for model, bad in (("m1", False), ("m2", True)):
+        for w, level in ((0.01, 0.0), (0.05, 1.0), (0.1, 2.0)):
+            for k in range(4):
+                kl = 2.0 - level if not bad else level  # m2's KL rises with w
+                rows.append(
+                    {
+                        "model": model,
+                        "w": w,
+                        "condition": "trained",
+                        "transition": "AB",
+                        "start": k,
+                        "success": True,
+                        "note": "",
+                        "excess_torque": level + 0.1 * k,
+                        "prediction_error": level + 0.1 * k,
+                        "kl_layer1": kl + 0.1 * k,
+                        "excess_torque_true": level,
+                        "hand_force": level,
+                        "transition_force": level,
+                        "peak_force": level,
+                        "follow_cycles": (1, 2, 3, None)[k],
+                        "onset_excess_torque": 2,
+                        "onset_prediction_error": 5,
+                        "onset_kl_layer1": 6 + k,
+                        "onset_prediction": None if k == 3 else 20,
+                    }
+                )
+    s = summarize(1, rows)
+    assert s["order"]["excess_torque"] == {
+        "direction": 1,
+        "per_model": {"m1": True, "m2": True},
+        "all_models": True,
+    }
+    assert s["order"]["kl_layer1"]["per_model"] == {"m1": True, "m2": False}
+    assert not s["order"]["kl_layer1"]["all_models"]
+    assert s["follow"]["0.01"] == {"attempts": 8, "within_2_cycles": 4, "share": 0.5, "never": 2}
+    lags = s["event_lags"]
+    assert lags["prediction_error"]["median_steps_after_excess_torque"] == 3.0
+    assert lags["kl_layer1"]["median_steps_after_excess_torque"] == 5.5
+    assert lags["prediction"] == {
+        "median_steps_after_excess_torque": 18.0,
+        "attempts": 18,
+        "before_excess_torque": 0,
+    }

@@ -283,5 +283,3 @@ class HalConfig(Section):
     @property
     def planner_period_ticks(self) -> int:
         return round(self.control.rate_hz / self.control.planner_rate_hz)
-
-

@@ -2,10 +2,11 @@
 
 The bundled PV-RNN (paper model 1) drives Torobo's shoulders and elbows in MuJoCo through the
 control loop; the simulated experimenter holds both hands and three times induces a trained
-transition, once with a small meta-prior w^i = 0.003 (a weak intention: the robot goes
-along) and once with 0.1 (a strong one: it resists), two sessions of 42 s of robot time,
-lockstep. Prints a summary table and writes the recordings, the attempts table,
-the figures and (where offscreen rendering works) a video of the first session into OUT.
+transition, once with the paper's w^i = 0.01 (the robot's prediction follows the person) and
+once with 0.1 (a strong intention: it resists longer and the transition takes more torque),
+two sessions of 42 s of robot time, lockstep. Prints a summary table and writes the
+recordings, the attempts table, the figures and (where offscreen rendering works) a video of
+the first session into OUT.
 """
 
 from __future__ import annotations
@@ -36,7 +37,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(**DEMO)
     p.add_argument("--model", default=str(DEFAULT_MODEL), help="PV-RNN (default: bundled 1)")
     p.add_argument(
-        "--w", type=float, nargs="+", default=[0.003, 0.1], help="meta-priors w^i (0.003 0.1)"
+        "--w", type=float, nargs="+", default=[0.01, 0.1], help="meta-priors w^i (0.01 0.1)"
     )
     p.add_argument("--out", default=None, help="output folder (default out/demo-<date>-<time>)")
     p.add_argument("--no-video", action="store_true", help="do not render a video")

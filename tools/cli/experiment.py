@@ -16,7 +16,7 @@ from torobo.configs import DEFAULT_ROBOT, PAPER_MODELS
 from torobo.tools.cli.inputs import parse_settings
 from torobo.tools.interaction.experiments import grid, model_names, run_experiment, stamped
 from torobo.tools.interaction.schedule import Schedule
-from torobo.tools.interaction.session import SessionSettings
+from torobo.tools.interaction.session import EXPERIMENTERS, SessionSettings
 from torobo.tools.interaction.statistics import summary_text
 
 
@@ -64,6 +64,20 @@ def add_session_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--iterations", type=int, default=d.iterations, help="error-regression iterations per step"
     )
+    p.add_argument(
+        "--proposal",
+        type=_proposal,
+        default=d.proposal,
+        help="error regression's proposal factor r in (0, 1), or `none` for plain error "
+        f"regression (default {d.proposal:g})",
+    )
+    p.add_argument(
+        "--experimenter",
+        choices=EXPERIMENTERS,
+        default=d.experimenter,
+        help="`person`: the grip firms up while the robot lags and loosens when it shakes; "
+        f"`constant`: a fixed impedance (default {d.experimenter})",
+    )
     experimenter = (
         ("--stiffness", d.stiffness, "experimenter hand stiffness [N/m]"),
         ("--damping", d.damping, "experimenter hand damping [N s/m]"),
@@ -82,6 +96,15 @@ def add_session_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
+def _proposal(text: str) -> float | None:
+    if text.lower() == "none":
+        return None
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text}: a factor in (0, 1), or none") from None
+
+
 def session_settings(args: argparse.Namespace, model: str) -> SessionSettings:
     return SessionSettings(
         model=model,
@@ -89,6 +112,8 @@ def session_settings(args: argparse.Namespace, model: str) -> SessionSettings:
         schedule=Schedule(args.first, args.every, args.duration, args.steps),
         window=args.window,
         iterations=args.iterations,
+        proposal=args.proposal,
+        experimenter=args.experimenter,
         stiffness=args.stiffness,
         damping=args.damping,
         force_limit=args.force_limit,

@@ -10,8 +10,11 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
 
 from torobo.controllers.recording.recorder import load_run
+from torobo.tools.interaction.metrics import excess_torque
 from torobo.tools.interaction.session import session_key
 from torobo.tools.interaction.statistics import label_of, measures
 
@@ -53,18 +56,18 @@ def _level(value, factor: str) -> str:
     return f"w={value:g}" if factor == "w" else str(value)
 
 
-def time_development(
-    sessions: Path, rows: list[dict], path: Path, duration: int, joint: int = 0
-) -> None:
-    """One induced transition per condition (the first that succeeded, else the first made):
-    observed and predicted angle of one planner joint, KL per layer, prediction error and
-    excess torque against planner steps; the attempt's transition period in light blue and the
-    error regression's past window at the release in grey."""
+def time_development(sessions: Path, rows: list[dict], path: Path, duration: int) -> None:
+    """One induced transition per condition (the first that succeeded, else the first made),
+    like the paper's figure: observed and predicted angles of the planner joints (one row per
+    arm), KL per layer, prediction error and excess torque against planner steps, on axes
+    shared across the conditions. Shaded: the attempt's transition period and the error
+    regression's past window at the release; dashed lines: the onsets of the excess torque,
+    prediction error and KL, and the prediction's shift (`torobo.tools.interaction.events`)."""
     picks = _representatives(rows)
     if not picks:
         return
     fig, axes = plt.subplots(
-        4, len(picks), figsize=(4.2 * len(picks), 8.0), squeeze=False, sharex="col"
+        5, len(picks), figsize=(4.4 * len(picks), 10.0), squeeze=False, sharex="col", sharey="row"
     )
     for col, (title, folder, r) in enumerate(picks):
         run = load_run(sessions / folder)
@@ -78,35 +81,61 @@ def time_development(
         kls = [run.signal(n, "planner") for n in layers]
         window = int(run.meta["session"]["window"])
         every = int(run.meta["planner_every_ticks"])
-        pj = [run.meta["joint_names"].index(j) for j in run.meta["planner_joints"]]
-        tau = np.linalg.norm(run.signal("tau_ext")[:, pj], axis=1)
-        tau = tau[: len(theta) * every].reshape(-1, every).mean(axis=1)
+        names = run.meta["planner_joints"]
+        tau = excess_torque(run)[: len(theta) * every].reshape(-1, every).mean(axis=1)
         lo, hi = max(0, r["start"] - 40), min(len(theta), r["start"] + duration + 40)
         k = np.arange(lo, hi)
         ax = axes[:, col]
-        ax[0].plot(k, theta[lo:hi, joint], ":", color="C0", label="observed")
-        ax[0].plot(k + 1, theta_bar[lo:hi, joint], "-", color="C0", label="predicted")
-        ax[0].set_ylabel(f"{run.meta['planner_joints'][joint]} [rad]")
-        ax[0].legend(fontsize=7, loc="upper right")
+        for row, arm in enumerate(("left_arm", "right_arm")):
+            for j, name in enumerate(names):
+                if not name.startswith(arm):
+                    continue
+                color = f"C{j}"
+                joint = name.split("/")[-1]
+                ax[row].plot(k, theta[lo:hi, j], ":", color=color, label=f"{joint} observed")
+                ax[row].plot(
+                    k + 1, theta_bar[lo:hi, j], "-", color=color, label=f"{joint} predicted"
+                )
+            ax[row].set_ylabel(f"{arm} [rad]")
         for i, kl in enumerate(kls):
-            ax[1].plot(
-                k, kl[lo:hi], color=("C1", "#a0522d", "#5c3317")[min(i, 2)], label=f"layer {i + 1}"
-            )
-        ax[1].set_ylabel("KL")
-        ax[1].legend(fontsize=7, loc="upper right")
-        ax[2].plot(k, pe[lo:hi], color="C2")
-        ax[2].set_ylabel("prediction error")
-        ax[3].plot(k, tau[lo:hi], color="k")
-        ax[3].set_ylabel("excess torque [N m]")
-        ax[3].set_xlabel("planner step (0.1 s)")
+            color = ("C1", "#a0522d", "#5c3317")[min(i, 2)]
+            ax[2].plot(k, kl[lo:hi], color=color, label=f"layer {i + 1}")
+        ax[2].set_ylabel("KL [nats]")
+        ax[3].plot(k, pe[lo:hi], color="C2")
+        ax[3].set_ylabel("prediction error [nats]")
+        ax[4].plot(k, tau[lo:hi], color="k")
+        ax[4].set_ylabel("|excess torque|, 4 joints [N m]")
+        ax[4].set_xlabel("planner step (0.1 s)")
         ax[0].set_title(title, fontsize=10)
         release = r["release"] if r["release"] is not None else r["start"] + duration
         for a in ax:
             a.axvspan(r["start"], r["start"] + duration, color="C0", alpha=0.08)
             a.axvspan(release - window, release, color="0.5", alpha=0.25)
-    fig.tight_layout()
+            for event, color in ONSET_COLORS.items():
+                at = r.get(f"onset_{event}")
+                if at is not None and r["guide_start"] is not None:
+                    a.axvline(r["guide_start"] + at, color=color, ls="--", lw=0.9)
+        if col == 0:
+            ax[0].legend(fontsize=6, loc="upper right", ncol=2)
+            ax[1].legend(fontsize=6, loc="upper right", ncol=2)
+            ax[2].legend(fontsize=7, loc="upper right")
+    handles = [
+        Patch(color="C0", alpha=0.15, label="transition period (100 steps)"),
+        Patch(color="0.5", alpha=0.4, label="past window at the release"),
+        *(Line2D([], [], color=c, ls="--", label=f"onset: {e}") for e, c in ONSET_COLORS.items()),
+    ]
+    fig.legend(handles=handles, loc="lower center", ncol=3, fontsize=8, frameon=False)
+    fig.tight_layout(rect=(0, 0.05, 1, 1))
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+ONSET_COLORS = {
+    "excess_torque": "k",
+    "prediction_error": "C2",
+    "kl_layer1": "C1",
+    "prediction": "C0",
+}
 
 
 def _representatives(rows: list[dict]) -> list[tuple[str, str, dict]]:
@@ -118,6 +147,7 @@ def _representatives(rows: list[dict]) -> list[tuple[str, str, dict]]:
         pick = next((r for r in g if r["success"]), g[0])
         folder = session_key(pick["model"], pick["w"], pick["condition"])
         state = "succeeded" if pick["success"] else "failed"
-        title = f"{pick['transition']} ({pick['condition']}, w={pick['w']:g}, {state})"
+        arrow = f"{pick['source']} -> {pick['target']}"
+        title = f"{arrow} ({pick['condition']}, w={pick['w']:g}, {state})"
         out.append((title, folder, pick))
     return out

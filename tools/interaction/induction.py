@@ -167,10 +167,12 @@ class Inducer(ExperimenterSignals):
         trajectory = np.vstack(
             [np.tile(self.spec.patterns[attempt.target], (cycles, 1)), self.spec.rest[None]]
         )
+        positions, orientations = self.experimenter.kinematics.frames(trajectory)
         self.experimenter.guide(
-            self.experimenter.kinematics.path(trajectory),
+            positions,
             start_time=now + (guide_start - k) * self.planner_period,
             step_period=self.planner_period,
+            orientations=orientations,
         )
         attempt.guide_start = guide_start
         self._current = attempt

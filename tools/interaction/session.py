@@ -13,7 +13,7 @@ from torobo.build import build_loop
 from torobo.config import RobotConfig, load_robot_config, load_settings, override
 from torobo.configs import DEFAULT_ROBOT, INTERACTION
 from torobo.controllers.runtime.statistics import RunResult
-from torobo.hal.mujoco import Experimenter, HandImpedance, MujocoRobot
+from torobo.hal.mujoco import Effort, Experimenter, HandImpedance, MujocoRobot
 from torobo.pvrnn.checkpoint import PvrnnModel, load_model
 from torobo.pvrnn.planner import PvrnnPlanner
 from torobo.pvrnn.regression import RegressionSettings
@@ -21,6 +21,9 @@ from torobo.pvrnn.spec import TeachingSpec
 from torobo.tools.interaction.errors import InteractionError
 from torobo.tools.interaction.induction import Attempt, Inducer
 from torobo.tools.interaction.schedule import Schedule
+
+EXPERIMENTERS = ("person", "constant")
+"""The simulated experimenters: person-like effort, or today's constant impedance."""
 
 
 @dataclass
@@ -35,7 +38,14 @@ class SessionSettings:
         schedule: when attempts happen (planner steps).
         window, iterations, lr: error regression (past window [steps], Adam updates per
             step, learning rate).
-        stiffness, damping, force_limit: the experimenter's hands [N/m, N s/m, N].
+        proposal: the error regression's proposal factor r (`RegressionSettings.proposal`:
+            each step is also regressed at r w^i, the window with the lower F^int at w^i is
+            kept); None: plain error regression. Default 0.1 (our choice; see
+            docs/interaction.md).
+        stiffness, damping, force_limit: the experimenter's relaxed hands [N/m, N s/m, N].
+        experimenter: `person`, whose grip firms up while the robot lags and loosens when it
+            shakes (`torobo.hal.mujoco.Effort`, its defaults), or `constant`, a fixed
+            impedance.
         release_force: the experimenter lets go when the mean hand force of a guided cycle is
             below this [N].
         robot: robot YAML; overrides: dotted settings applied on top (the interaction's
@@ -50,10 +60,12 @@ class SessionSettings:
     window: int = RegressionSettings.window  # the error regression's own defaults
     iterations: int = RegressionSettings.iterations
     lr: float = RegressionSettings.lr
+    proposal: float | None = 0.1
     stiffness: float = 300.0
     damping: float = 15.0
     force_limit: float = 40.0
     release_force: float = 8.0
+    experimenter: str = "person"
     robot: str = str(DEFAULT_ROBOT)
     overrides: dict = field(default_factory=dict)
 
@@ -61,6 +73,18 @@ class SessionSettings:
         config = load_robot_config(self.robot)
         interaction = load_settings(INTERACTION)
         return override(config, {**interaction, "backend.mujoco.seed": self.seed, **self.overrides})
+
+    def effort(self) -> Effort | None:
+        """The experimenter's `Effort`, or None for a constant impedance.
+
+        Raises:
+            InteractionError: an unknown experimenter.
+        """
+        if self.experimenter not in EXPERIMENTERS:
+            raise InteractionError(
+                f"experimenter `{self.experimenter}`: use one of {', '.join(EXPERIMENTERS)}"
+            )
+        return Effort() if self.experimenter == "person" else None
 
     def as_dict(self) -> dict:
         out = asdict(self)
@@ -100,6 +124,7 @@ def run_session(
             lr=settings.lr,
             seed=settings.seed,
             w=w,
+            proposal=settings.proposal,
         ),
         joint_names=config.planner_joints,
     )
@@ -107,7 +132,7 @@ def run_session(
     robot.connect()
     try:
         hands = HandImpedance(settings.stiffness, settings.damping, settings.force_limit)
-        experimenter = Experimenter(robot, hands)
+        experimenter = Experimenter(robot, hands, effort=settings.effort())
         inducer = Inducer(
             experimenter,
             spec,

@@ -4,17 +4,29 @@ labels; the summary as a plain table."""
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 from scipy import stats
 
 BASE_MEASURES = ("excess_torque", "prediction_error")
-EXTRA_MEASURES = ("excess_torque_true", "hand_force")
+EXTRA_MEASURES = ("excess_torque_true", "hand_force", "transition_force", "peak_force")
 LABELS = {
     "excess_torque": "excess torque [N m]",
     "excess_torque_true": "applied torque (truth) [N m]",
     "hand_force": "hand force [N]",
-    "prediction_error": "prediction error",
+    "transition_force": "hand force of the transition [N]",
+    "peak_force": "peak hand force of the transition [N]",
+    "prediction_error": "prediction error [nats]",
 }
+FOLLOW_CYCLES = 2
+"""The prediction counts as following the guidance when it reached the induced pattern within
+this many guided cycles."""
+EVENTS = ("prediction_error", "kl_layer1", "prediction")
+"""The onsets whose lag after the excess torque's is summarised (the paper's order)."""
+DIRECTION = {"excess_torque": 1, "prediction_error": 1}
+"""The paper's finding (1): larger w^i, more excess torque and prediction error (+1), and less
+KL divergence in every layer (-1)."""
 
 
 def measures(rows: list[dict]) -> list[str]:
@@ -25,8 +37,15 @@ def measures(rows: list[dict]) -> list[str]:
 
 def label_of(measure: str) -> str:
     if measure.startswith("kl_layer"):
-        return f"KL layer {measure[8:]}" + (" (bottom)" if measure == "kl_layer1" else "")
+        bottom = " (bottom)" if measure == "kl_layer1" else ""
+        return f"KL layer {measure[8:]}{bottom} [nats]"
     return LABELS[measure]
+
+
+def direction(measure: str) -> int:
+    """+1 if the paper finds the measure growing with w^i (and with untrained transitions),
+    -1 for the KL divergences, which shrink with w^i (and grow with untrained ones)."""
+    return DIRECTION.get(measure, -1)
 
 
 def summarize(experiment: int, rows: list[dict]) -> dict:
@@ -85,10 +104,17 @@ def summarize(experiment: int, rows: list[dict]) -> dict:
                     "p": float(f.pvalue),
                 }
         else:
-            u = stats.mannwhitneyu(
-                samples[levels.index("trained")], samples[levels.index("untrained")]
-            )
-            tests[m] = {"mann_whitney_u": {"U": float(u.statistic), "p": float(u.pvalue)}}
+            trained = samples[levels.index("trained")]
+            untrained = samples[levels.index("untrained")]
+            u = stats.mannwhitneyu(trained, untrained)
+            greater = stats.mannwhitneyu(untrained, trained, alternative="greater")
+            tests[m] = {
+                "mann_whitney_u": {"U": float(u.statistic), "p": float(u.pvalue)},
+                "mann_whitney_untrained_greater": {
+                    "U": float(greater.statistic),
+                    "p": float(greater.pvalue),
+                },
+            }
     if experiment == 2 and {"trained", "untrained"} <= set(levels):
         t, u = table["trained"], table["untrained"]
         odds = stats.fisher_exact(
@@ -119,7 +145,60 @@ def summarize(experiment: int, rows: list[dict]) -> dict:
         "conditions": table,
         "per_model_means": per_model,
         "tests": tests,
+        "order": _order(experiment, levels, per_model, names) if made else {},
+        "follow": {str(lv): _follow(g) for lv, g in groups.items()},
+        "event_lags": _event_lags(made),
     }
+
+
+def _order(experiment: int, levels: list, per_model: dict, names: list[str]) -> dict:
+    """Whether each model's means order the levels as the paper found (Experiment 1: w^i
+    increasing; Experiment 2: trained, then untrained), per measure and in every model."""
+    if experiment == 2:
+        levels = ["trained", "untrained"]
+    out = {}
+    for m in names:
+        if m in EXTRA_MEASURES:
+            continue
+        sign = direction(m)
+        models = {}
+        for model, means in per_model.items():
+            values = [means.get(str(lv), {}).get(m) for lv in levels]
+            if None in values:
+                continue
+            models[model] = bool(all(sign * (b - a) > 0 for a, b in itertools.pairwise(values)))
+        out[m] = {"direction": sign, "per_model": models, "all_models": all(models.values())}
+    return out
+
+
+def _follow(rows: list[dict]) -> dict:
+    """How many attempts' predictions reached the induced pattern within FOLLOW_CYCLES."""
+    cycles = [r["follow_cycles"] for r in rows]
+    within = sum(1 for c in cycles if c is not None and c <= FOLLOW_CYCLES)
+    return {
+        "attempts": len(rows),
+        f"within_{FOLLOW_CYCLES}_cycles": within,
+        "share": within / len(rows) if rows else float("nan"),
+        "never": sum(1 for c in cycles if c is None),
+    }
+
+
+def _event_lags(rows: list[dict]) -> dict:
+    """The median lag [planner steps] of each event's onset after the excess torque's, over
+    the attempts that had both; and how often the event came first."""
+    out = {}
+    for event in EVENTS:
+        lags = [
+            r[f"onset_{event}"] - r["onset_excess_torque"]
+            for r in rows
+            if r.get(f"onset_{event}") is not None and r.get("onset_excess_torque") is not None
+        ]
+        out[event] = {
+            "median_steps_after_excess_torque": float(np.median(lags)) if lags else float("nan"),
+            "attempts": len(lags),
+            "before_excess_torque": int(sum(1 for x in lags if x < 0)),
+        }
+    return out
 
 
 def _mean_sd(values: list[float]) -> dict[str, float]:

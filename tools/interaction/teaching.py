@@ -91,11 +91,13 @@ def teach(
     sim.connect()
     try:
         experimenter = Experimenter(sim, hands)
+        positions, orientations = experimenter.kinematics.frames(script)
         experimenter.guide(
-            experimenter.kinematics.path(script),
+            positions,
             start_time=LEAD_IN_S,
             step_period=step_s,
             release_at_end=True,
+            orientations=orientations,
         )
         loop = build_loop(
             config,
