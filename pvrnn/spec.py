@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from torobo.files import quote, read_text
 from torobo.pvrnn.errors import DataError
 from torobo.pvrnn.pfsm import Pfsm
 
@@ -72,10 +73,12 @@ class TeachingSpec:
         """From a file: JSON, or any text format `decode` reads into a mapping (the command
         line passes a YAML reader for .yaml files)."""
         path = Path(path)
+        text = read_text(path, DataError)  # bounded in size, UTF-8
         try:
-            data = decode(path.read_text())
-        except Exception as exc:  # OSError, or the decoder's own error type
-            raise DataError(f"{path}: cannot read the teaching spec: {exc}") from exc
+            data = decode(text)
+        except Exception as exc:  # the decoder's own error type
+            problem = quote(str(exc), 200)
+            raise DataError(f"{path}: cannot read the teaching spec: {problem}") from exc
         try:
             return _parse(data)
         except DataError as exc:

@@ -82,7 +82,7 @@ def test_run_refuses_bad_values_with_one_line(tmp_path, capsys):
     """A --set value that is not YAML and a non-positive or NaN duration are refused before
     anything runs or is recorded."""
     cases = [
-        (["run", "--set", "controller.k_p=[", "--duration", "1"], "the value is not valid YAML"),
+        (["run", "--set", "controller.k_p=[", "--duration", "1"], "YAML syntax error"),
         (["run", "--duration", "nan"], "--duration nan: give a positive number of seconds"),
         (["run", "--duration", "0"], "--duration 0.0: give a positive number of seconds"),
     ]

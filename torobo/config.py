@@ -16,11 +16,11 @@ from __future__ import annotations
 from collections.abc import Mapping
 from pathlib import Path
 
-import yaml
 from pydantic import Field, ValidationError, model_validator
 
 from torobo.controllers.law.config import ControllerConfig, SafetyConfig
 from torobo.estimators.config import EstimatorConfig
+from torobo.files import quote, read_yaml
 from torobo.hal.config import HalConfig
 from torobo.hal.errors import ConfigError
 from torobo.hal.model_check import check_against_model
@@ -100,17 +100,9 @@ def load_settings(path: str | Path) -> dict[str, object]:
 
 
 def _read_mapping(path: Path) -> dict:
-    """The YAML mapping in `path`; a ConfigError naming the line of a syntax error."""
-    if not path.is_file():
-        raise ConfigError(f"{path}: no such file")
-    try:
-        raw = yaml.safe_load(path.read_text())
-    except yaml.MarkedYAMLError as exc:
-        mark = exc.problem_mark or exc.context_mark
-        where = f" line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        raise ConfigError(f"{path}:{where}: YAML syntax error: {exc.problem}") from None
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: YAML error: {exc}") from None
+    """The YAML mapping in `path`, read strictly (`torobo.files.read_yaml`: no duplicate
+    keys, bounded size, nesting and aliases); a ConfigError naming the line of a problem."""
+    raw = read_yaml(path, ConfigError)
     if not isinstance(raw, dict):
         raise ConfigError(f"{path}: expected a mapping of settings at the top level")
     return raw
@@ -128,6 +120,6 @@ def _format_validation_error(path: Path, exc: ValidationError) -> str:
         else:
             msg = err["msg"].removeprefix("Value error, ")
             if "input" in err and kind not in ("value_error", "assertion_error"):
-                msg += f" (got {err['input']!r})"
+                msg += f" (got {quote(err['input'])})"
         lines.append(f"{path}: {key}: {msg}")
     return "\n".join(lines)

@@ -6,8 +6,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import yaml
-
+from torobo.files import FileFormatError, parse_yaml
 from torobo.hal.errors import ConfigError
 from torobo.pvrnn.spec import TeachingSpec, paper_spec
 
@@ -17,7 +16,11 @@ def load_spec(path: str | Path | None) -> TeachingSpec:
     if path is None:
         return paper_spec()
     in_yaml = Path(path).suffix.lower() in (".yaml", ".yml")
-    return TeachingSpec.load(path, yaml.safe_load if in_yaml else json.loads)
+    return TeachingSpec.load(path, _strict_yaml if in_yaml else json.loads)
+
+
+def _strict_yaml(text: str) -> object:
+    return parse_yaml(text, "YAML", FileFormatError)
 
 
 def parse_settings(texts: list[str]) -> dict[str, object]:
@@ -29,8 +32,4 @@ def _setting(text: str) -> tuple[str, object]:
     key, sep, value = text.partition("=")
     if not sep or not key:
         raise ConfigError(f"--set {text}: write KEY=VALUE, e.g. controller.k_p=0.004")
-    try:
-        return key.strip(), yaml.safe_load(value)
-    except yaml.YAMLError as exc:
-        problem = getattr(exc, "problem", None) or exc
-        raise ConfigError(f"--set {text}: the value is not valid YAML ({problem})") from None
+    return key.strip(), parse_yaml(value, f"--set {key.strip()}", ConfigError)
