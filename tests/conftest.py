@@ -4,20 +4,42 @@ The tests mirror the packages: tests/test_<module>.py tests one module, named wi
 subpackage where module names repeat (test_can_backend.py, test_mujoco_backend.py), and
 test_<module>_<aspect>.py where one module's tests fill several files (test_loop_can.py: the
 loop over the CAN bus); test_layers.py checks the layering, test_docs.py the docs' examples.
-Shared helpers (not tests) are imported as `tests.<module>`.
+Shared helpers (not tests) are imported as `tests.<module>`. No test talks past this machine
+(`loopback_only/`).
 """
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
 import yaml
 
+from tests.loopback_only import sitecustomize as loopback_only
 from torobo.configs import DEFAULT_ROBOT, ROBOTS_DIR
 from torobo.hal.gl import prefer_headless_gl
 
 prefer_headless_gl()  # offscreen rendering in tests on a headless machine
+
+# Loopback only, for the whole session and every child process: a socket call that would
+# leave this machine is refused, and fails the test that made it (loopback_only/).
+os.environ["TOROBO_LOOPBACK_ONLY"] = "1"
+os.environ["PYTHONPATH"] = os.pathsep.join(
+    p for p in (str(Path(loopback_only.__file__).parent), os.environ.get("PYTHONPATH")) if p
+)
+loopback_only.install()
+
+
+@pytest.fixture(autouse=True)
+def _loopback_only():
+    """Fail the test if it (or code it ran) tried to reach past this machine, even when the
+    refusal was caught on the way."""
+    before = len(loopback_only.VIOLATIONS)
+    yield
+    refused = loopback_only.VIOLATIONS[before:]
+    if refused:
+        pytest.fail(f"a socket call left this machine: {'; '.join(refused)}")
 
 
 @pytest.fixture

@@ -8,12 +8,14 @@ from torobo.tools.cli import main
 
 
 def test_bench_can_writes_json(tmp_path, capsys):
-    """The in-process cases run and report tick times, round trips and host CPU per tick."""
+    """Every case runs, the two-process one over udp_loopback, and reports tick times, round
+    trips and host CPU per tick."""
     out = tmp_path / "can.json"
-    assert main(["bench", "can", "--ticks", "50", "--no-udp", "--out", str(out)]) == 0
+    assert main(["bench", "can", "--ticks", "50", "--out", str(out)]) == 0
     result = json.loads(out.read_text())
     assert result["benchmark"] == "can"
-    assert set(result["cases"]) == {"mujoco", "can_lockstep", "can_realtime"}
+    assert set(result["cases"]) == {"mujoco", "can_lockstep", "can_realtime", "can_loopback"}
+    assert result["cases"]["can_loopback"]["round_trip"]["n"] == 50
     assert result["cases"]["can_lockstep"]["round_trip"]["n"] == 50
     assert result["cases"]["can_lockstep"]["max_rate_hz"] > 0
     # at most one status per joint and tick can be lost (the run did not fault)

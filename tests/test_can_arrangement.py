@@ -148,11 +148,12 @@ def test_too_many_joints_for_one_frame(write_config):
         ),
         (
             lambda c: c.update({"interface": "socketcan"}),
-            "pacing lockstep is for a simulated device (virtual or udp_multicast)",
+            "pacing lockstep is for a simulated device (virtual, udp_loopback or udp_multicast)",
         ),
         (
             lambda c: c.update({"interface": "pcan"}),
-            "backend.can.interface: Input should be 'virtual', 'socketcan' or 'udp_multicast'",
+            "backend.can.interface: Input should be 'virtual', 'socketcan', 'udp_loopback' or "
+            "'udp_multicast'",
         ),
         (lambda c: c.update({"buses": []}), "backend.can.buses: List should have at least 1 item"),
         (lambda c: c.update({"max_bus_load": 1.5}), "max_bus_load: Input should be less than"),
@@ -194,5 +195,5 @@ def test_device_command_refuses_configs_it_cannot_serve(capsys):
     assert "`torobo device` needs a `can` robot" in capsys.readouterr().err
     assert main(["device", str(CAN_ROBOT)]) == 2
     assert (
-        "a `virtual` bus lives inside one process; use `udp_multicast`" in capsys.readouterr().err
+        "a `virtual` bus lives inside one process; use `udp_loopback`" in capsys.readouterr().err
     )

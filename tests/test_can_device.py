@@ -1,13 +1,13 @@
-"""Host and virtual Torobo in separate processes over udp_multicast on this machine, paced to
+"""Host and virtual Torobo in separate processes over udp_loopback (127.0.0.1 only), paced to
 the wall clock: when the host process dies, the device's watchdog holds the arm (latched), and
 the next host is told why."""
 
 from __future__ import annotations
 
-import random
 import subprocess
 import sys
 import time
+import uuid
 from pathlib import Path
 
 import numpy as np
@@ -47,25 +47,24 @@ print("fault", robot.fault, flush=True)
 """
 
 
-def _udp_config(tmp_path: Path) -> Path:
-    """The CAN robot on private multicast groups and UDP ports, realtime, external device."""
+def _loopback_config(tmp_path: Path) -> Path:
+    """The CAN robot on private loopback buses, realtime, external device."""
     raw = can_robot_yaml()
     can = raw["backend"]["can"]
-    rnd = random.Random()
-    for b, bus in enumerate(can["buses"]):
-        bus["channel"] = f"239.74.{rnd.randrange(1, 255)}.{10 + b}"
+    tag = uuid.uuid4().hex[:8]
+    for bus in can["buses"]:
+        bus["channel"] = f"{bus['channel']}_{tag}"
     can.update(
-        interface="udp_multicast",
+        interface="udp_loopback",
         device="external",
         pacing="realtime",
-        udp_port=rnd.randrange(20000, 60000),
         status_timeout=0.05,  # a shared, busy machine: this test is about the watchdog
         max_missed_status=20,
         watchdog_timeout=0.05,
         connect_timeout=10.0,
     )
     (tmp_path / "torobo.xml").write_text((ROBOTS_DIR / "torobo.xml").read_text())
-    path = tmp_path / "udp.yaml"
+    path = tmp_path / "loopback.yaml"
     path.write_text(yaml.safe_dump(raw, sort_keys=False))
     return path
 
@@ -85,7 +84,7 @@ def test_killed_host_leaves_the_arm_held_by_the_watchdog(tmp_path):
     """A host process holding position is killed: within the watchdog timeout every node
     holds (heartbeats say watchdog), the arm stays where it was, and a new host starts in
     FAULT with the watchdog as the reason."""
-    path = _udp_config(tmp_path)
+    path = _loopback_config(tmp_path)
     config = load_robot_config(path)
     run = {"cwd": ROOT, "stdout": subprocess.PIPE, "stderr": subprocess.PIPE, "text": True}
     device = subprocess.Popen([sys.executable, "-m", "torobo.tools", "device", str(path)], **run)

@@ -15,8 +15,10 @@ from typing import Annotated
 
 from pydantic import BaseModel, ConfigDict, Field
 
-PositiveFloat = Annotated[float, Field(gt=0)]
-NonNegativeFloat = Annotated[float, Field(ge=0)]
+# Every number of the robot YAML is finite: `.inf` passes `gt=0`, and an infinite gain or
+# rate reaches the loop as a NaN torque flipping between the limits.
+PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+NonNegativeFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
 FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
 PerJoint = float | dict[str, float]
 PerJointFinite = FiniteFloat | dict[str, FiniteFloat]

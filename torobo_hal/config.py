@@ -15,7 +15,7 @@ from typing import Annotated, Literal
 import numpy as np
 from pydantic import Field, model_validator
 
-from torobo.schema import NonNegativeFloat, PerJoint, PositiveFloat, Section
+from torobo.schema import FiniteFloat, NonNegativeFloat, PerJoint, PositiveFloat, Section
 
 
 class PidGains(Section):
@@ -30,8 +30,8 @@ class PidGains(Section):
 
 
 class JointConfig(Section):
-    home: float = Field(description="home posture [rad]")
-    position_limits: Annotated[list[float], Field(min_length=2, max_length=2)] = Field(
+    home: FiniteFloat = Field(description="home posture [rad]")
+    position_limits: Annotated[list[FiniteFloat], Field(min_length=2, max_length=2)] = Field(
         description="allowed position range [rad], inside the model's joint range"
     )
     velocity_limit: PositiveFloat = Field(description="maximum joint speed [rad/s]")
@@ -63,8 +63,8 @@ class MujocoBackend(Section):
 
 class CanBus(Section):
     channel: str = Field(
-        description="python-can channel: `can0` (socketcan), a bus name (virtual) or an IPv4 "
-        "multicast group such as `239.74.163.1` (udp_multicast)"
+        description="python-can channel: `can0` (socketcan), a bus name (virtual, "
+        "udp_loopback) or an IPv4 multicast group such as `239.74.163.1` (udp_multicast)"
     )
     joints: Annotated[list[str], Field(min_length=1)] = Field(
         description="joints whose controllers sit on this bus; slot order of its command frame"
@@ -90,10 +90,11 @@ class CanPlausibility(Section):
 class CanBackend(Section):
     """The joint controllers on CAN FD buses (torobo_hal/can, protocol in docs/can.md)."""
 
-    interface: Literal["virtual", "socketcan", "udp_multicast"] = Field(
+    interface: Literal["virtual", "socketcan", "udp_loopback", "udp_multicast"] = Field(
         "virtual",
         description="python-can interface: `virtual` (in this process), `socketcan` (a CAN "
-        "adapter on Linux), `udp_multicast` (between processes on this machine)",
+        "adapter on Linux), `udp_loopback` (between processes of this machine, 127.0.0.1 "
+        "only), `udp_multicast` (opt-in: multicast on your own LAN, leaves this machine)",
     )
     device: Literal["external", "virtual"] = Field(
         "external",
@@ -157,7 +158,8 @@ class CanBackend(Section):
                 raise ValueError(f"buses: channel `{c}` is used by two buses")
         if self.pacing == "lockstep" and self.interface == "socketcan":
             raise ValueError(
-                "pacing lockstep is for a simulated device (virtual or udp_multicast); "
+                "pacing lockstep is for a simulated device (virtual, udp_loopback or "
+                "udp_multicast); "
                 "a robot on socketcan runs in realtime"
             )
         return self
@@ -225,14 +227,19 @@ class HalConfig(Section):
     """The HAL's sections of a validated robot description (what the backends read). `path`
     is the YAML file it came from."""
 
-    name: str = Field(description="robot name, for messages and run folders")
+    name: Annotated[str, Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")] = Field(
+        description="robot name, for messages and run folders: letters, digits, `_`, `.`, "
+        "`-`, starting with a letter or digit, at most 64 characters"
+    )
     model: str = Field(description="MJCF model file, relative to the YAML file")
     backend: BackendConfig = Field(description="backend and its options")
     control: ControlConfig = Field(description="loop rates")
     joints: dict[str, JointConfig] = Field(
         description="every actuated joint of the model by MJCF name; this order is the config order"
     )
-    planner_joints: list[str] = Field(description="joints the planner drives, in planner order")
+    planner_joints: Annotated[list[str], Field(min_length=1)] = Field(
+        description="joints the planner drives, in planner order; at least one"
+    )
     sensors: SensorConfig = Field(default_factory=SensorConfig, description="sensor noise")
 
     path: Path | None = Field(None, exclude=True, description="set by the loader")

@@ -9,8 +9,8 @@ Cases, in one run on the bundled CAN robot (or --config), holding the home postu
 - `can_realtime`: the device paced to the wall clock in its own thread, one position command
   per period: the round trip of a command and its status without physics in the path (the
   device answers at once).
-- `can_udp` (unless --no-udp): the device in another process (`torobo device`), over
-  udp_multicast on loopback, realtime: the round trip between processes.
+- `can_loopback` (unless --no-loopback): the device in another process (`torobo device`),
+  over udp_loopback (127.0.0.1 only), realtime: the round trip between processes.
 
 `host_cpu_per_tick` is the CPU time of the host's thread alone per tick (encode, decode,
 checks): what a host on a real bus would spend, where the device is hardware.
@@ -45,7 +45,9 @@ CAN_ROBOT = ROBOTS_DIR / "torobo_can.yaml"
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--config", default=str(CAN_ROBOT), help="robot YAML (CAN backend)")
     parser.add_argument("--ticks", type=int, default=2000, help="control ticks per case")
-    parser.add_argument("--no-udp", action="store_true", help="skip the two-process case")
+    parser.add_argument(
+        "--no-loopback", action="store_true", help="skip the two-process case (udp_loopback)"
+    )
 
 
 def _variant(config: RobotConfig, folder: Path, name: str, **can) -> RobotConfig:
@@ -159,33 +161,28 @@ def run(args: argparse.Namespace) -> dict:
         CanRobot(realtime, device=make_virtual_torobo(realtime)), realtime, args.ticks
     )
 
-    if not args.no_udp:
-        groups = [
-            {**b, "channel": f"239.74.{random.randrange(1, 255)}.{10 + i}"}
-            for i, b in enumerate(private)
-        ]
-        udp = _variant(
+    if not args.no_loopback:
+        loopback = _variant(
             config,
             folder,
-            "udp",
-            interface="udp_multicast",
+            "loopback",
+            interface="udp_loopback",
             pacing="realtime",
             device="external",
-            buses=groups,
-            udp_port=random.randrange(20000, 60000),
+            buses=private,
             status_timeout=0.05,
             max_missed_status=50,
             watchdog_timeout=0.1,
             connect_timeout=30.0,
         )
         device = subprocess.Popen(
-            [sys.executable, "-m", "torobo.tools", "device", str(udp.path)],
+            [sys.executable, "-m", "torobo.tools", "device", str(loopback.path)],
             stdout=subprocess.PIPE,
             text=True,
         )
         try:
             device.stdout.readline()  # the device is on the bus
-            cases["can_udp"] = _realtime(CanRobot(udp), udp, args.ticks)
+            cases["can_loopback"] = _realtime(CanRobot(loopback), loopback, args.ticks)
         finally:
             device.terminate()
             device.wait(30)

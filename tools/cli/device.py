@@ -1,6 +1,6 @@
 """`torobo device CONFIG`: run the virtual Torobo (simulated joint controllers) on the CAN buses
-of a robot YAML, for a host in another process (`backend.can.interface: udp_multicast`, or
-socketcan on a vcan or real bus). Stops on Ctrl-C, SIGTERM or after `--duration`."""
+of a robot YAML, for a host in another process (`backend.can.interface: udp_loopback` on this
+machine, or socketcan on a vcan or real bus). Stops on Ctrl-C, SIGTERM or after `--duration`."""
 
 from __future__ import annotations
 
@@ -31,7 +31,7 @@ def run(args: argparse.Namespace) -> int:
     if can.interface == "virtual":
         raise ConfigError(
             f"{config.path}: backend.can.interface: a `virtual` bus lives inside one process; "
-            "use `udp_multicast` (or socketcan) to reach the device from another process, or "
+            "use `udp_loopback` (or socketcan) to reach the device from another process, or "
             "`device: virtual` to run it inside the host"
         )
     from torobo.hal.factory import make_virtual_torobo  # deferred: loads the simulation

@@ -6,9 +6,14 @@ Interfaces (`backend.can.interface`):
 - `virtual`: python-can's in-process bus; every bus instance on a channel sees the frames the
   others send. Host and virtual device in one process.
 - `socketcan`: a CAN FD adapter on Linux (`can0`, ...), set up with `ip link` (docs/can.md).
-- `udp_multicast`: frames as UDP multicast datagrams, between processes on this machine. On
-  Linux a multicast socket receives every group sent to its port, so bus i gets its own port
-  `udp_port + i`; a socket also receives the frames it sent itself (ignored by their readers).
+- `udp_loopback`: between processes of this machine, over 127.0.0.1 only (`loopback.py`,
+  registered with python-can as an interface); what tests, benchmarks and `torobo device`
+  use between processes.
+- `udp_multicast` (opt-in, for a user's own LAN): python-can's frames as UDP multicast
+  datagrams, which leave this machine on its network interface (hop limit 1: the local
+  network). On Linux a multicast socket receives every group sent to its port, so bus i gets
+  its own port `udp_port + i`; a socket also receives the frames it sent itself (the host
+  recognises its own).
 """
 
 from __future__ import annotations
@@ -54,7 +59,7 @@ def open_bus(spec: BusSpec) -> can.BusABC:
     kwargs: dict = {"interface": spec.interface, "channel": spec.channel}
     if spec.interface == "virtual":
         kwargs["protocol"] = can.CanProtocol.CAN_FD
-    elif spec.interface == "socketcan":
+    elif spec.interface in ("socketcan", "udp_loopback"):
         kwargs["fd"] = True
     else:
         kwargs.update(fd=True, port=spec.port, hop_limit=1)
@@ -64,6 +69,7 @@ def open_bus(spec: BusSpec) -> can.BusABC:
         hint = {
             "socketcan": f"is the adapter up? `ip -details link show {spec.channel}`",
             "udp_multicast": "is the channel an IPv4 multicast group such as 239.74.163.1?",
+            "udp_loopback": "is the channel a name of letters, digits, `_`, `-` and `.`?",
             "virtual": "",
         }[spec.interface]
         raise BusError(f"cannot open {spec}: {exc}. {hint}".rstrip(". ")) from None
