@@ -10,15 +10,23 @@ import can
 import numpy as np
 import pytest
 
-from tests.can_bench_tools import CommandFaults, StatusFaults, faulty, private_config, run_pd
+from tests.can_bench_tools import (
+    CommandFaults,
+    StatusFaults,
+    faulty,
+    gains,
+    pd_tick,
+    private_config,
+    run_pd,
+)
 from torobo.config import load_robot_config
-from torobo.hal.can import BusError, CanRobot
+from torobo.hal.can import BusError, CanRobot, Codec
 from torobo.hal.can.backend import CAN_ERR_BUSOFF
-from torobo.hal.can.messages import ErrorCode, NodeState
+from torobo.hal.can.messages import CommandSet, ErrorCode, NodeState, Status
 from torobo.hal.can.transport import bus_specs, open_bus
 from torobo.hal.factory import make_virtual_torobo
 from torobo.hal.mujoco import MujocoRobot
-from torobo.hal.robot import LifecycleState
+from torobo.hal.robot import Command, CommandMode, LifecycleState
 
 LOCKSTEP_TIMEOUT = 0.25  # s of wall clock a missing status costs a test
 ELBOW = "left_arm/joint_4"  # node 14 on bus 1
@@ -277,4 +285,80 @@ def test_bus_off_error_frame_faults(config):
     assert "bus 1 (virtual" in robot.fault.reason
     assert "is bus-off" in robot.fault.reason
     assert robot.stats.bus_errors[1] == 1
+    robot.close()
+
+
+def test_status_with_a_device_time_jump_faults(config):
+    """One status claiming +3000 s and +0.6 rad (the jump bound speed x dt would allow it):
+    the device's time step is bounded by the host's own clock, so the frame faults at once,
+    nothing moves, and the device clock is not shifted by a false wrap afterwards."""
+    faults = StatusFaults()
+    faults.corrupt[(ELBOW_NODE, 120)] = lambda s: s._replace(
+        time=s.time + 3000.0, position=s.position + 0.6
+    )
+    robot, _ = _start(config, status_faults=faults)
+    q = run_pd(robot, config, 200)
+    assert len(q) == 121
+    assert robot.fault.joint == ELBOW
+    assert "claims 3000" in robot.fault.reason
+    assert "a corrupted frame or a device clock jump" in robot.fault.reason
+    j = _j(config, ELBOW)
+    assert abs(q[-1][j] - q[-2][j]) < 0.01
+    before = robot.read().time
+    for _ in range(50):
+        later = robot.read()
+        robot.write(Command.position(later.position))
+    assert 0 < later.time - before < 0.1  # no +4295 s shift
+    robot.close()
+
+
+def test_device_clock_wrap_is_followed(config):
+    """A device clock that wraps (u32 microseconds, 4294.97 s) during the run: every status
+    is shifted to just before the wrap; the host's time goes on through it, no fault."""
+    codec = Codec()
+    wrap = codec.signal_range("STATUS", "time")[1] + codec.resolution("STATUS", "time")
+
+    def near_wrap(spec, msg):
+        frame = codec.decode(msg)
+        if isinstance(frame, Status):
+            return [codec.encode(frame._replace(time=(frame.time + wrap - 0.05) % wrap))]
+        return [msg]
+
+    device = make_virtual_torobo(config, open_bus=faulty(near_wrap))
+    robot = CanRobot(config, device=device)
+    robot.connect()
+    robot.activate()
+    times = [pd_tick(robot, config, *gains(config)).time for _ in range(150)]
+    assert robot.fault is None
+    steps = np.diff(times)
+    assert times[0] < wrap < times[-1]
+    np.testing.assert_allclose(steps, 1e-3, atol=1e-6)
+    robot.close()
+
+
+def test_second_sender_on_the_bus_faults_within_one_tick(config):
+    """Another sender puts a 75 N m torque frame with the host's next counter on the left-arm
+    bus: the host sees a frame with its own id that it did not send and faults at the next
+    read; the device sees two different frames for one counter and holds that bus's nodes,
+    so the foreign torque moves nothing."""
+    robot, device = _start(config)
+    run_pd(robot, config, 100)
+    spec = bus_specs(config.backend.can)[1]
+    joints = config.backend.can.buses[1].joints
+    torques = tuple(75.0 if j == ELBOW else 0.0 for j in joints)
+    codec = Codec()
+    intruder = open_bus(spec)
+    intruder.send(codec.encode(CommandSet(CommandMode.TORQUE, torques, robot._counter + 1)))
+    intruder.shutdown()
+    q = run_pd(robot, config, 50)
+    assert len(q) <= 2
+    assert robot.fault.joint is None
+    assert "carries a frame with the host's id 0x100 that this host did not send" in (
+        robot.fault.reason
+    )
+    assert robot.stats.foreign[1] == 1
+    states = device.node_states()
+    assert {states[j] for j in joints} == {(NodeState.HOLD, ErrorCode.SECOND_STREAM)}
+    j = _j(config, ELBOW)
+    assert abs(robot.read().position[j] - q[0][j]) < 0.01
     robot.close()

@@ -85,6 +85,11 @@ class CanPlausibility(Section):
     torque_factor: PositiveFloat = Field(
         1.2, description="a measured torque above this many times torque_limit [1]"
     )
+    clock_margin: NonNegativeFloat = Field(
+        0.05,
+        description="a device clock that moves more than this beyond the host's clock "
+        "(plus one control period) between two statuses of a joint [s]",
+    )
 
 
 class CanBackend(Section):

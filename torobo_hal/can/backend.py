@@ -30,6 +30,7 @@ it is encoded, and the codec refuses what its frame cannot carry.
 from __future__ import annotations
 
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Protocol
@@ -79,7 +80,8 @@ class CanStats(RobotStats):
         duplicates: extra copies of a status already received, ignored.
         restarts: boot-up heartbeats of a node after connect.
         bus_errors: per bus: error frames received and frames the bus refused.
-        foreign: per bus: frames from nodes that are not configured on that bus.
+        foreign: per bus: frames from nodes that are not configured on that bus, and frames
+            with a host's id that this host did not send (a second sender: a fault).
     """
 
     requests: int = 0
@@ -132,6 +134,13 @@ class CanRobot(Robot):
             for (b, node), j in self._joint_at.items()
             for m in ("STATUS", "HEARTBEAT")
         }
+        self._host_ids = self._codec.frame_ids(
+            "NODE_CONTROL", "SYNC", "COMMAND_TORQUE", "COMMAND_POSITION"
+        )
+        # per bus: (id, data) of the frames sent lately, to know this host's own frames
+        # when an interface echoes them (udp_multicast); any other frame with a host's id
+        # on the bus comes from a second sender
+        self._sent: list[deque[tuple[int, bytes]]] = [deque(maxlen=64) for _ in self._slots]
         self._torque_limit = config.joint_array("torque_limit")
         limits = np.array([j.position_limits for j in config.joints.values()], dtype=float)
         self._position_lo, self._position_hi = limits[:, 0], limits[:, 1]
@@ -346,6 +355,21 @@ class CanRobot(Robot):
             if msg.arbitration_id & CAN_ERR_BUSOFF:
                 problems.append((None, f"{self._spec(b)} is bus-off: {self._bus_advice()}"))
             return
+        if msg.arbitration_id in self._host_ids and not msg.is_extended_id:
+            own = (msg.arbitration_id, bytes(msg.data))
+            if own in self._sent[b]:
+                self._sent[b].remove(own)  # our own frame, echoed by the interface
+            else:
+                self.stats.foreign[b] += 1
+                problems.append(
+                    (
+                        None,
+                        f"{self._spec(b)} carries a frame with the host's id "
+                        f"0x{msg.arbitration_id:03x} that this host did not send: a second "
+                        "host (or a replayed frame) on the bus; stop it before clear_fault()",
+                    )
+                )
+            return
         try:
             frame = self._codec.decode(msg)
         except ProtocolError as exc:
@@ -407,6 +431,7 @@ class CanRobot(Robot):
         self._clock_raw, self._clock_offset = s.time, offset
         self._q[j], self._dq[j], self._tau[j] = s.position, s.velocity, s.torque
         self._fresh_time[j] = t
+        self._fresh_wall[j], self._fresh_request[j] = time.perf_counter(), self.stats.requests
         self._time = max(self._time, t)
 
     def _implausible(self, j: int, s: Status, t: float) -> str | None:
@@ -434,6 +459,20 @@ class CanRobot(Robot):
                 return (
                     f"is {-dt:g} s older than its previous one (device time went backwards): "
                     "a corrupted frame or a restarted device"
+                )
+            # The device's clock may run ahead of the host's (in lockstep one period per
+            # request, in real time the wall clock) by one period and `clock_margin`; a
+            # longer step is a jump, which would also widen the position bound below.
+            host = max(
+                time.perf_counter() - self._fresh_wall[j],
+                (self.stats.requests - self._fresh_request[j]) * self._period,
+            )
+            most = host + self._period + self._can.plausibility.clock_margin
+            if dt > most:
+                return (
+                    f"claims {dt:.6g} s passed since its previous status, while the host's "
+                    f"clock moved {host:.6g} s (at most {most:.6g} s is plausible): a "
+                    "corrupted frame or a device clock jump"
                 )
             jump = abs(s.position - self._q[j])
             allowed = self._speed_bound[j] * (dt + self._period)
@@ -496,8 +535,10 @@ class CanRobot(Robot):
             self._send(b, NodeControl(request, 0, self._control_counter), quiet)
 
     def _send(self, b: int, frame, quiet: bool) -> bool:
+        msg = self._codec.encode(frame)
+        self._sent[b].append((msg.arbitration_id, bytes(msg.data)))
         try:
-            self._transport.send(b, self._codec.encode(frame))
+            self._transport.send(b, msg)
             return True
         except BusError as exc:
             self.stats.bus_errors[b] += 1
@@ -537,7 +578,9 @@ class CanRobot(Robot):
     def _reset_tracking(self) -> None:
         """Forget per-joint history (missed ticks, last fresh status) after a fault is cleared."""
         self._missed = np.zeros(self.n_joints, dtype=np.int64)
-        self._fresh_time = np.full(self.n_joints, np.nan)
+        self._fresh_time = np.full(self.n_joints, np.nan)  # device time of the last status [s]
+        self._fresh_wall = np.zeros(self.n_joints)  # host's wall time when it came [s]
+        self._fresh_request = np.zeros(self.n_joints, dtype=np.int64)  # requests sent by then
         self._stale_counter: list[int | None] = [None] * self.n_joints
 
     def _where(self, j: int) -> str:

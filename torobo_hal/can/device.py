@@ -14,8 +14,9 @@ Per node (joint):
   damped position hold below at the posture where it was disabled.
 - ENABLED: applies the host's latest command, a torque or a position target for the
   controller's position loop. Until the first command after `enable` it holds where it was
-  enabled. Commands outside the joint's limits, or a frame whose slot count differs from the
-  bus's joints, latch HOLD.
+  enabled. Commands outside the joint's limits, a frame whose slot count differs from the
+  bus's joints, or a second sender on the bus (one request counter carrying two different
+  frames) latch HOLD.
 - HOLD (latched until `clear_fault`): the damped position hold at the posture where it began,
   after the host asked (`hold`) or the watchdog fired: no fresh command for
   `backend.can.watchdog_timeout` of device time.
@@ -320,11 +321,14 @@ class VirtualTorobo:
         if isinstance(frame, NodeControl):
             self._on_control(b, frame)
         elif isinstance(frame, Sync | CommandSet):
-            self._on_request(b, frame)
+            self._on_request(b, frame, bytes(msg.data))
         return True
 
     # -- requests --------------------------------------------------------------------------
-    def _on_request(self, b: int, f: Sync | CommandSet) -> None:
+    def _on_request(self, b: int, f: Sync | CommandSet, data: bytes) -> None:
+        """A request of the host: take it, or drop it as a duplicate or stale. One counter
+        carrying two different frames is a second sender on the bus (one host counts each
+        counter once): every node of the bus holds, so that neither stream moves it."""
         last = self._last_request[b]
         done = self._last_tick
         if last is None and done is not None and self._codec.counter_delta(f.counter, done) <= 0:
@@ -333,12 +337,15 @@ class VirtualTorobo:
             d = self._codec.counter_delta(f.counter, last)
             if d == 0:
                 self.stats.duplicates[b] += 1
+                if self._last_data[b] is not None and data != self._last_data[b]:
+                    for j in self._slots[b]:
+                        self._latch(j, ErrorCode.SECOND_STREAM)
                 return
             if d < 0:
                 self.stats.stale[b] += 1
                 return
             self.stats.lost[b] += d - 1
-        self._last_request[b] = f.counter
+        self._last_request[b], self._last_data[b] = f.counter, data
         if self._can.pacing == "realtime":
             if isinstance(f, CommandSet):
                 self._apply(b, f)
@@ -360,6 +367,7 @@ class VirtualTorobo:
             if b not in tick.requests:
                 self.stats.partial_ticks[b] += 1
                 self._last_request[b] = tick.counter  # its request is late or lost
+                self._last_data[b] = None
         advance = False
         for b, f in tick.requests.items():
             if isinstance(f, CommandSet):
@@ -398,7 +406,7 @@ class VirtualTorobo:
         if f.counter == self._last_control[b]:
             self.stats.duplicates[b] += 1
         self._last_control[b] = f.counter
-        self._last_request[b] = None
+        self._last_request[b], self._last_data[b] = None, None
         self._last_tick = None
         targets = self._slots[b] if f.node == 0 else [self._joint_at[b].get(f.node)]
         q = self._reading.position
@@ -470,6 +478,7 @@ class VirtualTorobo:
             else self.config.joint_array("home")
         )
         self._last_request: list[int | None] = [None] * len(self._slots)
+        self._last_data: list[bytes | None] = [None] * len(self._slots)  # its frame's bytes
         self._last_tick: int | None = None  # lockstep: counter of the last tick run
         self._last_control: list[int | None] = [None] * len(self._slots)
         self._heartbeat_counter = np.zeros(n, dtype=np.int64)

@@ -43,6 +43,7 @@ class ErrorCode(enum.Enum):
     COMMAND_RANGE = "command_range"
     ARRANGEMENT = "arrangement"
     SIMULATION = "simulation"
+    SECOND_STREAM = "second_stream"
 
     @property
     def text(self) -> str:
@@ -57,6 +58,8 @@ _ERROR_TEXT = {
     ErrorCode.COMMAND_RANGE: "it received a command outside the joint's limits",
     ErrorCode.ARRANGEMENT: "a command frame's slot count differs from the joints on its bus",
     ErrorCode.SIMULATION: "the simulation behind the virtual device failed",
+    ErrorCode.SECOND_STREAM: "two senders command its bus (one request counter carried two "
+    "different frames)",
 }
 
 
