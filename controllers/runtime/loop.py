@@ -139,7 +139,7 @@ class ControlLoop:
         """Run for `duration_s` [s] of control periods (robot time), then deactivate.
 
         `progress(stats)` is called about every `progress_every_s` of wall time. Ctrl-C
-        (SIGINT) requests a stop; a second Ctrl-C deactivates at once.
+        (SIGINT) or SIGTERM requests a stop; a second one deactivates at once.
         """
         if self._ran:
             raise ControllerError("a ControlLoop runs once; build a new one for the next run")
@@ -151,6 +151,8 @@ class ControlLoop:
         status, reason, fault_time = "completed", None, None
         try:
             with run_settings(self.clock.realtime, self.request_stop):
+                self.clock.start()  # after run_settings' garbage collection, not before it
+                self._wall0 = time.perf_counter()
                 status, reason, fault_time = self._run_phases(periods, progress, progress_every_s)
         finally:
             self._schedule.runner.close()
@@ -226,8 +228,6 @@ class ControlLoop:
             schema = tick_schema(names, planner_names, unit)
             self._ticks = TickTable(self.recorder, schema, self.hooks)
             self._planner_table = PlannerTable(self.recorder, planner_names)
-        self.clock.start()
-        self._wall0 = time.perf_counter()
 
     def _hold_periods(self) -> int:
         return round(self.stop_hold_s / self.period)
