@@ -19,6 +19,7 @@ them) after mapping patterns to the PFSM states that play them.
 from __future__ import annotations
 
 import itertools
+import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -38,6 +39,16 @@ class ClassifierSettings:
     max_stretch: float = 1.4
     min_amplitude: float = 0.7
     max_amplitude: float = 1.3
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.tolerance) and self.tolerance > 0):
+            raise AnalysisError(f"tolerance {self.tolerance}: give a positive RMS error [rad]")
+        for what, lo, hi in (
+            ("stretch", self.min_stretch, self.max_stretch),
+            ("amplitude", self.min_amplitude, self.max_amplitude),
+        ):
+            if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo <= hi):
+                raise AnalysisError(f"{what} range [{lo}, {hi}]: give 0 < MIN <= MAX")
 
 
 @dataclass(frozen=True)

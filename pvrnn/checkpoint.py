@@ -138,6 +138,12 @@ def load_checkpoint(path: str | Path, expect: PvrnnConfig | None = None) -> Chec
         check_params(params, cfg)
     except ModelConfigError as exc:
         raise CheckpointError(f"{path}: {exc}") from exc
+    bad = next((k for k, t in params.items() if not torch.isfinite(t).all()), None)
+    if bad is not None:
+        raise CheckpointError(
+            f"{path}: weight {bad} holds NaN or inf (a diverged training); use an earlier "
+            "checkpoint of the run"
+        )
     n = len(cfg.layers)
     A_mu = [
         tensors[f"train.layer{i + 1}.A_mu"]
@@ -164,23 +170,34 @@ def load_checkpoint(path: str | Path, expect: PvrnnConfig | None = None) -> Chec
             )
     adam = None
     if any(k.startswith("adam.") for k in tensors):
-        adam = AdamState(step=int(meta.get("adam_step", "0")))
+        adam = AdamState(step=_count(meta, "adam_step", path))
         for k, t in tensors.items():
             if k.startswith("adam.m."):
                 adam.m[k[len("adam.m.") :]] = t
             elif k.startswith("adam.v."):
                 adam.v[k[len("adam.v.") :]] = t
-    spec = json.loads(meta["spec"]) if "spec" in meta else None
+    try:
+        spec = json.loads(meta["spec"]) if "spec" in meta else None
+    except json.JSONDecodeError as exc:
+        raise CheckpointError(f"{path}: bad teaching spec in the metadata ({exc})") from None
     return Checkpoint(
         cfg=cfg,
         params=params,
-        epoch=int(meta.get("epoch", "0")),
+        epoch=_count(meta, "epoch", path),
         A_mu=A_mu,
         A_sigma=A_sigma,
         adam=adam,
         spec=spec,
         fingerprint=meta.get("fingerprint", ""),
     )
+
+
+def _count(meta: dict[str, str], key: str, path: Path) -> int:
+    """A whole number >= 0 of the metadata (epoch, adam_step); 0 when absent."""
+    text = meta.get(key, "0")
+    if not (text.isascii() and text.isdigit()):
+        raise CheckpointError(f"{path}: metadata {key} is {text[:40]!r}, not a whole number")
+    return int(text)
 
 
 def load_model(path: str | Path, dtype: torch.dtype = torch.float64) -> PvrnnModel:

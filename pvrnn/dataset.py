@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from torobo.files import read_npz
 from torobo.pvrnn.errors import DataError
 from torobo.pvrnn.spec import TeachingSpec
 
@@ -84,8 +85,8 @@ class TeachingData:
                 f"lengths {self.lengths.tolist()}: one per sequence, each in [2, {x.shape[1]}]"
             )
         lo, hi = self.joint_ranges[:, 0], self.joint_ranges[:, 1]
-        if np.any(hi <= lo):
-            raise DataError("joint_ranges: each range must be [lo, hi] with lo < hi")
+        if not np.all(np.isfinite(self.joint_ranges)) or not np.all(lo < hi):
+            raise DataError("joint_ranges: each range must be finite [lo, hi] with lo < hi")
         tol = 1e-9 * (hi - lo)
         out = np.argwhere((x < lo - tol) | (x > hi + tol))
         if out.size:
@@ -95,6 +96,38 @@ class TeachingData:
                 "outside its "
                 f"range [{lo[k]:.6g}, {hi[k]:.6g}]; fix the data or widen the range"
             )
+        self._validate_cycles()
+
+    def _validate_cycles(self) -> None:
+        """cycle_labels and cycle_states: (N, C) integer indices into the spec's patterns and
+        PFSM states, -1 for cycles past a sequence's end."""
+        given = {"cycle_labels": self.cycle_labels, "cycle_states": self.cycle_states}
+        if all(v is None for v in given.values()):
+            return
+        if self.spec is None or any(v is None for v in given.values()):
+            raise DataError("cycle_labels and cycle_states come together, with the spec")
+        if tuple(self.spec.joint_names) != self.joint_names:
+            raise DataError(
+                f"joint_names {list(self.joint_names)} differ from the spec's "
+                f"{list(self.spec.joint_names)}"
+            )
+        counts = {
+            "cycle_labels": len(self.spec.pattern_names),
+            "cycle_states": len(self.spec.pfsm.state_names),
+        }
+        for name, value in given.items():
+            value = np.asarray(value)
+            rows = value.shape[0] if value.ndim == 2 else None
+            if rows != self.n_sequences or value.dtype.kind not in "iu":
+                raise DataError(
+                    f"{name} of shape {value.shape} ({value.dtype}): expected integers, one row "
+                    f"per sequence ({self.n_sequences})"
+                )
+            if value.size and (value.min() < -1 or value.max() >= counts[name]):
+                raise DataError(
+                    f"{name} holds {int(value.min())}..{int(value.max())}: the spec has "
+                    f"{counts[name]} (indices 0..{counts[name] - 1}, -1 past the end)"
+                )
 
     def fingerprint(self) -> str:
         """sha256 of the angles (float64, C order), lengths and joint names."""
@@ -175,23 +208,25 @@ def load(path: str | Path) -> TeachingData:
 
 
 def _load_npz(path: Path) -> TeachingData:
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            f = {k: z[k] for k in z.files}
-    except (OSError, ValueError) as exc:
-        raise DataError(f"cannot read: {exc}") from exc
+    f = read_npz(path, DataError)  # headers and sizes checked before anything is read
     if str(f.get("format", "")) != DATA_FORMAT:
         raise DataError(f"not a teaching-data file (format {DATA_FORMAT!r} expected)")
-    if int(f["version"]) != DATA_VERSION:
+    version = f.get("version")
+    if version is None or version.shape != () or version.dtype.kind not in "iu":
+        raise DataError(f"no integer data format version (this code reads {DATA_VERSION})")
+    if int(version) != DATA_VERSION:
         raise DataError(
-            f"data format version {int(f['version'])}; this code reads version {DATA_VERSION}"
+            f"data format version {int(version)}; this code reads version {DATA_VERSION}"
         )
     for key in ("angles", "lengths", "joint_names", "joint_ranges"):
         if key not in f:
             raise DataError(f"missing array {key!r}")
     spec = None
     if "spec" in f:
-        spec = TeachingSpec.from_dict(json.loads(str(f["spec"])))
+        try:
+            spec = TeachingSpec.from_dict(json.loads(str(f["spec"])))
+        except json.JSONDecodeError as exc:
+            raise DataError(f"its spec is not JSON ({exc})") from None
     return TeachingData(
         angles=f["angles"],
         lengths=f["lengths"],
@@ -241,6 +276,9 @@ def _load_csv(path: Path) -> TeachingData:
         values = np.array([[float(c) for c in r] for r in rows])
     except ValueError as exc:
         raise DataError(f"non-numeric value: {exc}") from exc
+    if has_seq and not np.all(values[:, 0] == np.round(values[:, 0])):
+        row = int(np.argmax(values[:, 0] != np.round(values[:, 0])))
+        raise DataError(f"data row {row + 1}: sequence id {values[row, 0]:g} is not an integer")
     seq_ids = values[:, 0].astype(int) if has_seq else np.zeros(len(values), dtype=int)
     angles = values[:, 1:] if has_seq else values
     order = list(dict.fromkeys(seq_ids.tolist()))

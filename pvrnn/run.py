@@ -258,6 +258,12 @@ def export(run: str | Path, out: str | Path) -> tuple[Path, int]:
     src = resolve(run)
     ckpt = load_checkpoint(src)
     out = Path(out)
+    target = out / MODEL_FILE
+    if target.is_file() and (target.resolve() == src.resolve() or _training_state(target)):
+        raise CheckpointError(
+            f"{out} holds a training run's model (with the training state --resume needs); "
+            "exporting over it would lose that state: choose another --out"
+        )
     card_path = src.with_suffix(".json")
     card = json.loads(card_path.read_text()) if card_path.is_file() else {}
     if "path" in card.get("data", {}):  # where the data lay on the training machine: its name
@@ -273,6 +279,12 @@ def export(run: str | Path, out: str | Path) -> tuple[Path, int]:
     if (run_dir / LOG_FILE).is_file():
         _thin_log(run_dir / LOG_FILE, out / LOG_FILE, ckpt.epoch)
     return path, ckpt.epoch
+
+
+def _training_state(path: Path) -> bool:
+    """Whether the checkpoint at `path` holds a run's training state (to resume it)."""
+    ckpt = load_checkpoint(path)
+    return bool(ckpt.A_mu) or ckpt.adam is not None
 
 
 def code_version() -> str:

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from torobo.files import quote, read_text
+from torobo.files import clip, read_text
 from torobo.pvrnn.errors import DataError
 from torobo.pvrnn.pfsm import Pfsm
 
@@ -77,7 +77,7 @@ class TeachingSpec:
         try:
             data = decode(text)
         except Exception as exc:  # the decoder's own error type
-            problem = quote(str(exc), 200)
+            problem = clip(str(exc), 200)
             raise DataError(f"{path}: cannot read the teaching spec: {problem}") from exc
         try:
             return _parse(data)

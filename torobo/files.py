@@ -12,7 +12,8 @@ file. This module imports nothing of ours but the error root, so every layer may
   numbers only, no objects or pickles; the claimed shape must fit in the file and under
   `MAX_ARRAY_BYTES`) before the array is read; a `.npz` member's size comes from the zip
   directory, so a zip bomb is refused before it is inflated.
-- `quote(value)`: a short repr for error messages, however large or deep the value.
+- `quote(value)`, `clip(text)`: short values and texts for error messages, however large or
+  deep the value.
 """
 
 from __future__ import annotations
@@ -54,7 +55,11 @@ _quoter.maxlist = _quoter.maxdict = _quoter.maxtuple = _quoter.maxset = 8
 def quote(value: object, limit: int = QUOTE_CHARS) -> str:
     """`repr(value)`, cut to at most `limit` characters: bounded in time for any value (an
     alias-expanded structure is not walked beyond a few levels and items)."""
-    text = _quoter.repr(value)
+    return clip(_quoter.repr(value), limit)
+
+
+def clip(text: str, limit: int = QUOTE_CHARS) -> str:
+    """`text` cut to at most `limit` characters (an exception's message, say)."""
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
@@ -113,7 +118,7 @@ def parse_yaml(text: str, where: str, error: type[Exception] = FileFormatError) 
             problem = f"YAML syntax error: {problem}"
         raise error(f"{where}:{at} {problem}") from None
     except yaml.YAMLError as exc:
-        raise error(f"{where}: YAML error: {quote(str(exc), 200)}") from None
+        raise error(f"{where}: YAML error: {clip(str(exc), 200)}") from None
 
 
 def read_yaml(path: str | Path, error: type[Exception] = FileFormatError) -> object:
@@ -241,7 +246,7 @@ def read_npz(
                     arrays[name] = _read_array(fh, m.file_size, f"{path}: {name}", error, max_bytes)
             return arrays
     except (zipfile.BadZipFile, zlib.error, EOFError, OSError) as exc:
-        raise error(f"{path}: not a readable .npz file ({quote(str(exc), 120)})") from None
+        raise error(f"{path}: not a readable .npz file ({clip(str(exc), 120)})") from None
 
 
 def _read_array(fh: IO[bytes], size: int, where: str, error: type[Exception], max_bytes: int):
@@ -256,7 +261,7 @@ def _read_array(fh: IO[bytes], size: int, where: str, error: type[Exception], ma
             raise error(f"{where}: .npy format version {version} is not read here (1.0, 2.0)")
         shape, fortran, dtype = read_header(fh, max_header_size=1 << 20)
     except ValueError as exc:
-        raise error(f"{where}: not an .npy array ({quote(str(exc), 120)})") from None
+        raise error(f"{where}: not an .npy array ({clip(str(exc), 120)})") from None
     if dtype.hasobject or not _numeric(dtype):
         raise error(
             f"{where}: holds {dtype} values, not plain numbers or text (objects and pickles "

@@ -58,7 +58,7 @@ class MujocoBackend(Section):
         description="`lockstep`: physics as fast as possible; `realtime`: paced to the wall clock",
     )
     viewer: bool = Field(False, description="open the interactive viewer (needs a display)")
-    seed: int = Field(0, description="seed of the simulated sensor noise")
+    seed: Annotated[int, Field(ge=0)] = Field(0, description="seed of the simulated sensor noise")
 
 
 class CanBus(Section):

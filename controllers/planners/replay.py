@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from torobo.controllers.errors import PlannerError
+from torobo.files import read_npy
 
 
 class ReplayPlanner:
@@ -46,7 +47,7 @@ class ReplayPlanner:
         if not path.is_file():
             raise PlannerError(f"replay trajectory {path} does not exist")
         if path.suffix == ".npy":
-            trajectory = np.load(path)
+            trajectory = np.asarray(read_npy(path, PlannerError), dtype=float)
         elif path.suffix == ".csv":
             trajectory = _read_csv(path, joint_names)
         else:

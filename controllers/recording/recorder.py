@@ -22,10 +22,15 @@ Rows are buffered in blocks and appended by a writer thread (off the control loo
 path); after each block the header's row count is rewritten in place. Data are written before
 the count that covers them, so a crash or kill leaves a file that loads with every row of
 every block written so far. `load_run(folder)` returns tables, metadata and per-signal arrays.
+
+A full disk does not lose the run's end: the recorder keeps `run.json.reserve`, space set
+aside when it starts (and refuses to start without it), which it gives up to write run.json
+when the disk is full; the table that could not be written is named in the run's reason.
 """
 
 from __future__ import annotations
 
+import errno
 import json
 import math
 import os
@@ -44,6 +49,9 @@ FORMAT = "torobo-run/1"
 NUMPY_MAX_HEADER = 10000  # np.load refuses longer .npy headers unless told (numpy >= 1.24)
 _MAGIC = b"\x93NUMPY"
 _ROW_DIGITS = 20  # room reserved in the header for the row count
+RESERVE_BYTES = 1 << 20
+"""Space kept for the last run.json when the disk fills [bytes] (the bundled robot's final
+run.json is about 30 kB)."""
 
 
 class Signal(NamedTuple):
@@ -99,8 +107,10 @@ class _NpyFile:
         os.pwrite(self._fd, self._header(), 0)
 
     def close(self) -> None:
-        os.fsync(self._fd)
-        os.close(self._fd)
+        try:
+            os.fsync(self._fd)
+        finally:
+            os.close(self._fd)
 
 
 class Table:
@@ -174,15 +184,24 @@ class Recorder:
         self.folder = Path(folder)
         if (self.folder / "run.json").exists():
             raise RecordingError(f"{self.folder} already holds a run; choose another folder")
-        self.folder.mkdir(parents=True, exist_ok=True)
         self.block_rows = block_rows
         self.metadata = {"format": FORMAT, **metadata, "status": "running", "tables": {}}
         self.tables: dict[str, Table] = {}
         self.error: str | None = None
+        self._reserve = self.folder / "run.json.reserve"
+        try:
+            self.folder.mkdir(parents=True, exist_ok=True)
+            self._write_metadata()
+            with self._reserve.open("wb") as fh:
+                os.posix_fallocate(fh.fileno(), 0, RESERVE_BYTES)
+        except OSError as exc:
+            raise RecordingError(
+                f"cannot record into {self.folder}: {exc.strerror or exc}; choose another "
+                "--out (a writable folder with space)"
+            ) from None
         self._queue: queue.Queue = queue.Queue()
         self._writer = threading.Thread(target=self._write_blocks, name="recorder", daemon=True)
         self._writer.start()
-        self._write_metadata()
 
     def table(self, name: str, signals: Sequence[Signal], block_rows: int | None = None) -> Table:
         """Start table `name` with these signals (columns fixed from now on). A full block of
@@ -213,13 +232,20 @@ class Recorder:
         self._write_metadata()
 
     def close(self, **metadata: object) -> None:
-        """Write everything, wait for the writer, store the final metadata."""
+        """Write everything, wait for the writer, store the final metadata (on a full disk in
+        the space reserved for it)."""
         self.flush()
         self._queue.put(None)
         self._writer.join()
         for table in self.tables.values():
-            table._file.close()
+            try:
+                table._file.close()
+            except OSError as exc:
+                self.error = self.error or f"writing {table._file.path} failed: {exc}"
+        if self.error and metadata.get("status", "fault") != "fault":
+            metadata.update(status="fault", reason=f"recording failed: {self.error}")
         self.update(**metadata)
+        self._reserve.unlink(missing_ok=True)
 
     def _submit(self, table: Table, block: np.ndarray, used: int) -> None:
         self._queue.put((table, block, used))
@@ -234,8 +260,16 @@ class Recorder:
                     self.error = f"writing {table._file.path} failed: {exc}"
 
     def _write_metadata(self) -> None:
+        """run.json, replaced atomically; on a full disk the reserve is given up for it."""
+        text = json.dumps(self.metadata, indent=2, default=_json_default) + "\n"
         tmp = self.folder / "run.json.tmp"
-        tmp.write_text(json.dumps(self.metadata, indent=2, default=_json_default) + "\n")
+        try:
+            tmp.write_text(text)
+        except OSError as exc:
+            if exc.errno not in (errno.ENOSPC, errno.EDQUOT) or not self._reserve.exists():
+                raise
+            self._reserve.unlink()
+            tmp.write_text(text)
         os.replace(tmp, self.folder / "run.json")
 
 

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from torobo.files import read_npz
 from torobo.pvrnn import analysis, dataset
 from torobo.pvrnn.errors import AnalysisError, DataError
 from torobo.pvrnn.generation import GENERATED_FORMAT
@@ -79,12 +80,18 @@ def load_movement(
     data, the pattern label of every cycle (N, C)."""
     labels = None
     embedded = None
-    if path.suffix.lower() == ".npz" and _npz_format(path) == GENERATED_FORMAT:
-        with np.load(path, allow_pickle=False) as z:
-            sequences = list(z["angles"])
-            names = tuple(str(s) for s in z["joint_names"])
-            if "spec" in z.files:
-                embedded = TeachingSpec.from_dict(json.loads(str(z["spec"])))
+    arrays = read_npz(path, DataError) if path.suffix.lower() == ".npz" else {}
+    if str(arrays.get("format", "")) == GENERATED_FORMAT:
+        for key in ("angles", "joint_names"):
+            if key not in arrays:
+                raise DataError(f"{path}: missing array {key!r}")
+        sequences = list(np.asarray(arrays["angles"], dtype=float))
+        names = tuple(str(s) for s in arrays["joint_names"])
+        if "spec" in arrays:
+            try:
+                embedded = TeachingSpec.from_dict(json.loads(str(arrays["spec"])))
+            except json.JSONDecodeError as exc:
+                raise DataError(f"{path}: its spec is not JSON ({exc})") from None
     else:
         data = dataset.load(path)
         sequences = [data.sequence(n) for n in range(data.n_sequences)]
@@ -121,10 +128,3 @@ def table(result: dict) -> str:
         info += f", {100 * result['label_accuracy']:.2f}% of labelled cycles correct"
     return "\n".join([info, head, est, tgt])
 
-
-def _npz_format(path: Path) -> str:
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            return str(z["format"]) if "format" in z.files else ""
-    except (OSError, ValueError) as exc:
-        raise DataError(f"{path}: cannot read: {exc}") from exc

@@ -12,6 +12,28 @@ from torobo.hal.gl import prefer_headless_gl
 
 prefer_headless_gl()  # before any subcommand imports MuJoCo
 
+class UsageError(ToroboError, ValueError):
+    """An option value no command can use (a negative seed, a step count below one)."""
+
+
+COUNTS = {"seed": 0, "steps": 1}
+"""Options every command reads the same way, with their least value: a seed is a whole
+number >= 0 (numpy refuses negative seeds), a number of steps at least 1 (slicing would read
+-5 as all but the last five)."""
+
+
+def check_counts(args: argparse.Namespace) -> None:
+    """Refuse a `--seed` or `--steps` below its least value, whichever command it is for.
+
+    Raises:
+        UsageError: naming the option, the value and the least value.
+    """
+    for name, least in COUNTS.items():
+        value = getattr(args, name, None)
+        if value is not None and value < least:
+            raise UsageError(f"--{name} {value}: give a whole number >= {least}")
+
+
 SUBCOMMANDS = [
     "torobo.tools.cli.check",
     "torobo.tools.cli.run",
@@ -43,9 +65,14 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
+        check_counts(args)
         return int(args.func(args) or 0)
     except ToroboError as exc:  # the user's to fix (bad config, bad data): one line, exit 2
         print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # a file or folder named on the command line cannot be used
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"error: {where}{exc.strerror or exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
