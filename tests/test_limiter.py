@@ -73,3 +73,31 @@ def test_limiter_margin_too_large_is_refused():
     """A margin that leaves no room inside a joint's range is refused, naming the joint."""
     with pytest.raises(ValueError, match="leaves no room in the range of a"):
         _limiter(lower=[-0.1, -1.0], upper=[0.1, 1.0])
+
+
+def test_limiter_takes_huge_finite_targets_as_the_fast_path_does():
+    """Targets near 1e308 are finite: both are clipped to the speed ramp (the reference
+    path's finiteness check summed them to inf and faulted; the fast law did not)."""
+    limiter = _limiter()
+    out = limiter.limit(np.array([1e308, 1.7e308]), np.zeros(2))
+    np.testing.assert_allclose(out, [0.002, 0.002])
+
+
+def test_fast_law_and_reference_limiter_agree_on_huge_targets():
+    """A hold target of +-1e308 on every joint: the compiled law and the reference limiter
+    give the same safe target (docs/control.md says the two paths are equal)."""
+    from torobo.build import build_law
+    from torobo.config import load_robot_config
+    from torobo.configs import DEFAULT_ROBOT
+    from torobo.controllers.law import FastLaw, ReferenceLaw
+
+    params = build_law(load_robot_config(DEFAULT_ROBOT))
+    ref, fast = ReferenceLaw(params), FastLaw(params)
+    q = np.zeros(len(params.joint_names))
+    ref.limiter.reset(q)
+    fast.reset(q)
+    huge = np.where(np.arange(len(q)) % 2 == 0, 1e308, -1e308)
+    zeros = np.zeros(len(q))
+    out = fast.step(zeros, q, zeros, zeros[params.planner_indices], None, limit_only=True,
+                    hold=huge)  # fmt: skip
+    np.testing.assert_array_equal(out.target, ref.limiter.limit(huge, q))

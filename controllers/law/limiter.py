@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -84,7 +83,7 @@ class SafetyLimiter:
     def limit(self, target: np.ndarray, q: np.ndarray) -> np.ndarray:
         """The safe target [rad] for `target` [rad] at measured position `q` [rad]; a new
         array. Raises NonFiniteTargetError for a non-finite target."""
-        if not math.isfinite(target.sum()):  # any NaN or inf
+        if not np.isfinite(target).all():  # not the sum: it overflows on targets near 1e308
             j = int(np.argmin(np.isfinite(target)))
             raise NonFiniteTargetError(
                 f"the target of {self.joint_names[j]} is {target[j]}", joint=j
