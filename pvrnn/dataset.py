@@ -218,9 +218,23 @@ def _load_npz(path: Path) -> TeachingData:
         raise DataError(
             f"data format version {int(version)}; this code reads version {DATA_VERSION}"
         )
-    for key in ("angles", "lengths", "joint_names", "joint_ranges"):
+    for key, kinds, ndim in (
+        ("angles", "fiu", 3),
+        ("lengths", "iu", 1),
+        ("joint_names", "U", 1),
+        ("joint_ranges", "fiu", 2),
+        ("cycle_labels", "iu", 2),
+        ("cycle_states", "iu", 2),
+    ):
         if key not in f:
+            if key.startswith("cycle_"):
+                continue
             raise DataError(f"missing array {key!r}")
+        if f[key].dtype.kind not in kinds or f[key].ndim != ndim:
+            raise DataError(
+                f"array {key!r} holds {f[key].dtype} of shape {f[key].shape}; expected "
+                f"{ndim} dimensions of {'text' if kinds == 'U' else 'numbers'}"
+            )
     spec = None
     if "spec" in f:
         try:

@@ -37,7 +37,7 @@ class Pfsm:
             key = f"{where}.states.{name}"
             if not isinstance(entry, dict) or set(entry) != {"pattern", "next"}:
                 raise DataError(f'{key}: give exactly "pattern" and "next"')
-            if entry["pattern"] not in patterns:
+            if not isinstance(entry["pattern"], str) or entry["pattern"] not in patterns:
                 raise DataError(
                     f"{key}.pattern: unknown pattern {entry['pattern']!r}; known: {list(patterns)}"
                 )
@@ -50,7 +50,10 @@ class Pfsm:
                         f"{key}.next: unknown state {target!r}; known: {list(data['states'])}"
                     )
                 if not (
-                    isinstance(prob, int | float) and math.isfinite(prob) and 0.0 <= prob <= 1.0
+                    isinstance(prob, int | float)
+                    and not isinstance(prob, bool)
+                    and math.isfinite(prob)
+                    and 0.0 <= prob <= 1.0
                 ):
                     raise DataError(
                         f"{key}.next.{target}: probability must be in [0, 1], got {prob!r}"
@@ -61,7 +64,7 @@ class Pfsm:
             states[name] = entry["pattern"]
             transitions[name] = {t: float(p) for t, p in nxt.items()}
         initial = data.get("initial", next(iter(states)))
-        if initial not in states:
+        if not isinstance(initial, str) or initial not in states:
             raise DataError(f"{where}.initial: unknown state {initial!r}; known: {list(states)}")
         return Pfsm(states=states, transitions=transitions, initial=initial)
 

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from torobo.files import clip, read_text
+from torobo.files import clip, quote, read_text
 from torobo.pvrnn.errors import DataError
 from torobo.pvrnn.pfsm import Pfsm
 
@@ -127,7 +127,10 @@ def _parse(data: dict) -> TeachingSpec:
     for key in ("joint_names", "joint_ranges", "rest", "cycle_length", "patterns", "pfsm"):
         if key not in data:
             raise DataError(f"{key}: missing")
-    names = tuple(data["joint_names"])
+    names = data["joint_names"]
+    if not isinstance(names, list) or not all(isinstance(x, str) for x in names):
+        raise DataError(f"joint_names: give a list of names, got {quote(names)}")
+    names = tuple(names)
     n = len(names)
     ranges = _array(data["joint_ranges"], "joint_ranges", (n, 2))
     rest = _array(data["rest"], "rest", (n,))
@@ -139,7 +142,7 @@ def _parse(data: dict) -> TeachingSpec:
     if not isinstance(cycle_length, int) or cycle_length < 2:
         raise DataError(f"cycle_length: an integer >= 2 steps, got {cycle_length!r}")
     step_s = _positive(data.get("step_s", 0.1), "step_s")
-    margin = float(data.get("margin", 0.15))
+    margin = _positive(data.get("margin", 0.15), "margin", zero=True)
     max_speed = _positive(data.get("max_speed", 1.5), "max_speed")
     if not isinstance(data["patterns"], dict) or not data["patterns"]:
         raise DataError("patterns: give at least one pattern {name: definition}")
@@ -174,10 +177,13 @@ def _pattern(
                 raise DataError(
                     f'{where}: a bump is {{"amplitude": rad, "from": phase, "to": phase}}'
                 )
+            if not all(_number(b[k2]) for k2 in ("amplitude", "from", "to")):
+                raise DataError(f"{where}: amplitude, from and to are numbers, got {quote(b)}")
             a, s0, s1 = (float(b[k2]) for k2 in ("amplitude", "from", "to"))
-            if not (math.isfinite(a) and 0.0 <= s0 < s1 <= 1.0):
+            if not (math.isfinite(a) and 0.0 <= s0 < s1 <= 1.0 and s1 - s0 >= 1.0 / length):
                 raise DataError(
-                    f"{where}: need a finite amplitude and 0 <= from < to <= 1, got {b}"
+                    f"{where}: need a finite amplitude and 0 <= from < to <= 1, at least one "
+                    f"step apart (1/cycle_length), got {quote(b)}"
                 )
             angles[:, joints.index(joint)] += a * bump(phase, s0, s1)
     return angles
@@ -226,7 +232,13 @@ def _array(value, key: str, shape: tuple[int, ...]) -> np.ndarray:
     return x
 
 
-def _positive(value, key: str) -> float:
-    if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-        raise DataError(f"{key}: must be a positive number, got {value!r}")
+def _number(value) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def _positive(value, key: str, zero: bool = False) -> float:
+    """A finite number > 0 (>= 0 with `zero`)."""
+    if not (_number(value) and math.isfinite(value) and (value > 0 or (zero and value == 0))):
+        what = "a number >= 0" if zero else "a positive number"
+        raise DataError(f"{key}: must be {what}, got {quote(value)}")
     return float(value)

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import re
 import reprlib
+import tokenize
 import zipfile
 import zlib
 from pathlib import Path
@@ -260,7 +261,7 @@ def _read_array(fh: IO[bytes], size: int, where: str, error: type[Exception], ma
         if read_header is None:
             raise error(f"{where}: .npy format version {version} is not read here (1.0, 2.0)")
         shape, fortran, dtype = read_header(fh, max_header_size=1 << 20)
-    except ValueError as exc:
+    except (ValueError, SyntaxError, tokenize.TokenError, EOFError) as exc:  # numpy parses text
         raise error(f"{where}: not an .npy array ({clip(str(exc), 120)})") from None
     if dtype.hasobject or not _numeric(dtype):
         raise error(

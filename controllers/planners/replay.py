@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -47,7 +48,13 @@ class ReplayPlanner:
         if not path.is_file():
             raise PlannerError(f"replay trajectory {path} does not exist")
         if path.suffix == ".npy":
-            trajectory = np.asarray(read_npy(path, PlannerError), dtype=float)
+            trajectory = read_npy(path, PlannerError)
+            if trajectory.dtype.kind not in "fiu":
+                raise PlannerError(
+                    f"replay trajectory {path} holds {trajectory.dtype}; give angles [rad]"
+                )
+            with np.errstate(invalid="ignore"):  # a signalling NaN: refused just below
+                trajectory = trajectory.astype(float)
         elif path.suffix == ".csv":
             trajectory = _read_csv(path, joint_names)
         else:
@@ -83,15 +90,36 @@ class ReplayPlanner:
 
 
 def _read_csv(path: Path, joint_names: Sequence[str]) -> np.ndarray:
+    """The columns `joint_names` of a CSV file with a header row, as floats (`#` lines are
+    comments)."""
     try:
-        data = np.genfromtxt(path, delimiter=",", names=True, deletechars="", ndmin=1)
-    except ValueError as exc:
-        raise PlannerError(f"replay trajectory {path}: {exc}") from None
-    columns = data.dtype.names or ()
-    missing = [j for j in joint_names if j not in columns]
+        with path.open(newline="", encoding="utf-8") as fh:
+            rows = [
+                r
+                for r in csv.reader(fh)
+                if "".join(r).strip() and not r[0].lstrip().startswith("#")
+            ]
+    except (OSError, UnicodeDecodeError, csv.Error) as exc:
+        raise PlannerError(f"replay trajectory {path}: cannot read it as CSV ({exc})") from None
+    if len(rows) < 2:
+        raise PlannerError(f"replay trajectory {path}: a header row and at least one data row")
+    header = [c.strip() for c in rows[0]]
+    missing = [j for j in joint_names if j not in header]
     if missing:
         raise PlannerError(
             f"replay trajectory {path}: no column for {', '.join(missing)} "
-            f"(columns: {', '.join(columns)})"
+            f"(columns: {', '.join(header)})"
         )
-    return np.column_stack([data[j] for j in joint_names]).astype(float)
+    columns = [header.index(j) for j in joint_names]
+    out = np.empty((len(rows) - 1, len(columns)))
+    for i, row in enumerate(rows[1:]):
+        if len(row) != len(header):
+            raise PlannerError(
+                f"replay trajectory {path}: row {i + 2} has {len(row)} values, the header "
+                f"{len(header)}"
+            )
+        try:
+            out[i] = [float(row[c]) for c in columns]
+        except ValueError:
+            raise PlannerError(f"replay trajectory {path}: row {i + 2}: not a number") from None
+    return out
