@@ -362,3 +362,23 @@ def test_second_sender_on_the_bus_faults_within_one_tick(config):
     j = _j(config, ELBOW)
     assert abs(robot.read().position[j] - q[0][j]) < 0.01
     robot.close()
+
+
+def test_device_clock_that_lags_and_catches_up_is_no_fault(config):
+    """A device clock that stands still for 80 ticks (a stalled simulation) and then catches
+    up with an 80 ms step, longer than clock_margin, is believed: it never ran ahead of the
+    host's clock."""
+    faults = StatusFaults()
+    stalled = {}
+
+    def frozen(s):
+        return s._replace(time=stalled.setdefault(s.node, s.time))
+
+    for node in config.backend.can.node_ids.values():
+        for n in range(100, 180):
+            faults.corrupt[(node, n)] = frozen
+    robot, _ = _start(config, status_faults=faults)
+    times = [s.time for s in (pd_tick(robot, config, *gains(config)) for _ in range(200))]
+    assert robot.fault is None
+    assert max(np.diff(times)) == pytest.approx(0.080, abs=1e-6)
+    robot.close()

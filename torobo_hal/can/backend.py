@@ -57,6 +57,8 @@ from torobo.hal.errors import ConfigError
 from torobo.hal.robot import Command, CommandMode, JointState, LifecycleState, Robot, RobotStats
 
 CAN_ERR_BUSOFF = 0x40  # error class bit of a bus-off error frame (linux/can/error.h)
+CLOCK_DRIFT = 1e-3
+"""How much faster than the host's clock a device clock may run (0.1%; crystals: 50 ppm)."""
 
 Problem = tuple[str | None, str]  # (joint or None, what happened in plain words)
 
@@ -430,8 +432,10 @@ class CanRobot(Robot):
             return
         self._clock_raw, self._clock_offset = s.time, offset
         self._q[j], self._dq[j], self._tau[j] = s.position, s.velocity, s.torque
-        self._fresh_time[j] = t
-        self._fresh_wall[j], self._fresh_request[j] = time.perf_counter(), self.stats.requests
+        now, requests = time.perf_counter(), self.stats.requests
+        if not np.isfinite(self._fresh_time[j]):  # the first status: the clocks' origin
+            self._origin_time[j], self._origin_wall[j], self._origin_request[j] = t, now, requests
+        self._fresh_time[j], self._fresh_wall[j], self._fresh_request[j] = t, now, requests
         self._time = max(self._time, t)
 
     def _implausible(self, j: int, s: Status, t: float) -> str | None:
@@ -460,28 +464,35 @@ class CanRobot(Robot):
                     f"is {-dt:g} s older than its previous one (device time went backwards): "
                     "a corrupted frame or a restarted device"
                 )
-            # The device's clock may run ahead of the host's (in lockstep one period per
-            # request, in real time the wall clock) by one period and `clock_margin`; a
-            # longer step is a jump, which would also widen the position bound below.
-            host = max(
-                time.perf_counter() - self._fresh_wall[j],
-                (self.stats.requests - self._fresh_request[j]) * self._period,
-            )
-            most = host + self._period + self._can.plausibility.clock_margin
-            if dt > most:
+            # The device's clock may not run ahead of the host's (one period per request in
+            # lockstep, the wall clock in real time) since the joint's first status, by more
+            # than one period, `clock_margin` and CLOCK_DRIFT; it may fall behind and catch up
+            # (a simulated device that stalled). A claimed step never widens the jump bound
+            # beyond what the host's clock allows for it.
+            host = self._host_clock(self._origin_wall[j], self._origin_request[j])
+            device = t - self._origin_time[j]
+            slack = self._period + self._can.plausibility.clock_margin
+            most = host * (1.0 + CLOCK_DRIFT) + slack
+            if device > most:
                 return (
-                    f"claims {dt:.6g} s passed since its previous status, while the host's "
-                    f"clock moved {host:.6g} s (at most {most:.6g} s is plausible): a "
+                    f"claims {device:.6g} s of device time since its first status, while the "
+                    f"host's clock moved {host:.6g} s (at most {most:.6g} s is plausible): a "
                     "corrupted frame or a device clock jump"
                 )
+            step = self._host_clock(self._fresh_wall[j], self._fresh_request[j])
             jump = abs(s.position - self._q[j])
-            allowed = self._speed_bound[j] * (dt + self._period)
+            allowed = self._speed_bound[j] * (min(dt, step + slack) + self._period)
             if jump > allowed:
                 return (
                     f"jumps by {jump:.4f} rad in {1e3 * dt:g} ms (more than {allowed:.4f} rad at "
                     f"{self._speed_bound[j]:g} rad/s): a corrupted frame or an encoder fault"
                 )
         return None
+
+    def _host_clock(self, wall: float, requests: int) -> float:
+        """Time [s] on the host's clock since wall time `wall`, when `requests` requests had
+        been sent: the wall clock, or one period per request since (lockstep runs faster)."""
+        return max(time.perf_counter() - wall, (self.stats.requests - requests) * self._period)
 
     def _on_heartbeat(self, b: int, hb: Heartbeat, problems: list[Problem]) -> None:
         j = self._joint_at.get((b, hb.node))
@@ -581,6 +592,9 @@ class CanRobot(Robot):
         self._fresh_time = np.full(self.n_joints, np.nan)  # device time of the last status [s]
         self._fresh_wall = np.zeros(self.n_joints)  # host's wall time when it came [s]
         self._fresh_request = np.zeros(self.n_joints, dtype=np.int64)  # requests sent by then
+        self._origin_time = np.zeros(self.n_joints)  # the same of the first status
+        self._origin_wall = np.zeros(self.n_joints)
+        self._origin_request = np.zeros(self.n_joints, dtype=np.int64)
         self._stale_counter: list[int | None] = [None] * self.n_joints
 
     def _where(self, j: int) -> str:
