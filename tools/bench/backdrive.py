@@ -5,9 +5,9 @@ Drag: in compliant mode (k_r = 0, the interaction settings of configs/robots/int
 a stiff position source (3000 N/m, 60 N s/m, no force limit to speak of) drags both hands
 along every pattern's hand path at the pattern's speed (two cycles, 20 planner steps each).
 The source holds the hands' orientation too, as a gripping hand does (`HandImpedance`'s
-rotational grip, ten times stiffer and more damped, as its translational grip is). Reported per pattern: the mean and peak hand force [N] and
-torque [N m], the hands' RMS distance from the source [m], the limiter's speed and tracking
-clamps, and the oscillation.
+rotational grip, ten times stiffer and more damped, as its translational grip is). Reported
+per pattern: the mean and peak hand force [N] and torque [N m], the hands' RMS distance from
+the source [m], the limiter's speed and tracking clamps, and the oscillation.
 
 Sweep: partners of stiffness 100-3000 N/m and damping 5-60 N s/m (with a person's grip on the
 hands' orientation, `HandImpedance`'s default), (1) dragging the compliant
