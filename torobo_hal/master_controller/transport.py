@@ -1,0 +1,356 @@
+"""How packets move between the host and one master controller: UDP (a datagram per packet),
+TCP and serial (byte streams, framed by the header and the packet size, resynchronised on a
+failed CRC). Knows nothing of what a packet means (`codec.py`).
+
+Host side: `open_link(spec, ...)` connects to a controller. Device side (the virtual
+controller): `serve_link(spec, ...)` binds the UDP or TCP port on the configured address, or
+makes a pseudo-terminal pair (os.openpty) whose far end is linked at the configured device
+path, so that the host opens it with pyserial as it would a USB serial adapter.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import select
+import socket
+import time
+import tty
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import serial
+
+from torobo.hal.master_controller.errors import LinkError
+from torobo.hal.master_controller.protocol import HEADER
+
+_HEADER = bytes(HEADER)
+
+
+@dataclass(frozen=True)
+class LinkSpec:
+    """Where one controller is: `transport` udp, tcp or serial; `address` and `port` (udp,
+    tcp) or `device` and `baud_rate` (serial); `name` for messages."""
+
+    name: str
+    transport: str
+    address: str = "127.0.0.1"
+    port: int = 0
+    device: str = ""
+    baud_rate: int = 3_000_000
+
+    def __str__(self) -> str:
+        if self.transport == "serial":
+            return f"{self.name} (serial {self.device} at {self.baud_rate} baud)"
+        return f"{self.name} ({self.transport} {self.address}:{self.port})"
+
+
+class Framer:
+    """Packets of a fixed size out of a byte stream: a packet starts with the header bytes;
+    a candidate that fails `check` is given up one byte at a time, so the stream resyncs on the
+    next header after a truncated or corrupted packet.
+
+    Args:
+        size: bytes of one packet.
+        check: whether a candidate is a whole packet (its CRC matches).
+    """
+
+    def __init__(self, size: int, check: Callable[[bytes], bool]) -> None:
+        self.size = size
+        self._check = check
+        self._buffer = bytearray()
+        self.rejected = 0  # candidates that failed the check
+
+    def push(self, data: bytes) -> None:
+        self._buffer += data
+
+    def pop(self) -> bytes | None:
+        """The next whole packet, or None until more bytes come."""
+        buf = self._buffer
+        while True:
+            start = buf.find(_HEADER)
+            if start < 0:
+                del buf[: max(0, len(buf) - 1)]  # keep a last byte that may begin a header
+                return None
+            del buf[:start]
+            if len(buf) < self.size:
+                return None
+            candidate = bytes(buf[: self.size])
+            if self._check(candidate):
+                del buf[: self.size]
+                return candidate
+            self.rejected += 1
+            del buf[:1]
+
+
+class Link:
+    """One connection to a controller (host side) or to the host (device side)."""
+
+    spec: LinkSpec
+
+    def send(self, data: bytes) -> None:
+        """Send one packet.
+
+        Raises:
+            LinkError: the link is closed or broken.
+        """
+        raise NotImplementedError
+
+    def recv(self, timeout: float) -> bytes | None:
+        """The next packet (a datagram, or a framed packet of a stream), waiting up to
+        `timeout` s; None if none came. A datagram is returned as it came, whatever its size.
+
+        Raises:
+            LinkError: the link is closed or broken.
+        """
+        raise NotImplementedError
+
+    def close(self) -> None:
+        """Release the link; safe to call more than once."""
+
+
+class _Datagrams(Link):
+    def __init__(self, spec: LinkSpec, sock: socket.socket, peer) -> None:
+        self.spec, self._sock, self._peer = spec, sock, peer
+
+    def send(self, data: bytes) -> None:
+        if self._peer is None:
+            return  # device side before the host spoke: nobody to answer
+        try:
+            self._sock.sendto(data, self._peer)
+        except OSError as exc:
+            raise LinkError(f"{self.spec}: send failed: {exc}") from None
+
+    def recv(self, timeout: float) -> bytes | None:
+        try:
+            ready, _, _ = select.select([self._sock], [], [], max(timeout, 0.0))
+            if not ready:
+                return None
+            data, peer = self._sock.recvfrom(65536)
+        except (OSError, ValueError) as exc:
+            raise LinkError(f"{self.spec}: receive failed: {exc}") from None
+        if self._serving:
+            self._peer = peer  # answer whoever sent the last packet
+        return data
+
+    _serving = False
+
+    def close(self) -> None:
+        self._sock.close()
+
+
+class _Stream(Link):
+    """A byte stream (a TCP socket or a serial line) with a framer."""
+
+    def __init__(self, spec: LinkSpec, framer: Framer) -> None:
+        self.spec, self.framer = spec, framer
+
+    def recv(self, timeout: float) -> bytes | None:
+        deadline = time.perf_counter() + max(timeout, 0.0)
+        while True:
+            packet = self.framer.pop()
+            if packet is not None:
+                return packet
+            left = deadline - time.perf_counter()
+            chunk = self._read(max(left, 0.0))
+            if chunk:
+                self.framer.push(chunk)
+            elif left <= 0:
+                return None
+
+    def _read(self, timeout: float) -> bytes:
+        raise NotImplementedError
+
+
+class _TcpClient(_Stream):
+    def __init__(self, spec: LinkSpec, framer: Framer, timeout: float) -> None:
+        super().__init__(spec, framer)
+        try:
+            self._sock = socket.create_connection((spec.address, spec.port), timeout=timeout)
+        except OSError as exc:
+            raise LinkError(f"cannot connect to {spec}: {exc}") from None
+        self._sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+
+    def send(self, data: bytes) -> None:
+        try:
+            self._sock.sendall(data)
+        except OSError as exc:
+            raise LinkError(f"{self.spec}: send failed: {exc}") from None
+
+    def _read(self, timeout: float) -> bytes:
+        try:
+            ready, _, _ = select.select([self._sock], [], [], timeout)
+            if not ready:
+                return b""
+            data = self._sock.recv(65536)
+        except (OSError, ValueError) as exc:
+            raise LinkError(f"{self.spec}: receive failed: {exc}") from None
+        if not data:
+            raise LinkError(f"{self.spec}: the controller closed the connection")
+        return data
+
+    def close(self) -> None:
+        self._sock.close()
+
+
+class _TcpServer(_Stream):
+    """Device side: one host at a time; a new connection replaces the old one."""
+
+    def __init__(self, spec: LinkSpec, framer: Framer) -> None:
+        super().__init__(spec, framer)
+        self._listener = socket.create_server((spec.address, spec.port))
+        self.spec = LinkSpec(spec.name, "tcp", spec.address, self._listener.getsockname()[1])
+        self._sock: socket.socket | None = None
+
+    def send(self, data: bytes) -> None:
+        if self._sock is None:
+            return
+        try:
+            self._sock.sendall(data)
+        except OSError:
+            self._drop()
+
+    def _read(self, timeout: float) -> bytes:
+        watched = [self._listener] + ([self._sock] if self._sock else [])
+        try:
+            ready, _, _ = select.select(watched, [], [], timeout)
+        except (OSError, ValueError):
+            return b""
+        if self._listener in ready:
+            conn, _ = self._listener.accept()
+            conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+            self._drop()
+            self._sock = conn
+            return b""
+        if self._sock is not None and self._sock in ready:
+            try:
+                data = self._sock.recv(65536)
+            except OSError:
+                data = b""
+            if not data:
+                self._drop()
+            return data
+        return b""
+
+    def _drop(self) -> None:
+        if self._sock is not None:
+            self._sock.close()
+            self._sock = None
+            self.framer = Framer(self.framer.size, self.framer._check)
+
+    def close(self) -> None:
+        self._drop()
+        self._listener.close()
+
+
+class _SerialClient(_Stream):
+    def __init__(self, spec: LinkSpec, framer: Framer) -> None:
+        super().__init__(spec, framer)
+        try:
+            self._port = serial.Serial(spec.device, spec.baud_rate, timeout=0)
+        except (serial.SerialException, ValueError, OSError) as exc:
+            raise LinkError(f"cannot open {spec}: {exc}") from None
+
+    def send(self, data: bytes) -> None:
+        try:
+            self._port.write(data)
+        except (serial.SerialException, OSError) as exc:
+            raise LinkError(f"{self.spec}: write failed: {exc}") from None
+
+    def _read(self, timeout: float) -> bytes:
+        try:
+            ready, _, _ = select.select([self._port.fileno()], [], [], timeout)
+            if not ready:
+                return b""
+            return self._port.read(self._port.in_waiting or 1)
+        except (serial.SerialException, OSError, ValueError) as exc:
+            raise LinkError(f"{self.spec}: read failed: {exc}") from None
+
+    def close(self) -> None:
+        self._port.close()
+
+
+class _PtyServer(_Stream):
+    """Device side of a serial line: the master end of a pseudo-terminal pair, its slave end
+    (raw mode) linked at `spec.device`."""
+
+    def __init__(self, spec: LinkSpec, framer: Framer) -> None:
+        super().__init__(spec, framer)
+        self._master, self._slave = os.openpty()
+        tty.setraw(self._slave)
+        os.set_blocking(self._master, False)
+        self._link = Path(spec.device)
+        with contextlib.suppress(FileNotFoundError):
+            self._link.unlink()
+        self._link.symlink_to(os.ttyname(self._slave))
+
+    def send(self, data: bytes) -> None:
+        view = memoryview(data)
+        while view:
+            try:
+                view = view[os.write(self._master, view) :]
+            except BlockingIOError:
+                select.select([], [self._master], [], 0.1)
+            except OSError:
+                return
+
+    def _read(self, timeout: float) -> bytes:
+        try:
+            ready, _, _ = select.select([self._master], [], [], timeout)
+            return os.read(self._master, 65536) if ready else b""
+        except (BlockingIOError, OSError, ValueError):
+            return b""
+
+    def close(self) -> None:
+        with contextlib.suppress(FileNotFoundError):
+            self._link.unlink()
+        for fd in (self._master, self._slave):
+            with contextlib.suppress(OSError):
+                os.close(fd)
+
+
+def open_link(
+    spec: LinkSpec, size: int, check: Callable[[bytes], bool], timeout: float = 2.0
+) -> Link:
+    """Connect the host to a controller; `size` and `check` frame the status packets.
+
+    Raises:
+        LinkError: the controller cannot be reached (TCP refused, serial device missing).
+    """
+    if spec.transport == "udp":
+        try:
+            sock = socket.socket(_family(spec.address), socket.SOCK_DGRAM)
+            sock.connect((spec.address, spec.port))
+        except OSError as exc:
+            raise LinkError(f"cannot open {spec}: {exc}") from None
+        return _Datagrams(spec, sock, (spec.address, spec.port))
+    if spec.transport == "tcp":
+        return _TcpClient(spec, Framer(size, check), timeout)
+    return _SerialClient(spec, Framer(size, check))
+
+
+def serve_link(spec: LinkSpec, size: int, check: Callable[[bytes], bool]) -> Link:
+    """The device's end of a controller's link; `size` and `check` frame the command packets.
+    Port 0 picks a free port (the served link's `spec.port` tells which).
+
+    Raises:
+        LinkError: the port is taken or the device path cannot be linked.
+    """
+    try:
+        if spec.transport == "udp":
+            sock = socket.socket(_family(spec.address), socket.SOCK_DGRAM)
+            sock.bind((spec.address, spec.port))
+            bound = LinkSpec(spec.name, "udp", spec.address, sock.getsockname()[1])
+            link = _Datagrams(bound, sock, None)
+            link._serving = True
+            return link
+        if spec.transport == "tcp":
+            return _TcpServer(spec, Framer(size, check))
+        return _PtyServer(spec, Framer(size, check))
+    except OSError as exc:
+        raise LinkError(f"cannot serve {spec}: {exc}") from None
+
+
+def _family(address: str) -> int:
+    return socket.AF_INET6 if ":" in address else socket.AF_INET
