@@ -4,13 +4,16 @@ layers themselves know no YAML."""
 
 from __future__ import annotations
 
+import dataclasses
 import datetime
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
-from torobo.config import RobotConfig
+import numpy as np
+
+from torobo.config import RobotConfig, override
 from torobo.controllers.errors import ControllerError
-from torobo.controllers.law import LawParams
+from torobo.controllers.law import FastLaw, LawParams
 from torobo.controllers.planners.planner import Planner
 from torobo.controllers.recording.ground_truth import ExternalTorqueTruth
 from torobo.controllers.recording.recorder import Recorder
@@ -18,6 +21,8 @@ from torobo.controllers.recording.ticks import TickHook
 from torobo.controllers.runtime.clock import Clock, DeviceClock, Lockstep, WallClock
 from torobo.controllers.runtime.loop import ControlLoop
 from torobo.estimators import ExcessTorqueEstimator, RigidBodyDynamics
+from torobo.hal.factory import make_virtual_master_controllers
+from torobo.hal.master_controller import UNVERIFIED, VirtualMasterControllers
 from torobo.hal.robot import Robot
 
 MODES = ("lockstep", "realtime")
@@ -62,6 +67,91 @@ def build_law(config: RobotConfig) -> LawParams:
         torque_limit=config.joint_array("torque_limit"),
         derivative_cutoff_hz=ctl.derivative_cutoff_hz,
     )
+
+
+def build_host_law(config: RobotConfig) -> LawParams:
+    """The law the host's loop runs: `build_law`, or, when the master controllers run the
+    compliance (device side), a pass-through that sends the planner's targets (k_r 1, k_p 0,
+    no speed or tracking bound) as their references: the controllers run the whole law."""
+    params = build_law(config)
+    if not config.backend.device_compliance:
+        return params
+    n = len(config.planner_joints)
+    unbounded = np.full(len(config.joints), np.inf)
+    return dataclasses.replace(
+        params, k_r=np.ones(n), k_p=np.zeros(n), max_speed=unbounded, max_tracking_error=np.inf
+    )
+
+
+class DeviceLaw:
+    """The stack's compliance as a master controller's external force following runs it: the
+    estimator on the controller's own readings, then the law of `build_law` (Eq.
+    ExcessTorque's threshold and time filter, Eq. target joint angle on the host's position
+    references as the planner's targets, the limiter, the PID with gravity feed-forward), at
+    the controller's rate. Its settings come over the wire (`settings`, set by the host at
+    activation).
+
+    Args:
+        config: the robot config; the law runs at `backend.master_controller.device_rate_hz`.
+    """
+
+    def __init__(self, config: RobotConfig) -> None:
+        rate = config.backend.master_controller.device_rate_hz
+        device = override(config, {"control.rate_hz": rate})
+        self._dynamics = build_dynamics(device)
+        self._estimator = build_estimator(device, self._dynamics)
+        self._params = build_law(device)
+        self._feedforward = config.controller.gravity_feedforward
+        self._law: FastLaw | None = None
+
+    def defaults(self) -> dict[int, np.ndarray]:
+        return force_following_settings(self._params)
+
+    def reset(self, q: np.ndarray, settings: Mapping[int, np.ndarray]) -> None:
+        number, p = UNVERIFIED.parameters, self._params
+        i = p.planner_indices
+        params = dataclasses.replace(
+            p,
+            threshold=settings[number["effort_threshold"]],
+            k_r=settings[number["k_r"]][i],
+            k_p=settings[number["k_p"]][i],
+            alpha=float(settings[number["alpha"]][0]),
+            e_max=float(settings[number["e_max"]][0]),
+            kp=settings[1],
+            ki=settings[2],
+            kd=settings[3],
+            i_limit=settings[4],
+        )
+        self._law = FastLaw(params)
+        self._law.reset(q)
+        self._estimator.reset()
+
+    def step(self, q, dq, effort, reference):
+        raw = self._estimator.update(q, dq, effort)
+        gravity = self._dynamics.gravity(q) if self._feedforward else None
+        out = self._law.step(raw, q, dq, reference[self._params.planner_indices], gravity)
+        return out.torque, out.target, raw
+
+
+def force_following_settings(params: LawParams) -> dict[int, np.ndarray]:
+    """The force-following settings of a law by parameter number, per joint (config order;
+    k_r and k_p 0 on the joints the planner does not drive): what the host sends."""
+    number, n = UNVERIFIED.parameters, params.n_joints
+    k_r, k_p = np.zeros(n), np.zeros(n)
+    k_r[params.planner_indices], k_p[params.planner_indices] = params.k_r, params.k_p
+    return {
+        number["effort_threshold"]: np.array(params.threshold),
+        number["k_r"]: k_r,
+        number["k_p"]: k_p,
+        number["alpha"]: np.full(n, params.alpha),
+        number["e_max"]: np.full(n, params.e_max),
+    }
+
+
+def build_virtual_master_controllers(config: RobotConfig, **options) -> VirtualMasterControllers:
+    """The virtual master controllers of `config`, MuJoCo behind them and the stack's law
+    (`DeviceLaw`) as their external force following; `options` go to the device."""
+    return make_virtual_master_controllers(config, lambda: DeviceLaw(config), **options)
 
 
 def default_mode(config: RobotConfig) -> str:
@@ -136,11 +226,13 @@ def build_loop(
             },
         )
     ctl = config.controller
+    if config.backend.device_compliance:  # the controllers' force following gets the law
+        robot.force_following = force_following_settings(build_law(config))
     return ControlLoop(
         robot,
         planner,
         build_estimator(config, dynamics),
-        build_law(config),
+        build_host_law(config),
         planner_every=config.planner_period_ticks,
         mode=ctl.mode,
         gravity=dynamics.gravity if ctl.feedforward else None,

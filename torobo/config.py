@@ -43,6 +43,11 @@ class RobotConfig(HalConfig):
             from torobo.hal.can.arrangement import check_arrangement  # cantools for CAN only
 
             check_arrangement(self)
+        if self.backend.device_compliance and self.controller.command != "position":
+            raise ValueError(
+                "backend.master_controller.compliance: device-side compliance needs "
+                "controller.command: position (the controllers run the PID)"
+            )
         return self
 
 

@@ -163,10 +163,151 @@ class CanBackend(Section):
         return self
 
 
+LOOPBACK = ("127.0.0.1", "::1", "localhost")
+
+
+class MasterControllerLink(Section):
+    """One master controller (a limb group) and how the host reaches it."""
+
+    name: str = Field(description="the controller's name, for messages (`left_arm`, ...)")
+    joints: Annotated[list[str], Field(min_length=1)] = Field(
+        description="joints the controller owns, in its order (joint ids 0, 1, ...)"
+    )
+    address: str = Field("127.0.0.1", description="udp, tcp: the controller's IP address")
+    port: Annotated[int, Field(ge=0, le=65535)] = Field(
+        0, description="udp, tcp: the controller's port (the vendor's: 50000, 50010, 50020)"
+    )
+    device: str = Field(
+        "", description="serial: the device path (`/dev/ttyUSB0`; the virtual controller "
+        "links its pseudo-terminal here)"
+    )
+    baud_rate: Annotated[int, Field(gt=0)] = Field(3_000_000, description="serial [baud]")
+
+
+class MasterControllerBackend(Section):
+    """The vendor's master controllers, one per limb group, over Ethernet or USB serial
+    (torobo_hal/master_controller, docs/master-controller.md)."""
+
+    transport: Literal["udp", "tcp", "serial"] = Field(
+        "udp", description="how every controller is reached"
+    )
+    compliance: Literal["host", "device"] = Field(
+        "host",
+        description="`host`: the stack's estimator, target law and PID send a current (torque "
+        "command) or position reference each tick; `device`: the controllers' external force "
+        "following runs the law, the host sends the planner's targets (needs "
+        "controller.command: position)",
+    )
+    device: Literal["external", "virtual"] = Field(
+        "external",
+        description="`external`: the controllers are the robot or another process (`torobo "
+        "device`); `virtual`: start the virtual controllers in this process (loopback only)",
+    )
+    pacing: Literal["lockstep", "realtime"] = Field(
+        "realtime",
+        description="`realtime`: the controllers run on the wall clock (the robot); "
+        "`lockstep`: a virtual controller runs its physics up to each packet's timestamp",
+    )
+    device_rate_hz: PositiveFloat = Field(
+        1000.0,
+        description="the virtual controllers' own control rate [Hz]; a whole multiple of "
+        "control.rate_hz",
+    )
+    torque_constant: PerJoint = Field(
+        1.0,
+        description="joint torque per motor current at the output [N m/A], for current "
+        "references and the reported current: one value or joint: value (the vendor's "
+        "manual has the real robot's)",
+    )
+    controllers: Annotated[list[MasterControllerLink], Field(min_length=1)] = Field(
+        description="the master controllers; every joint on exactly one"
+    )
+    status_timeout: PositiveFloat = Field(
+        0.005, description="realtime: a status not in this long after its command is late [s]"
+    )
+    lockstep_timeout: PositiveFloat = Field(
+        1.0, description="lockstep: wall-clock wait for a tick's statuses [s]"
+    )
+    max_missed_status: Annotated[int, Field(ge=0)] = Field(
+        2, description="ticks in a row a controller's status may be missing before FAULT [1]"
+    )
+    confirm_timeout: PositiveFloat = Field(
+        0.1,
+        description="a command that needs confirmation is resent when no status echoes it "
+        "within this time [s] (the vendor's client: 100 counts)",
+    )
+    max_resends: Annotated[int, Field(ge=0)] = Field(
+        5, description="resends of an unconfirmed command before giving up (the vendor's: 5)"
+    )
+    watchdog_timeout: PositiveFloat = Field(
+        0.05,
+        description="virtual controller: a servo-on joint without a fresh reference this "
+        "long holds, latched until reset [s of device time]",
+    )
+
+    def check(self, joints: tuple[str, ...], rate_hz: float) -> None:
+        """Against the robot: every joint on exactly one controller, names and links unique,
+        the host rate within 100 Hz-1 kHz and a whole fraction of the device rate, the
+        watchdog at least two host periods, a virtual controller on loopback only.
+
+        Raises:
+            ValueError: naming the key and the problem.
+        """
+        owned = [j for c in self.controllers for j in c.joints]
+        for j in joints:
+            if owned.count(j) != 1:
+                where = "no controller" if j not in owned else "two controllers"
+                raise ValueError(f"master_controller.controllers: joint `{j}` is on {where}")
+        for i, c in enumerate(self.controllers):
+            unknown = [j for j in c.joints if j not in joints]
+            if unknown:
+                raise ValueError(
+                    f"master_controller.controllers[{i}].joints: `{unknown[0]}` is not in joints"
+                )
+        names = [c.name for c in self.controllers]
+        links = [
+            c.device if self.transport == "serial" else (c.address, c.port)
+            for c in self.controllers
+        ]
+        if len(set(names)) != len(names):
+            raise ValueError("master_controller.controllers: two controllers share a name")
+        if self.transport == "serial" and not all(links):
+            raise ValueError("master_controller: transport serial needs a `device` per controller")
+        if len(set(links)) != len(links) and not (self.device == "virtual" and self.transport != "serial" and all(p == 0 for _, p in links)):
+            raise ValueError("master_controller.controllers: two controllers share a link")
+        if not 100.0 <= rate_hz <= 1000.0:
+            raise ValueError(
+                f"control.rate_hz: {rate_hz:g} Hz; the master controllers take 100 Hz-1 kHz"
+            )
+        ratio = self.device_rate_hz / rate_hz
+        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+            raise ValueError(
+                f"master_controller.device_rate_hz: {self.device_rate_hz:g} Hz must be a whole "
+                f"multiple of control.rate_hz ({rate_hz:g} Hz)"
+            )
+        if self.watchdog_timeout < 2.0 / rate_hz:
+            raise ValueError(
+                f"master_controller.watchdog_timeout: {self.watchdog_timeout:g} s is shorter "
+                f"than two control periods ({2.0 / rate_hz:g} s)"
+            )
+        if self.device == "virtual" and self.transport != "serial":
+            for i, c in enumerate(self.controllers):
+                if c.address not in LOOPBACK:
+                    raise ValueError(
+                        f"master_controller.controllers[{i}].address: a virtual controller "
+                        f"serves on loopback only (127.0.0.1 or ::1), not {c.address}"
+                    )
+
+
 class BackendConfig(Section):
-    type: Literal["mujoco", "can"] = Field(description="which backend drives the robot")
+    type: Literal["mujoco", "can", "master_controller"] = Field(
+        description="which backend drives the robot"
+    )
     mujoco: MujocoBackend = Field(default_factory=MujocoBackend, description="MuJoCo options")
     can: CanBackend | None = Field(None, description="CAN options (needed when type is `can`)")
+    master_controller: MasterControllerBackend | None = Field(
+        None, description="master-controller options (needed when type is `master_controller`)"
+    )
 
     @property
     def lockstep(self) -> bool:
@@ -175,6 +316,8 @@ class BackendConfig(Section):
         that steps once per command tick). A control loop may then run in lockstep."""
         if self.type == "mujoco":
             return self.mujoco.pacing == "lockstep"
+        if self.type == "master_controller":
+            return self.master_controller.pacing == "lockstep"
         return self.can.pacing == "lockstep"
 
     @property
@@ -193,7 +336,16 @@ class BackendConfig(Section):
     def _check(self) -> BackendConfig:
         if self.type == "can" and self.can is None:
             raise ValueError("backend type `can` needs a `can` section")
+        if self.type == "master_controller" and self.master_controller is None:
+            raise ValueError("backend type `master_controller` needs a `master_controller` section")
         return self
+
+    @property
+    def device_compliance(self) -> bool:
+        """True when the device runs the compliance (the master controllers' external force
+        following): the host then sends the planner's targets as the references."""
+        mc = self.master_controller
+        return self.type == "master_controller" and mc.compliance == "device"
 
 
 class ControlConfig(Section):
@@ -272,6 +424,8 @@ class HalConfig(Section):
                 raise ValueError(f"planner_joints[{i}]: `{j}` is not in joints")
         if len(set(self.planner_joints)) != len(self.planner_joints):
             raise ValueError("planner_joints: a joint is listed twice")
+        if self.backend.type == "master_controller":
+            self.backend.master_controller.check(self.joint_names, self.control.rate_hz)
         ratio = self.control.rate_hz / self.control.planner_rate_hz
         if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
             raise ValueError(

@@ -3,6 +3,7 @@ the one place that knows every backend (the backends do not know each other)."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 from torobo.hal.config import HalConfig
@@ -11,6 +12,7 @@ from torobo.hal.robot import Robot
 
 if TYPE_CHECKING:
     from torobo.hal.can import VirtualTorobo
+    from torobo.hal.master_controller import ForceFollowing, VirtualMasterControllers
 
 
 def make_robot(config: HalConfig) -> Robot:
@@ -28,6 +30,13 @@ def make_robot(config: HalConfig) -> Robot:
 
         device = make_virtual_torobo(config) if config.backend.can.device == "virtual" else None
         return CanRobot(config, device=device)
+    if config.backend.type == "master_controller":
+        from torobo.hal.master_controller import MasterControllerRobot
+
+        virtual = config.backend.master_controller.device == "virtual"
+        return MasterControllerRobot(
+            config, device=make_virtual_master_controllers(config) if virtual else None
+        )
     raise HalError(
         f"{config.path or 'robot config'}: backend.type: the `{config.backend.type}` backend is "
         "not available in this version of torobo.hal"
@@ -41,9 +50,31 @@ def make_virtual_torobo(config: HalConfig, **options: Any) -> VirtualTorobo:
     from torobo.hal.can import VirtualTorobo
     from torobo.hal.mujoco import MujocoRobot
 
+    return VirtualTorobo(config, lambda: MujocoRobot(_simulation(config)), **options)
+
+
+def make_virtual_master_controllers(
+    config: HalConfig, follower: Callable[[], ForceFollowing] | None = None, **options: Any
+) -> VirtualMasterControllers:
+    """The virtual master controllers of a master-controller config, simulated by the MuJoCo
+    backend in lockstep at `device_rate_hz`. `follower` makes the external-force-following
+    law (`torobo.build.build_virtual_master_controllers` gives the stack's; None: that mode
+    holds). `options` go to `VirtualMasterControllers` (`wrap_link`)."""
+    from torobo.hal.master_controller import VirtualMasterControllers
+    from torobo.hal.mujoco import MujocoRobot
+
+    rate = config.backend.master_controller.device_rate_hz
+    control = config.control.model_copy(update={"rate_hz": rate, "planner_rate_hz": rate})
+    simulation = _simulation(config).model_copy(update={"control": control})
+    return VirtualMasterControllers(
+        config, lambda: MujocoRobot(simulation), follower, **options
+    )
+
+
+def _simulation(config: HalConfig) -> HalConfig:
+    """`config` as a MuJoCo robot in lockstep: the simulation behind a virtual device."""
     backend = config.backend
     mujoco = backend.mujoco.model_copy(update={"pacing": "lockstep"})
-    simulation = config.model_copy(
+    return config.model_copy(
         update={"backend": backend.model_copy(update={"type": "mujoco", "mujoco": mujoco})}
     )
-    return VirtualTorobo(config, lambda: MujocoRobot(simulation), **options)

@@ -46,6 +46,14 @@ class LinkSpec:
         return f"{self.name} ({self.transport} {self.address}:{self.port})"
 
 
+def link_specs(section) -> list[LinkSpec]:
+    """The link of every controller of a `backend.master_controller` section, in order."""
+    return [
+        LinkSpec(c.name, section.transport, c.address, c.port, c.device, c.baud_rate)
+        for c in section.controllers
+    ]
+
+
 class Framer:
     """Packets of a fixed size out of a byte stream: a packet starts with the header bytes;
     a candidate that fails `check` is given up one byte at a time, so the stream resyncs on the

@@ -1,0 +1,56 @@
+"""Test tools for the master-controller backend: the bundled robot on private links, the host
+and the virtual controllers in one process (real loopback sockets or pseudo-terminals), and
+link wrappers that inject faults into the packets an endpoint sends."""
+
+from __future__ import annotations
+
+import uuid
+from collections.abc import Callable
+from pathlib import Path
+
+import yaml
+
+from torobo.config import RobotConfig, load_robot_config
+from torobo.configs import ROBOTS_DIR
+from torobo.hal.master_controller.transport import Link
+
+MCC_ROBOT = ROBOTS_DIR / "torobo_mcc.yaml"
+
+
+def mcc_config(tmp_path: Path, **options) -> RobotConfig:
+    """The bundled master-controller robot with the virtual controllers in this process on
+    free loopback ports (port 0) or pseudo-terminals under `tmp_path`, `backend.
+    master_controller` options overridden (e.g. transport="tcp"); `controller` settings in
+    `controller=`."""
+    raw = yaml.safe_load(MCC_ROBOT.read_text())
+    section = raw["backend"]["master_controller"]
+    tag = uuid.uuid4().hex[:8]
+    for c in section["controllers"]:
+        c["port"] = 0
+        c["device"] = str(tmp_path / f"pty-{c['name']}-{tag}")
+    section["device"] = "virtual"
+    raw["controller"].update(options.pop("controller", {}))
+    section.update(options)
+    (tmp_path / "torobo.xml").write_text((ROBOTS_DIR / "torobo.xml").read_text())
+    path = tmp_path / f"mcc_{tag}.yaml"
+    path.write_text(yaml.safe_dump(raw, sort_keys=False))
+    return load_robot_config(path)
+
+
+class FaultyLink(Link):
+    """A link whose sent packets pass through `injector(data) -> list of packets` first
+    ([] drops, [d, d] duplicates, a changed copy corrupts)."""
+
+    def __init__(self, inner: Link, injector: Callable[[bytes], list[bytes]]) -> None:
+        self._inner, self._injector = inner, injector
+        self.spec = inner.spec
+
+    def send(self, data: bytes) -> None:
+        for out in self._injector(data):
+            self._inner.send(out)
+
+    def recv(self, timeout: float) -> bytes | None:
+        return self._inner.recv(timeout)
+
+    def close(self) -> None:
+        self._inner.close()
