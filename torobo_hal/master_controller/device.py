@@ -264,6 +264,11 @@ class VirtualMasterControllers:
         self._inbox.put(None)
 
     @property
+    def simulation(self) -> Robot | None:
+        """The simulated robot behind the controllers while they run (tests push it)."""
+        return self._plant
+
+    @property
     def time(self) -> float:
         """Simulated time [s]."""
         return float(self._now_us) * UNVERIFIED.timestamp_s if self._plant is not None else 0.0
