@@ -12,7 +12,7 @@ import yaml
 
 from torobo.config import RobotConfig, load_robot_config
 from torobo.configs import ROBOTS_DIR
-from torobo.hal.master_controller.transport import Link
+from torobo.hal.master_controller.transport import Link, open_link
 
 MCC_ROBOT = ROBOTS_DIR / "torobo_mcc.yaml"
 
@@ -37,16 +37,20 @@ def mcc_config(tmp_path: Path, **options) -> RobotConfig:
     return load_robot_config(path)
 
 
-class FaultyLink(Link):
-    """A link whose sent packets pass through `injector(data) -> list of packets` first
-    ([] drops, [d, d] duplicates, a changed copy corrupts)."""
+Injector = Callable[[str, bytes], list[bytes]]
+"""What becomes of one packet an endpoint sends to (or as) controller `name`: the packets that
+go out instead ([] drops it, [d, d] duplicates it, a changed copy corrupts it)."""
 
-    def __init__(self, inner: Link, injector: Callable[[bytes], list[bytes]]) -> None:
+
+class FaultyLink(Link):
+    """A link whose sent packets pass through an injector first."""
+
+    def __init__(self, inner: Link, injector: Injector) -> None:
         self._inner, self._injector = inner, injector
         self.spec = inner.spec
 
     def send(self, data: bytes) -> None:
-        for out in self._injector(data):
+        for out in self._injector(self.spec.name, data):
             self._inner.send(out)
 
     def recv(self, timeout: float) -> bytes | None:
@@ -54,3 +58,30 @@ class FaultyLink(Link):
 
     def close(self) -> None:
         self._inner.close()
+
+
+def faulty_host_links(injector: Injector):
+    """An `open_link` for MasterControllerRobot whose links inject faults on send."""
+    return lambda spec, size, check: FaultyLink(open_link(spec, size, check), injector)
+
+
+class Script:
+    """An injector driven by a schedule: `plan[(controller, n)]` changes the n-th packet sent
+    to or by that controller since `arm()` (a function of the bytes returning the packets to
+    send instead)."""
+
+    def __init__(self) -> None:
+        self.plan: dict[tuple[str, int], Callable[[bytes], list[bytes]]] = {}
+        self._count: dict[str, int] = {}
+        self._armed = False
+
+    def arm(self) -> None:
+        self._count, self._armed = {}, True
+
+    def __call__(self, name: str, data: bytes) -> list[bytes]:
+        if not self._armed:
+            return [data]
+        n = self._count.get(name, 0)
+        self._count[name] = n + 1
+        change = self.plan.get((name, n))
+        return change(data) if change else [data]

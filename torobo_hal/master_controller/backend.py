@@ -161,6 +161,7 @@ class MasterControllerRobot(Robot):
         self._pending: int | None = None  # stamp of the tick whose statuses are not in yet
         self._sent_at = 0.0
         self._missed = np.zeros(m, dtype=np.int64)
+        self._bad: list[str | None] = [None] * m  # why the last packets did not decode
         self.last_status: list[StatusPacket | None] = [None] * m
 
     @property
@@ -389,10 +390,12 @@ class MasterControllerRobot(Robot):
                 return None
             try:
                 status = self._codecs[c].decode_status(data)
-            except PacketError:
+            except PacketError as exc:
                 self.stats.bad[c] += 1
+                self._bad[c] = str(exc)
                 continue
             if status.host_timestamp == stamp:
+                self._bad[c] = None
                 return status
             if status.host_timestamp < stamp:
                 self.stats.stale[c] += 1
@@ -415,15 +418,15 @@ class MasterControllerRobot(Robot):
                 self.stats.lost[c] += 1
                 self._missed[c] += 1
                 if self._missed[c] > self._mc.max_missed_status and not quiet:
-                    joints = self.config.backend.master_controller.controllers[c].joints
+                    joints = self._mc.controllers[c].joints
+                    bad = f"; the last did not decode: {self._bad[c]}" if self._bad[c] else ""
                     problems.append(
                         (
                             joints[0],
                             f"no status from the controller {self._specs[c]} for "
                             f"{self._missed[c]} ticks in a row (each waited "
-                            f"{1e3 * timeout:g} ms; {self.stats.bad[c]} bad packets so far): "
-                            f"its joints {', '.join(joints)} are not under control: "
-                            f"{self._advice(c)}",
+                            f"{1e3 * timeout:g} ms{bad}): its joints {', '.join(joints)} are "
+                            f"not under control: {self._advice(c)}",
                         )
                     )
                 continue

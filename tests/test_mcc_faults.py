@@ -1,0 +1,207 @@
+"""Faults between the host and the virtual master controllers, injected on the wire or in a
+controller while the robot moves: every one ends in a safe state (the robot in FAULT, the
+controllers holding) with a reason that names the controller, the joint and the cause, or is
+ridden out as the vendor's client does (resends, a lost or bad status held over)."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+from tests.can_bench_tools import run_pd
+from tests.mcc_tools import FaultyLink, Script, faulty_host_links, mcc_config
+from torobo.build import build_virtual_master_controllers
+from torobo.hal.master_controller import MasterControllerRobot, NotConfirmedError
+from torobo.hal.master_controller.messages import ControlMode
+from torobo.hal.robot import LifecycleState
+
+
+def _robot(tmp_path, device_faults=None, host_faults=None, **options):
+    config = mcc_config(tmp_path, **options)
+    wrap = (lambda link: FaultyLink(link, device_faults)) if device_faults else None
+    device = build_virtual_master_controllers(config, wrap_link=wrap)
+    extra = {"open_link": faulty_host_links(host_faults)} if host_faults else {}
+    return config, device, MasterControllerRobot(config, device=device, **extra)
+
+
+def _flip(data: bytes) -> list[bytes]:
+    return [data[:40] + bytes([data[40] ^ 0x10]) + data[41:]]
+
+
+def _truncate(data: bytes) -> list[bytes]:
+    return [data[:-7]]
+
+
+def _held(device, controller_joints) -> bool:
+    """Every joint of the list holds: position mode (the host's hold) or an error latched."""
+    modes = device.joint_modes()
+    return all(m[1] is ControlMode.POSITION or m[2] for j, m in modes.items() if j in controller_joints)
+
+
+@pytest.mark.parametrize(("fault", "word"), [(_flip, "CRC"), (_truncate, "truncated")])
+def test_a_bad_status_is_held_over_and_three_in_a_row_fault(tmp_path, fault, word):
+    """One status that fails the CRC or comes truncated is counted and the last values are
+    held; three in a row from the right arm fault the robot naming that controller, and every
+    controller holds."""
+    script = Script()
+    config, device, robot = _robot(tmp_path, device_faults=script, lockstep_timeout=0.2)
+    robot.connect()
+    robot.activate()
+    script.arm()
+    script.plan[("right_arm", 5)] = fault
+    run_pd(robot, config, 50)
+    assert robot.state is LifecycleState.ACTIVE
+    assert robot.stats.bad.tolist() == [0, 1, 0]
+    for n in (60, 61, 62):
+        script.plan[("right_arm", n)] = fault
+    run_pd(robot, config, 30)
+    assert robot.state is LifecycleState.FAULT
+    assert robot.fault.joint == "right_arm/joint_1"
+    assert "no status from the controller right_arm (udp 127.0.0.1:" in robot.fault.reason
+    assert "for 3 ticks in a row (each waited 200 ms; the last did not decode: a status " in (
+        robot.fault.reason
+    )
+    assert word in robot.fault.reason
+    run_pd(robot, config, 5, stop_on_fault=False)
+    assert _held(device, config.joint_names)
+    robot.close()
+
+
+def test_a_stale_status_is_ignored(tmp_path):
+    """A status repeated from an earlier tick (a late copy) is counted as stale and the tick
+    still takes the fresh one."""
+    script = Script()
+    config, _, robot = _robot(tmp_path, device_faults=script)
+    robot.connect()
+    robot.activate()
+    script.arm()
+    kept = {}
+    script.plan[("left_arm", 3)] = lambda d: (kept.setdefault("old", d), [d])[1]
+    script.plan[("left_arm", 8)] = lambda d: [kept["old"], d]
+    run_pd(robot, config, 20)
+    assert robot.state is LifecycleState.ACTIVE
+    assert robot.stats.stale.tolist() == [1, 0, 0]
+    robot.close()
+
+
+def test_a_lost_command_is_resent_until_confirmed(tmp_path):
+    """The servo-on packet to the torso lost twice: the host resends it after the confirm
+    timeout, as the vendor's client does, and the robot activates."""
+    script = Script()
+    config, device, robot = _robot(tmp_path, host_faults=script, confirm_timeout=0.05)
+    robot.connect()
+    script.arm()
+    # activation: 4 gain packets, the control mode, then servo on (the 6th packet)
+    script.plan[("torso_head", 5)] = lambda d: []
+    script.plan[("torso_head", 6)] = lambda d: []
+    robot.activate()
+    assert robot.stats.resends.tolist() == [0, 0, 2]
+    assert all(servo for servo, _, _ in device.joint_modes().values())
+    robot.close()
+
+
+def test_a_command_never_confirmed_gives_up_after_five_resends(tmp_path):
+    """Every servo-on packet to the torso lost: after five resends activate() raises naming
+    the controller and its link, and the robot stays inactive."""
+    script = Script()
+    config, _, robot = _robot(tmp_path, host_faults=script, confirm_timeout=0.02)
+    robot.connect()
+    script.arm()
+    for n in range(5, 11):
+        script.plan[("torso_head", n)] = lambda d: []
+    with pytest.raises(NotConfirmedError) as err:
+        robot.activate()
+    assert "torso_head (udp 127.0.0.1:" in str(err.value)
+    assert "did not confirm servo on after 5 resends (20 ms each)" in str(err.value)
+    assert robot.state is LifecycleState.INACTIVE
+    assert robot.stats.resends.tolist() == [0, 0, 5]
+    robot.close()
+
+
+def test_an_error_bit_set_by_a_drive_faults_naming_joint_and_cause(tmp_path):
+    """The right elbow's drive reports over temperature: the robot faults naming the
+    controller, the joint and the bit's meaning; the joint holds where it was; clear_fault()
+    resets the bit and the robot activates again."""
+    config, device, robot = _robot(tmp_path)
+    robot.connect()
+    robot.activate()
+    run_pd(robot, config, 100)
+    device.set_error("right_arm/joint_4", "overheat")
+    run_pd(robot, config, 10)
+    assert robot.state is LifecycleState.FAULT
+    assert robot.fault.joint == "right_arm/joint_4"
+    assert robot.fault.reason == (
+        "the controller right_arm reports right_arm/joint_4: its motor is over temperature "
+        "(error bit 3, overheat)"
+    )
+    q = robot.read().position[16]
+    run_pd(robot, config, 200, stop_on_fault=False)
+    assert abs(robot.read().position[16] - q) < 0.06  # held (sags by g/kp at most)
+    assert _held(device, config.joint_names)
+    robot.clear_fault()  # error reset on every joint, servo off
+    assert device.joint_modes()["right_arm/joint_4"][2] == 0
+    robot.activate()
+    run_pd(robot, config, 20)
+    assert robot.state is LifecycleState.ACTIVE
+    robot.close()
+
+
+def test_a_restarted_controller_faults_the_robot(tmp_path):
+    """The left-arm controller power-cycles while the robot moves: its clock starts again,
+    its joints are servo-off; the robot faults naming it, and clear_fault() then activate()
+    resume."""
+    config, device, robot = _robot(tmp_path)
+    robot.connect()
+    robot.activate()
+    run_pd(robot, config, 100)
+    device.restart("left_arm")
+    run_pd(robot, config, 10)
+    assert robot.state is LifecycleState.FAULT
+    assert robot.fault.joint == "left_arm/joint_1"
+    assert robot.fault.reason.startswith("the controller left_arm restarted: its clock went back")
+    robot.clear_fault()
+    robot.activate()
+    run_pd(robot, config, 50)
+    assert robot.state is LifecycleState.ACTIVE
+    robot.close()
+
+
+def test_one_of_three_controllers_goes_silent(tmp_path):
+    """The torso controller stops answering (its cable pulled): after three missed ticks the
+    robot faults naming it and its joints; the arms hold under their controllers and the
+    torso's joints hold on their watchdog."""
+    config, device, robot = _robot(tmp_path, lockstep_timeout=0.2)
+    robot.connect()
+    robot.activate()
+    run_pd(robot, config, 100)
+    device.silence("torso_head")
+    run_pd(robot, config, 10)
+    assert robot.state is LifecycleState.FAULT
+    assert robot.fault.joint == "torso/joint_1"
+    assert "no status from the controller torso_head (udp 127.0.0.1:" in robot.fault.reason
+    assert "its joints torso/joint_1, torso/joint_2" in robot.fault.reason
+    run_pd(robot, config, 60, stop_on_fault=False)
+    modes = device.joint_modes()
+    torso = [j for j in config.joint_names if j.startswith(("torso", "head"))]
+    assert all(modes[j][2] == 1 for j in torso)  # error bit 0: the watchdog
+    assert _held(device, config.joint_names)
+    robot.close()
+
+
+def test_the_realtime_watchdog_holds_when_the_host_stops(tmp_path):
+    """Real time: the host stops sending; within the watchdog timeout every joint of every
+    controller latches the watchdog bit and holds where it was."""
+    config, device, robot = _robot(tmp_path, pacing="realtime", watchdog_timeout=0.05)
+    robot.connect()
+    robot.activate()
+    for _ in range(20):
+        run_pd(robot, config, 1)
+    q = robot.read().position
+    time.sleep(0.4)
+    modes = device.joint_modes()
+    assert all(m[2] == 1 for m in modes.values())
+    robot.deactivate()
+    assert np.abs(robot.read().position - q).max() < 0.1  # held, sagging by g/kp (0.07 rad)
+    robot.close()
