@@ -37,7 +37,8 @@ def summary(config: RobotConfig) -> str:
         f"robot    {config.name}, model {config.model_path.name}",
         f"backend  {config.backend.type}"
         + (f" ({config.backend.mujoco.pacing})" if config.backend.type == "mujoco" else "")
-        + (_can_summary(config) if config.backend.type == "can" else ""),
+        + (_can_summary(config) if config.backend.type == "can" else "")
+        + (_mcc_summary(config) if config.backend.type == "master_controller" else ""),
         f"rates    control {c.rate_hz:g} Hz, planner {c.planner_rate_hz:g} Hz "
         f"(every {config.planner_period_ticks} ticks)",
         f"planner  {', '.join(config.planner_joints)}",
@@ -63,4 +64,19 @@ def _can_summary(config: RobotConfig) -> str:
             f"frames/s, worst-case load {100 * load.load:.1f}% at {can.bitrate}/"
             f"{can.data_bitrate} bit/s"
         )
+    return "".join(lines)
+
+
+def _mcc_summary(config: RobotConfig) -> str:
+    """Transport, compliance and every controller, then what is still unverified
+    (docs/hardware.md)."""
+    from torobo.hal.master_controller.protocol import UNVERIFIED
+    from torobo.hal.master_controller.transport import link_specs
+
+    mc = config.backend.master_controller
+    lines = [f" ({mc.transport}, compliance {mc.compliance}, {mc.pacing}, device {mc.device})"]
+    for spec, c in zip(link_specs(mc), mc.controllers, strict=True):
+        lines.append(f"\n  controller {spec}: {len(c.joints)} joints")
+    lines.append("\n  unverified (check with `torobo probe`, docs/hardware.md):")
+    lines += [f"\n    {name}: {value}" for name, value in UNVERIFIED.items()]
     return "".join(lines)

@@ -1,6 +1,8 @@
-"""`torobo device CONFIG`: run the virtual Torobo (simulated joint controllers) on the CAN buses
-of a robot YAML, for a host in another process (`backend.can.interface: udp_multicast`, or
-socketcan on a vcan or real bus). Stops on Ctrl-C, SIGTERM or after `--duration`."""
+"""`torobo device CONFIG`: run the virtual Torobo of a robot YAML for a host in another
+process: the simulated joint controllers on its CAN buses (`backend.can.interface:
+udp_multicast`, or socketcan on a vcan or real bus), or the virtual master controllers on
+its loopback ports or pseudo-terminals (`backend.type: master_controller`). Stops on Ctrl-C,
+SIGTERM or after `--duration`."""
 
 from __future__ import annotations
 
@@ -14,9 +16,11 @@ from torobo.hal.errors import ConfigError
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
-        "device", help="run the virtual Torobo on the CAN buses of a robot YAML (docs/can.md)"
+        "device",
+        help="run the virtual Torobo of a robot YAML: CAN joint controllers or master "
+        "controllers (docs/can.md, docs/master-controller.md)",
     )
-    p.add_argument("config", help="robot YAML with `backend.type: can`")
+    p.add_argument("config", help="robot YAML with `backend.type: can` or `master_controller`")
     p.add_argument(
         "--duration", type=float, default=None, help="stop after this many s (default: never)"
     )
@@ -25,9 +29,14 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     config = load_robot_config(args.config)
+    if config.backend.type == "master_controller":
+        return _serve(_master_controllers(config), args.duration)
     can = config.backend.can
     if config.backend.type != "can":
-        raise ConfigError(f"{config.path}: backend.type: `torobo device` needs a `can` robot")
+        raise ConfigError(
+            f"{config.path}: backend.type: `torobo device` needs a `can` or "
+            "`master_controller` robot"
+        )
     if can.interface == "virtual":
         raise ConfigError(
             f"{config.path}: backend.can.interface: a `virtual` bus lives inside one process; "
@@ -37,20 +46,50 @@ def run(args: argparse.Namespace) -> int:
     from torobo.hal.factory import make_virtual_torobo  # deferred: loads the simulation
 
     device = make_virtual_torobo(config)
-    stop = threading.Event()
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    device.start()
     buses = ", ".join(
         f"{b.channel}" + (f":{can.udp_port + i}" if can.interface == "udp_multicast" else "")
         for i, b in enumerate(can.buses)
     )
-    print(
-        f"virtual Torobo: {len(config.joints)} joint controllers on {can.interface} {buses}, "
-        f"{can.pacing}, watchdog {1e3 * can.watchdog_timeout:g} ms; Ctrl-C to stop",
-        flush=True,
-    )
+
+    def started() -> str:
+        return (
+            f"virtual Torobo: {len(config.joints)} joint controllers on {can.interface} "
+            f"{buses}, {can.pacing}, watchdog {1e3 * can.watchdog_timeout:g} ms; Ctrl-C to stop"
+        )
+
+    return _serve((device, started), args.duration)
+
+
+def _master_controllers(config):
+    mc = config.backend.master_controller
+    if mc.device == "virtual":
+        raise ConfigError(
+            f"{config.path}: backend.master_controller.device: `virtual` starts the "
+            "controllers inside the host; use `external` to reach them in this process"
+        )
+    from torobo.build import build_virtual_master_controllers  # deferred: the simulation
+
+    device = build_virtual_master_controllers(config)
+
+    def started() -> str:
+        links = "; ".join(str(link.spec) for link in device.links)
+        return (
+            f"virtual master controllers: {links}; {mc.pacing}, {mc.device_rate_hz:g} Hz, "
+            f"watchdog {1e3 * mc.watchdog_timeout:g} ms; Ctrl-C to stop"
+        )
+
+    return device, started
+
+
+def _serve(device_and_banner, duration: float | None) -> int:
+    """Start the device, print its banner, serve until stopped."""
+    device, banner = device_and_banner
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    device.start()
+    print(banner(), flush=True)
     try:
-        stop.wait(args.duration)
+        stop.wait(duration)
     except KeyboardInterrupt:
         pass
     finally:

@@ -22,6 +22,7 @@ SUBCOMMANDS = [
     "torobo.tools.cli.analyze",
     "torobo.tools.cli.regress",
     "torobo.tools.cli.device",
+    "torobo.tools.cli.probe",
     "torobo.tools.cli.export",
     "torobo.tools.cli.experiment",
     "torobo.tools.cli.demo",

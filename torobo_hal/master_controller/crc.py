@@ -6,6 +6,17 @@ from __future__ import annotations
 
 from torobo.hal.master_controller.protocol import CrcSpec
 
+# Common CRC-16 algorithms with their check values (the CRC catalogue's), for `torobo probe`
+# to say which one a controller's packets match when the configured one does not.
+CATALOGUE = (
+    CrcSpec("CRC-16/CCITT-FALSE", 0x1021, 0xFFFF, False, False, 0x0000, 0x29B1),
+    CrcSpec("CRC-16/XMODEM", 0x1021, 0x0000, False, False, 0x0000, 0x31C3),
+    CrcSpec("CRC-16/KERMIT", 0x1021, 0x0000, True, True, 0x0000, 0x2189),
+    CrcSpec("CRC-16/X-25", 0x1021, 0xFFFF, True, True, 0xFFFF, 0x906E),
+    CrcSpec("CRC-16/MODBUS", 0x8005, 0xFFFF, True, True, 0x0000, 0x4B37),
+    CrcSpec("CRC-16/ARC", 0x8005, 0x0000, True, True, 0x0000, 0xBB3D),
+)
+
 
 def _reflect(value: int, bits: int) -> int:
     return int(f"{value:0{bits}b}"[::-1], 2)

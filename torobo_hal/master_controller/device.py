@@ -25,12 +25,13 @@ Per joint, every device period (`device_rate_hz`):
 The hold: tau = clip(kp (q_hold - q) - kd dq, +-torque_limit) with the joint's YAML gains.
 
 Packets: a packet whose timestamp repeats the last one is a resend (answered again, not
-applied twice); an older one is stale (dropped); one that fails the length or CRC check is
-counted in the joint's communication status. Every packet taken is answered with one status.
+applied twice); one that fails the length or CRC check is counted in the joint's
+communication status. Every packet taken is answered with one status.
 
 Time. `pacing: lockstep`: the simulation follows the host's timestamps: it runs until a
 packet's timestamp (whole device periods), then answers; a packet that asks for no time (a
-timestamp within the current period) is answered at once. The three controllers share the
+timestamp within the current period, or behind it, or more than 1 s ahead: a host stamping
+with its own clock, as `torobo probe`) is answered at once. The three controllers share the
 physics: it advances when each has asked, or after `lockstep_timeout / 4` of wall time with
 those that did (the others keep their references). `pacing: realtime`: the physics follows
 the wall clock (the Pacer), packets are answered at once with the latest state.
@@ -97,6 +98,7 @@ _REFERENCES = (
     JointOrder.POSITION_VELOCITY_ACCELERATION,
 )
 TEMPERATURE = 30.0  # degC: the virtual motors stay at room temperature
+LOCKSTEP_REACH_US = round(1.0 / UNVERIFIED.timestamp_s)  # a stamp further ahead asks no time
 
 
 class ForceFollowing(Protocol):
@@ -123,7 +125,6 @@ class DeviceStats:
     Args:
         packets: command packets taken (and answered).
         resends: packets repeating the last timestamp (answered again, not applied).
-        stale: packets older than the last, dropped.
         bad: packets failing the length, header or CRC check, dropped.
         partial_ticks: lockstep: periods run without this controller's packet.
         overruns: realtime: device periods the simulation fell behind the wall clock.
@@ -131,7 +132,6 @@ class DeviceStats:
 
     packets: np.ndarray
     resends: np.ndarray
-    stale: np.ndarray
     bad: np.ndarray
     partial_ticks: np.ndarray
     overruns: int = 0
@@ -188,7 +188,7 @@ class VirtualMasterControllers:
             _P["max_acceleration"]: np.full(n, 10.0),
             _P["max_jerk"]: np.full(n, 100.0),
         }
-        self.stats = DeviceStats(*(np.zeros(len(self._slots), dtype=np.int64) for _ in range(5)))
+        self.stats = DeviceStats(*(np.zeros(len(self._slots), dtype=np.int64) for _ in range(4)))
         self.links: list[Link] = []
         self._inbox: queue.Queue = queue.Queue()
         self._thread: threading.Thread | None = None
@@ -420,14 +420,10 @@ class VirtualMasterControllers:
             self.stats.bad[c] += 1
             self._bad_since[c] += 1
             return True
-        last = self._last_ts[c]
-        if last is not None and packet.timestamp == last:
+        if packet.timestamp == self._last_ts[c]:
             self.stats.resends[c] += 1
             if c not in self._wants:
                 self._answer(c, packet.timestamp)
-            return True
-        if last is not None and packet.timestamp < last:
-            self.stats.stale[c] += 1
             return True
         self._last_ts[c] = packet.timestamp
         self.stats.packets[c] += 1
@@ -436,7 +432,7 @@ class VirtualMasterControllers:
             self._answer(c, packet.timestamp)
             return True
         until = packet.timestamp // self._period_us * self._period_us
-        if until <= self._now_us:
+        if not self._now_us < until <= self._now_us + LOCKSTEP_REACH_US:
             self._answer(c, packet.timestamp)
             return True
         self._wants[c] = (until, packet.timestamp)
