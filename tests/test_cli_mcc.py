@@ -105,7 +105,8 @@ def test_torobo_probe_reads_the_controllers(controllers, capsys):
 
 
 def test_torobo_probe_names_a_controller_that_does_not_answer(tmp_path, capsys):
-    """Nothing on the ports: probe says so per controller and exits 1."""
+    """Nothing on the ports: probe says so per controller (loopback answers UDP to a closed
+    port with "connection refused") and exits 1."""
     raw = yaml.safe_load(MCC_ROBOT.read_text())
     raw["model"] = str(ROBOTS_DIR / "torobo.xml")
     for c, port in zip(raw["backend"]["master_controller"]["controllers"], _free_ports(3)):
@@ -115,7 +116,9 @@ def test_torobo_probe_names_a_controller_that_does_not_answer(tmp_path, capsys):
     started = time.perf_counter()
     assert main(["probe", str(path), "--packets", "1", "--timeout", "0.1"]) == 1
     assert time.perf_counter() - started < 5
-    assert capsys.readouterr().out.count("no answer: nothing within 0.1 s") == 3
+    out = capsys.readouterr().out
+    assert out.count("  no answer: ") == 3
+    assert out.count("receive failed: [Errno 111] Connection refused") == 3
 
 
 def test_torobo_check_lists_what_is_unverified(capsys):
