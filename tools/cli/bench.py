@@ -15,6 +15,7 @@ BENCHMARKS: dict[str, str] = {
     "experimenter": "torobo.tools.bench.experimenter",
     "pvrnn": "torobo.tools.bench.pvrnn",
     "can": "torobo.tools.bench.can",
+    "mcc": "torobo.tools.bench.mcc",
 }
 
 
