@@ -41,7 +41,9 @@ def controllers(tmp_path):
     in another process; yields the YAML's path."""
     raw = yaml.safe_load(MCC_ROBOT.read_text())
     raw["model"] = str(ROBOTS_DIR / "torobo.xml")
-    for c, port in zip(raw["backend"]["master_controller"]["controllers"], _free_ports(3)):
+    for c, port in zip(
+        raw["backend"]["master_controller"]["controllers"], _free_ports(3), strict=True
+    ):
         c["port"] = port
     path = tmp_path / "mcc.yaml"
     path.write_text(yaml.safe_dump(raw, sort_keys=False))
@@ -101,7 +103,8 @@ def test_torobo_probe_reads_the_controllers(controllers, capsys):
     assert "received 3 packets of 498 bytes (as expected)" in out
     assert out.count("CRC CRC-16/CCITT-FALSE: ok") == 3
     assert out.count(" servo_off position ") == 20
-    assert "still unverified" in out and "control mode codes:" in out
+    assert "still unverified" in out
+    assert "control mode codes:" in out
 
 
 def test_torobo_probe_names_a_controller_that_does_not_answer(tmp_path, capsys):
@@ -109,7 +112,9 @@ def test_torobo_probe_names_a_controller_that_does_not_answer(tmp_path, capsys):
     port with "connection refused") and exits 1."""
     raw = yaml.safe_load(MCC_ROBOT.read_text())
     raw["model"] = str(ROBOTS_DIR / "torobo.xml")
-    for c, port in zip(raw["backend"]["master_controller"]["controllers"], _free_ports(3)):
+    for c, port in zip(
+        raw["backend"]["master_controller"]["controllers"], _free_ports(3), strict=True
+    ):
         c["port"] = port
     path = tmp_path / "mcc.yaml"
     path.write_text(yaml.safe_dump(raw, sort_keys=False))

@@ -57,7 +57,7 @@ ORDER = {
     "torobo.controllers": ["errors", "law", "planners", "recording", "runtime"],
     "torobo.tools": ["bench", "interaction", "cli"],
 }
-HAL_BACKENDS = ("torobo.hal.can", "torobo.hal.mujoco")
+HAL_BACKENDS = ("torobo.hal.can", "torobo.hal.master_controller", "torobo.hal.mujoco")
 
 
 def _modules() -> dict[str, Path]:
@@ -157,8 +157,9 @@ def test_parts_of_a_package_point_down(package):
 
 
 def test_hal_backends_do_not_know_each_other():
-    """The MuJoCo and CAN backends import neither each other nor the factory; the HAL's
-    interface, config and helpers import no backend: only the factory knows them all."""
+    """The MuJoCo, CAN and master-controller backends import neither each other nor the
+    factory; the HAL's interface, config and helpers import no backend: only the factory
+    knows them all."""
     for module, path in MODULES.items():
         if not _within(module, "torobo.hal"):
             continue

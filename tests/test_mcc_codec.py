@@ -64,8 +64,10 @@ def test_packet_sizes_follow_the_table():
     """7 joints: a command packet is 11 + 7 x 18 + 2 = 139 bytes, a status 22 + 7 x 79 + 2
     = 577 bytes (packed, no padding), as the table's field widths add up."""
     codec = PacketCodec(7)
-    widths = [sum(WIDTH[f.type] for f in t) for t in
-              (COMMAND_PREAMBLE, COMMAND_JOINT, STATUS_PREAMBLE, STATUS_JOINT)]
+    widths = [
+        sum(WIDTH[f.type] for f in t)
+        for t in (COMMAND_PREAMBLE, COMMAND_JOINT, STATUS_PREAMBLE, STATUS_JOINT)
+    ]
     assert widths == [11, 18, 22, 79]
     assert codec.command_size == 11 + 7 * 18 + 2 == 139
     assert codec.status_size == 22 + 7 * 79 + 2 == 577
@@ -106,8 +108,13 @@ def test_status_fields_sit_where_the_table_says():
     codec = PacketCodec(2)
     joints = tuple(
         JointStatus(*(float(i + 1) / 7 + k for i in range(len(STATUS_JOINT))))._replace(
-            slave_type=1, com_status=2, system_mode=2, control_mode=3, error_bits=1 << 20,
-            trajectory_status=1, via_points_remaining=300,
+            slave_type=1,
+            com_status=2,
+            system_mode=2,
+            control_mode=3,
+            error_bits=1 << 20,
+            trajectory_status=1,
+            via_points_remaining=300,
         )
         for k in range(2)
     )
@@ -161,9 +168,17 @@ def _good() -> tuple[PacketCodec, bytes]:
     ("change", "kind", "message"),
     [
         (lambda d: d[:-5], "length", "a command packet of 44 bytes (truncated; 2 joints make 49)"),
-        (lambda d: d + b"\0", "length", "a command packet of 50 bytes (too long; 2 joints make 49)"),
+        (
+            lambda d: d + b"\0",
+            "length",
+            "a command packet of 50 bytes (too long; 2 joints make 49)",
+        ),
         (lambda d: b"\xab\xce" + d[2:], "header", "starting 0xAB 0xCE, not 0xAB 0xCD"),
-        (lambda d: d[:20] + bytes([d[20] ^ 1]) + d[21:], "crc", "CRC (CRC-16/CCITT-FALSE) does not match"),
+        (
+            lambda d: d[:20] + bytes([d[20] ^ 1]) + d[21:],
+            "crc",
+            "CRC (CRC-16/CCITT-FALSE) does not match",
+        ),
     ],
 )
 def test_bad_packets_are_refused_saying_why(change, kind, message):

@@ -33,10 +33,16 @@ class Host:
         self.device = device
         self.codec = PacketCodec(7)
         self.link = open_link(device.links[0].spec, self.codec.status_size, self.codec.check)
-        self.stamp, self.others = 0, [
-            (open_link(link.spec, PacketCodec(n).status_size, PacketCodec(n).check), PacketCodec(n))
-            for link, n in zip(device.links[1:], (7, 6), strict=True)
-        ]
+        self.stamp, self.others = (
+            0,
+            [
+                (
+                    open_link(link.spec, PacketCodec(n).status_size, PacketCodec(n).check),
+                    PacketCodec(n),
+                )
+                for link, n in zip(device.links[1:], (7, 6), strict=True)
+            ],
+        )
 
     def send(self, orders: dict[int, JointCommand], *, ticks: int = 0, arm=None) -> StatusPacket:
         """One packet (joint index -> entry), then `ticks` device periods with no command;
@@ -55,7 +61,9 @@ class Host:
         fresh = {k: o for k, o in (orders or {}).items() if o.order in REFERENCES}
         joints = tuple(fresh.get(k, JointCommand()) for k in range(7))
         for link, codec in self.others:  # the other controllers take part in lockstep
-            link.send(codec.encode_command(CommandPacket(self.stamp, (JointCommand(),) * codec.n_joints)))
+            link.send(
+                codec.encode_command(CommandPacket(self.stamp, (JointCommand(),) * codec.n_joints))
+            )
         status = self._exchange(CommandPacket(self.stamp, joints))
         for link, _ in self.others:
             link.recv(1.0)

@@ -37,7 +37,9 @@ def _truncate(data: bytes) -> list[bytes]:
 def _held(device, controller_joints) -> bool:
     """Every joint of the list holds: position mode (the host's hold) or an error latched."""
     modes = device.joint_modes()
-    return all(m[1] is ControlMode.POSITION or m[2] for j, m in modes.items() if j in controller_joints)
+    return all(
+        m[1] is ControlMode.POSITION or m[2] for j, m in modes.items() if j in controller_joints
+    )
 
 
 @pytest.mark.parametrize(("fault", "word"), [(_flip, "CRC"), (_truncate, "truncated")])
@@ -90,7 +92,7 @@ def test_a_lost_command_is_resent_until_confirmed(tmp_path):
     """The servo-on packet to the torso lost twice: the host resends it after the confirm
     timeout, as the vendor's client does, and the robot activates."""
     script = Script()
-    config, device, robot = _robot(tmp_path, host_faults=script, confirm_timeout=0.05)
+    _, device, robot = _robot(tmp_path, host_faults=script, confirm_timeout=0.05)
     robot.connect()
     script.arm()
     # activation: 4 gain packets, the control mode, then servo on (the 6th packet)
@@ -106,7 +108,7 @@ def test_a_command_never_confirmed_gives_up_after_five_resends(tmp_path):
     """Every servo-on packet to the torso lost: after five resends activate() raises naming
     the controller and its link, and the robot stays inactive."""
     script = Script()
-    config, _, robot = _robot(tmp_path, host_faults=script, confirm_timeout=0.02)
+    _, _, robot = _robot(tmp_path, host_faults=script, confirm_timeout=0.02)
     robot.connect()
     script.arm()
     for n in range(5, 11):

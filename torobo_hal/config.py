@@ -273,7 +273,8 @@ class MasterControllerBackend(Section):
             raise ValueError("master_controller.controllers: two controllers share a name")
         if self.transport == "serial" and not all(links):
             raise ValueError("master_controller: transport serial needs a `device` per controller")
-        if len(set(links)) != len(links) and not (self.device == "virtual" and self.transport != "serial" and all(p == 0 for _, p in links)):
+        chosen = [link for link in links if link and link[-1] != 0]  # port 0: a free one
+        if len(set(chosen)) != len(chosen):
             raise ValueError("master_controller.controllers: two controllers share a link")
         if not 100.0 <= rate_hz <= 1000.0:
             raise ValueError(

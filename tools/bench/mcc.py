@@ -60,9 +60,7 @@ def _variant(config: RobotConfig, folder: Path, transport: str, pacing: str) -> 
     return load_robot_config(path)
 
 
-def _measure(
-    config: RobotConfig, ticks: int, lockstep: bool
-) -> tuple[np.ndarray, np.ndarray, int]:
+def _measure(config: RobotConfig, ticks: int, lockstep: bool) -> tuple[np.ndarray, np.ndarray, int]:
     """Per round trip: wall time and host CPU time [s]; and the statuses lost."""
     robot = MasterControllerRobot(config, device=build_virtual_master_controllers(config))
     home = config.joint_array("home")
@@ -96,7 +94,9 @@ def run(args: argparse.Namespace) -> dict:
         raise ConfigError(f"{args.config}: the mcc benchmark needs a master_controller robot")
     folder = Path(tempfile.mkdtemp(prefix="torobo-bench-mcc-"))
     cases = {
-        (t, case): _variant(config, folder, t, "lockstep" if case == "lockstep_tick" else "realtime")
+        (t, case): _variant(
+            config, folder, t, "lockstep" if case == "lockstep_tick" else "realtime"
+        )
         for t in TRANSPORTS
         for case in ("round_trip", "lockstep_tick")
     }

@@ -23,7 +23,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     config = load_robot_config(args.config)
     if config.backend.type != "master_controller":
-        raise ConfigError(f"{config.path}: backend.type: `torobo probe` needs a master_controller robot")
+        raise ConfigError(
+            f"{config.path}: backend.type: `torobo probe` needs a master_controller robot"
+        )
     from torobo.hal.master_controller.probe import probe  # deferred: loads pyserial
 
     report = probe(config, args.packets, args.timeout)

@@ -282,7 +282,12 @@ class MasterControllerRobot(Robot):
                 return
         value = command.value
         if command.mode is CommandMode.TORQUE:
-            lo, hi, order, scale = -self._torque_limit, self._torque_limit, JointOrder.CURRENT, self._kt
+            lo, hi, order, scale = (
+                -self._torque_limit,
+                self._torque_limit,
+                JointOrder.CURRENT,
+                self._kt,
+            )
         else:
             lo, hi, order, scale = self._lo, self._hi, JointOrder.POSITION, 1.0
         outside = (value < lo) | (value > hi)
@@ -456,17 +461,27 @@ class MasterControllerRobot(Robot):
         for k, js in enumerate(s.joints):
             joint = self.joint_names[self._slots[c][k]]
             if js.error_bits:
-                problems.append((joint, f"the controller {name} reports {joint}: "
-                                 f"{describe_errors(js.error_bits)}"))
+                problems.append(
+                    (
+                        joint,
+                        f"the controller {name} reports {joint}: {describe_errors(js.error_bits)}",
+                    )
+                )
             elif servo and js.system_mode != _SERVO_ON:
                 problems.append(
-                    (joint, f"the controller {name} reports {joint} servo-off while the robot "
-                     "is active (it restarted, or was switched off by someone else)")
+                    (
+                        joint,
+                        f"the controller {name} reports {joint} servo-off while the robot "
+                        "is active (it restarted, or was switched off by someone else)",
+                    )
                 )
             elif servo and js.control_mode != want:
                 problems.append(
-                    (joint, f"the controller {name} reports {joint} in control mode "
-                     f"{js.control_mode}, not {self.mode.value} ({want}) as set")
+                    (
+                        joint,
+                        f"the controller {name} reports {joint} in control mode "
+                        f"{js.control_mode}, not {self.mode.value} ({want}) as set",
+                    )
                 )
         return problems
 
@@ -516,5 +531,3 @@ def describe_errors(bits: int) -> str:
         if bits >> b & 1
     ]
     return "; ".join(words)
-
-

@@ -89,8 +89,8 @@ class PacketCodec:
         """
         if len(packet.joints) != self.n_joints:
             raise PacketError(
-                "content", f"a command packet needs {self.n_joints} joint entries, got "
-                f"{len(packet.joints)}"
+                "content",
+                f"a command packet needs {self.n_joints} joint entries, got {len(packet.joints)}",
             )
         arm = _wire(packet.arm_values, _ARM_SCALE[packet.arm_order])
         flat: list = [*HEADER, packet.timestamp, int(packet.arm_order)]
@@ -139,8 +139,7 @@ class PacketCodec:
         """
         if len(packet.joints) != self.n_joints:
             raise PacketError(
-                "content", f"a status packet needs {self.n_joints} joints, got "
-                f"{len(packet.joints)}"
+                "content", f"a status packet needs {self.n_joints} joints, got {len(packet.joints)}"
             )
         flat: list = [*HEADER, packet.timestamp, packet.host_timestamp, packet.duration]
         for j in packet.joints:
@@ -159,7 +158,9 @@ class PacketCodec:
         for i in range(self.n_joints):
             raw = flat[5 + i * step : 5 + (i + 1) * step]
             joints.append(
-                JointStatus(*(v * s if s != 1.0 else v for v, s in zip(raw, _STATUS_SCALE)))
+                JointStatus(
+                    *(v * s if s != 1.0 else v for v, s in zip(raw, _STATUS_SCALE, strict=True))
+                )
             )
         return StatusPacket(flat[2], flat[3], flat[4], tuple(joints))
 
@@ -183,13 +184,13 @@ class PacketCodec:
         if len(data) != size:
             kind = "truncated" if len(data) < size else "too long"
             raise PacketError(
-                "length", f"a {what} packet of {len(data)} bytes ({kind}; {self.n_joints} "
-                f"joints make {size})"
+                "length",
+                f"a {what} packet of {len(data)} bytes ({kind}; {self.n_joints} "
+                f"joints make {size})",
             )
         if tuple(data[:2]) != HEADER:
             raise PacketError(
-                "header", f"a {what} packet starting 0x{data[0]:02X} 0x{data[1]:02X}, not "
-                "0xAB 0xCD"
+                "header", f"a {what} packet starting 0x{data[0]:02X} 0x{data[1]:02X}, not 0xAB 0xCD"
             )
         if not self.check(data):
             raise PacketError(

@@ -39,6 +39,7 @@ the wall clock (the Pacer), packets are answered at once with the latest state.
 
 from __future__ import annotations
 
+import contextlib
 import queue
 import threading
 import time
@@ -497,8 +498,11 @@ class VirtualMasterControllers:
                 self._offset[j] = self._reading.torque[j]
             elif order.name in _PARAMETER_ORDERS:
                 self._params[j][_P[_PARAMETER_ORDERS[order.name]]] = v[0]
-            elif order in (JointOrder.ARBITRARY_PARAMETER, JointOrder.PARAMETER_WRITE,
-                           JointOrder.PARAMETER_WRITE_TEMPORARY):
+            elif order in (
+                JointOrder.ARBITRARY_PARAMETER,
+                JointOrder.PARAMETER_WRITE,
+                JointOrder.PARAMETER_WRITE_TEMPORARY,
+            ):
                 self._params[j][round(v[0])] = v[1]
             elif order is JointOrder.PARAMETER_RESTORE_ALL:
                 self._params[j] = {k2: float(d[j]) for k2, d in self._defaults.items()}
@@ -635,8 +639,9 @@ class VirtualMasterControllers:
         """The joint's PID on its reference (position-like modes): (torque, target)."""
         p = self._params[j]
         if mode is ControlMode.VELOCITY:
-            self._ref[1, j] = min(max(self._ref[1, j] + self._ref[2, j] * self._period,
-                                      self._lo[j]), self._hi[j])
+            self._ref[1, j] = min(
+                max(self._ref[1, j] + self._ref[2, j] * self._period, self._lo[j]), self._hi[j]
+            )
         elif mode in (ControlMode.TRAJECTORY, ControlMode.ONLINE_TRAJECTORY):
             traj = self._trajectory[j]
             if mode is ControlMode.ONLINE_TRAJECTORY and traj.queue and traj.status != RUNNING:
@@ -646,8 +651,9 @@ class VirtualMasterControllers:
                 self._ref[1, j], self._ref[2, j], self._ref[3, j] = point
         error = self._ref[1, j] - q
         windup = p[_P["windup_limit"]]
-        self._integral[j] = min(max(self._integral[j] + p[_P["ki"]] * error * self._period,
-                                    -windup), windup)
+        self._integral[j] = min(
+            max(self._integral[j] + p[_P["ki"]] * error * self._period, -windup), windup
+        )
         tau = (
             p[_P["kp"]] * error
             + p[_P["kd"]] * (self._ref[2, j] - dq)
@@ -697,10 +703,8 @@ class VirtualMasterControllers:
         self._bad_since[c] = 0
         clock = self._now_us - self._boot_us[c]
         packet = StatusPacket(clock, echo, self._period, tuple(joints))
-        try:
+        with contextlib.suppress(LinkError):  # a host that went away sees the silence
             self.links[c].send(self._codecs[c].encode_status(packet))
-        except LinkError:
-            pass  # a host that went away sees the silence
 
     def _register(self, j: int, k: int) -> float:
         """What general register `k` of joint `j` reports (a quantity or a parameter)."""
@@ -735,4 +739,3 @@ def _via_values(kind: str, v: tuple[float, ...]) -> tuple[float, float, float, f
     if kind == "pvat":
         return v[0], v[1], v[2], v[3]
     return v[0], 0.0, 0.0, v[1]
-
