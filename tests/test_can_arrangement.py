@@ -189,9 +189,9 @@ def test_backend_says_whether_it_runs_in_lockstep(write_config):
 
 
 def test_device_command_refuses_configs_it_cannot_serve(capsys):
-    """`torobo device` needs a CAN robot on a bus another process can reach."""
+    """`torobo device` needs a CAN (or master-controller) robot another process can reach."""
     assert main(["device", str(DEFAULT_ROBOT)]) == 2
-    assert "`torobo device` needs a `can` robot" in capsys.readouterr().err
+    assert "`torobo device` needs a `can` or `master_controller` robot" in capsys.readouterr().err
     assert main(["device", str(CAN_ROBOT)]) == 2
     assert (
         "a `virtual` bus lives inside one process; use `udp_multicast`" in capsys.readouterr().err

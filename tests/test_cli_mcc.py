@@ -135,3 +135,15 @@ def test_torobo_check_lists_what_is_unverified(capsys):
     assert "unverified (check with `torobo probe`, docs/hardware.md):" in out
     for item in ("byte order", "CRC", "control mode codes", "timestamp unit", "error bits"):
         assert f"    {item}: " in out
+
+
+def test_torobo_device_refuses_controllers_meant_for_the_host_process(tmp_path, capsys):
+    """`device: virtual` starts the controllers inside the host: `torobo device` says to use
+    `external` for a host in another process."""
+    raw = yaml.safe_load(MCC_ROBOT.read_text())
+    raw["model"] = str(ROBOTS_DIR / "torobo.xml")
+    raw["backend"]["master_controller"]["device"] = "virtual"
+    path = tmp_path / "mcc.yaml"
+    path.write_text(yaml.safe_dump(raw, sort_keys=False))
+    assert main(["device", str(path)]) == 2
+    assert "for a host in another process set `external`" in capsys.readouterr().err

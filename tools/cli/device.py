@@ -65,7 +65,7 @@ def _master_controllers(config):
     if mc.device == "virtual":
         raise ConfigError(
             f"{config.path}: backend.master_controller.device: `virtual` starts the "
-            "controllers inside the host; use `external` to reach them in this process"
+            "controllers inside the host; for a host in another process set `external`"
         )
     from torobo.build import build_virtual_master_controllers  # deferred: the simulation
 
