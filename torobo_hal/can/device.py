@@ -37,7 +37,6 @@ from __future__ import annotations
 
 import contextlib
 import queue
-import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -59,12 +58,10 @@ from torobo.hal.can.messages import (
 )
 from torobo.hal.can.transport import BusSpec, Transport, open_bus
 from torobo.hal.config import HalConfig
-from torobo.hal.pacing import Pacer
 from torobo.hal.robot import Command, CommandMode, LifecycleState, Robot
+from torobo.hal.simulated_device import READ_POLL, STOP, SimulatedDevice
 
 _RESTART = object()  # inbox marker: simulate a power cycle of every node
-_STOP = object()  # inbox marker: leave the loop
-_READ_POLL = 0.05  # s: how often a bus reader checks that the device still runs
 
 
 @dataclass
@@ -99,7 +96,7 @@ class _Tick:
     requests: dict[int, Sync | CommandSet] = field(default_factory=dict)
 
 
-class VirtualTorobo:
+class VirtualTorobo(SimulatedDevice):
     """The joint controllers of a robot YAML's robot, simulated.
 
     Args:
@@ -118,6 +115,8 @@ class VirtualTorobo:
         open_bus: Callable[[BusSpec], can.BusABC] = open_bus,
         codec: Codec | None = None,
     ) -> None:
+        realtime = config.backend.can.pacing == "realtime"
+        super().__init__("virtual-torobo", realtime, 1.0 / config.control.rate_hz)
         self.config = config
         self._simulation = simulation
         self._can = config.backend.can
@@ -125,7 +124,6 @@ class VirtualTorobo:
         self._codec = codec or Codec()
         names = config.joint_names
         self.joint_names = names
-        self._period = 1.0 / config.control.rate_hz
         self._slots = [np.array([names.index(j) for j in b.joints]) for b in self._can.buses]
         self._node = np.array([self._can.node_ids[j] for j in names])
         self._joint_at = [
@@ -147,12 +145,6 @@ class VirtualTorobo:
         }
         n_buses = len(self._slots)
         self.stats = DeviceStats(*(np.zeros(n_buses, dtype=np.int64) for _ in range(6)))
-        self._inbox: queue.Queue = queue.Queue()
-        self._thread: threading.Thread | None = None
-        self._readers: list[threading.Thread] = []
-        self._ready = threading.Event()
-        self._failure: BaseException | None = None
-        self._running = False
         self._transport: Transport | None = None
         self._plant = None
         self._tick: _Tick | None = None  # lockstep: the host tick being gathered
@@ -160,33 +152,6 @@ class VirtualTorobo:
         self._reset_nodes()
 
     # -- running ---------------------------------------------------------------------------
-    def start(self) -> None:
-        """Run the device in a background thread of this process; returns once it is on the
-        bus (boot-up heartbeats sent).
-
-        Raises:
-            BusError: a bus does not open (or whatever else stopped the device starting).
-        """
-        if self._thread is not None:
-            return
-        self._ready.clear()
-        self._failure = None
-        self._thread = threading.Thread(target=self.run, name="virtual-torobo", daemon=True)
-        self._thread.start()
-        self._ready.wait()
-        if self._failure is not None:
-            self._thread.join()
-            self._thread = None
-            raise self._failure
-
-    def stop(self) -> None:
-        """Leave the bus and stop the simulation (from another thread). Safe to call twice."""
-        if self._thread is None:
-            return
-        self._inbox.put(_STOP)
-        self._thread.join()
-        self._thread = None
-
     def restart(self) -> None:
         """Simulate a power cycle of every joint controller: commands and latched faults are
         lost, every node boots DISABLED and says so in a boot-up heartbeat. The simulated
@@ -202,24 +167,6 @@ class VirtualTorobo:
         """Device time [s] (simulated time)."""
         return self._reading.time if self._plant is not None else 0.0
 
-    def run(self) -> None:
-        """Serve the bus in this thread until `stop()` (`torobo device` runs this)."""
-        try:
-            self._open()
-        except BaseException as exc:
-            self._failure = exc
-            self._ready.set()
-            self._close()
-            return
-        self._ready.set()
-        try:
-            if self._can.pacing == "realtime":
-                self._run_realtime()
-            else:
-                self._run_lockstep()
-        finally:
-            self._close()
-
     def _open(self) -> None:
         self._plant = self._simulation()
         self._plant.connect()
@@ -227,40 +174,24 @@ class VirtualTorobo:
         self._reading = self._plant.read()
         self._reset_nodes()
         self._transport = Transport(self._can, self._open_bus)
-        self._running = True
-        self._readers = [
-            threading.Thread(
-                target=self._reader, args=(b,), name=f"virtual-torobo-bus{b}", daemon=True
-            )
-            for b in range(len(self._slots))
-        ]
-        for r in self._readers:
-            r.start()
+        self._start_readers(len(self._slots), self._read)
         self._send_heartbeats(boot=True)
         self._next_heartbeat = time.perf_counter() + 1.0 / self._can.heartbeat_hz
 
     def _close(self) -> None:
-        self._running = False
-        for r in self._readers:
-            r.join()
-        self._readers = []
+        self._stop_readers()
         if self._transport is not None:
             self._transport.close()
             self._transport = None
         if self._plant is not None:
             self._plant.close()
-        while not self._inbox.empty():  # a later start() begins with an empty inbox
-            self._inbox.get_nowait()
 
-    def _reader(self, b: int) -> None:
-        """One thread per bus: forward the host's frames (and error frames) to the inbox."""
-        while self._running:
-            try:
-                msg = self._transport.recv(b, _READ_POLL)
-            except BusError:
-                return
-            if msg is not None and (msg.arbitration_id in self._wanted or msg.is_error_frame):
-                self._inbox.put((b, msg))
+    def _read(self, b: int) -> tuple | None:
+        """The host's next frame (or error frame) on bus `b`, for the inbox."""
+        msg = self._transport.recv(b, READ_POLL)
+        if msg is not None and (msg.arbitration_id in self._wanted or msg.is_error_frame):
+            return (b, msg)
+        return None
 
     def _run_lockstep(self) -> None:
         while True:
@@ -274,28 +205,9 @@ class VirtualTorobo:
                 self._complete_tick()
             self._heartbeat_if_due()
 
-    def _run_realtime(self) -> None:
-        alive = [True]
-
-        def serve_until(duration: float) -> None:
-            """The Pacer's sleep: answer frames (and send heartbeats) until `duration` s passed
-            and nothing is queued."""
-            end = time.perf_counter() + duration
-            while alive[0]:
-                self._heartbeat_if_due()
-                wait = min(end, self._next_heartbeat) - time.perf_counter()
-                alive[0] = self._serve_one(max(wait, 0.0))
-                if time.perf_counter() >= end and self._inbox.empty():
-                    return
-
-        pacer = Pacer(True, self._period, sleep=serve_until)
-        while alive[0]:
-            serve_until(0.0)
-            missed = pacer.missed_periods(self._reading.time)
-            self.stats.overruns += missed
-            for _ in range(missed + 1):
-                self._step()
-            pacer.wait_until(self._reading.time)
+    def _due(self, end: float) -> float:
+        self._heartbeat_if_due()
+        return min(end, self._next_heartbeat)
 
     def _serve_one(self, timeout: float) -> bool:
         """Handle the next inbox item, waiting up to `timeout` s. False: stop."""
@@ -303,7 +215,7 @@ class VirtualTorobo:
             item = self._inbox.get(timeout=timeout)
         except queue.Empty:
             return True
-        if item is _STOP:
+        if item is STOP:
             return False
         if item is _RESTART:
             self._reset_nodes()

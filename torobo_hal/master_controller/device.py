@@ -41,7 +41,6 @@ from __future__ import annotations
 
 import contextlib
 import queue
-import threading
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
@@ -63,11 +62,9 @@ from torobo.hal.master_controller.messages import (
 from torobo.hal.master_controller.protocol import PARAMETERS, UNVERIFIED
 from torobo.hal.master_controller.trajectory import RUNNING, Trajectory, Via
 from torobo.hal.master_controller.transport import Link, link_specs, serve_link
-from torobo.hal.pacing import Pacer
 from torobo.hal.robot import Command, LifecycleState, Robot
+from torobo.hal.simulated_device import READ_POLL, STOP, SimulatedDevice
 
-_STOP = object()
-_READ_POLL = 0.05  # s: how often a link reader checks that the device still runs
 STREAMING = (
     ControlMode.CURRENT,
     ControlMode.POSITION,
@@ -138,7 +135,7 @@ class DeviceStats:
     overruns: int = 0
 
 
-class VirtualMasterControllers:
+class VirtualMasterControllers(SimulatedDevice):
     """The master controllers of a robot YAML's robot, simulated.
 
     Args:
@@ -158,8 +155,10 @@ class VirtualMasterControllers:
         *,
         wrap_link: Callable[[Link], Link] | None = None,
     ) -> None:
+        mc = config.backend.master_controller
+        super().__init__("virtual-mcc", mc.pacing == "realtime", 1.0 / mc.device_rate_hz)
         self.config = config
-        mc = self._mc = config.backend.master_controller
+        self._mc = mc
         self._simulation = simulation
         self._make_follower = follower
         self._wrap = wrap_link or (lambda link: link)
@@ -168,7 +167,6 @@ class VirtualMasterControllers:
         self.controllers = tuple(c.name for c in mc.controllers)
         self._slots = [np.array([names.index(j) for j in c.joints]) for c in mc.controllers]
         self._codecs = [PacketCodec(len(c.joints)) for c in mc.controllers]
-        self._period = 1.0 / mc.device_rate_hz
         self._period_us = round(self._period / UNVERIFIED.timestamp_s)
         n = len(names)
         self._kt = config.per_joint(mc.torque_constant, names)
@@ -191,59 +189,10 @@ class VirtualMasterControllers:
         }
         self.stats = DeviceStats(*(np.zeros(len(self._slots), dtype=np.int64) for _ in range(4)))
         self.links: list[Link] = []
-        self._inbox: queue.Queue = queue.Queue()
-        self._thread: threading.Thread | None = None
-        self._readers: list[threading.Thread] = []
-        self._ready = threading.Event()
-        self._failure: BaseException | None = None
-        self._running = False
         self._plant: Robot | None = None
         self._follower: ForceFollowing | None = None
         self._silent: set[int] = set()
         self._actions: queue.Queue = queue.Queue()  # calls from other threads, run in the loop
-
-    # -- running ---------------------------------------------------------------------------
-    def start(self) -> None:
-        """Serve every controller's link from a background thread; returns once they are
-        open (the links' `spec` then tells the ports picked for port 0).
-
-        Raises:
-            LinkError: a link does not open (or whatever else stopped the start).
-        """
-        if self._thread is not None:
-            return
-        self._ready.clear()
-        self._failure = None
-        self._thread = threading.Thread(target=self.run, name="virtual-mcc", daemon=True)
-        self._thread.start()
-        self._ready.wait()
-        if self._failure is not None:
-            self._thread.join()
-            self._thread = None
-            raise self._failure
-
-    def stop(self) -> None:
-        """Close the links and stop the simulation. Safe to call twice."""
-        if self._thread is None:
-            return
-        self._inbox.put(_STOP)
-        self._thread.join()
-        self._thread = None
-
-    def run(self) -> None:
-        """Serve the links in this thread until `stop()` (`torobo device` runs this)."""
-        try:
-            self._open()
-        except BaseException as exc:
-            self._failure = exc
-            self._ready.set()
-            self._close()
-            return
-        self._ready.set()
-        try:
-            self._run_realtime() if self._mc.pacing == "realtime" else self._run_lockstep()
-        finally:
-            self._close()
 
     # -- fault injection and inspection (thread-safe) -------------------------------------
     def restart(self, controller: str) -> None:
@@ -326,25 +275,14 @@ class VirtualMasterControllers:
         for c, spec in enumerate(link_specs(self._mc)):
             codec = self._codecs[c]
             self.links.append(self._wrap(serve_link(spec, codec.command_size, codec.check)))
-        self._running = True
-        self._readers = [
-            threading.Thread(target=self._reader, args=(c,), name=f"mcc-{name}", daemon=True)
-            for c, name in enumerate(self.controllers)
-        ]
-        for r in self._readers:
-            r.start()
+        self._start_readers(len(self.links), self._read)
 
     def _close(self) -> None:
-        self._running = False
-        for r in self._readers:
-            r.join()
-        self._readers = []
+        self._stop_readers()
         for link in self.links:
             link.close()
         if self._plant is not None:
             self._plant.close()
-        while not self._inbox.empty():
-            self._inbox.get_nowait()
 
     def _boot(self, c: int) -> None:
         """Power-up state of controller `c`'s joints."""
@@ -360,16 +298,10 @@ class VirtualMasterControllers:
         self._payload[c] = {}
         self._wants.pop(c, None)
 
-    def _reader(self, c: int) -> None:
-        """One thread per link: forward what comes to the inbox."""
-        link = self.links[c]
-        while self._running:
-            try:
-                data = link.recv(_READ_POLL)
-            except LinkError:
-                return
-            if data is not None:
-                self._inbox.put((c, data))
+    def _read(self, c: int) -> tuple[int, bytes] | None:
+        """The host's next packet on controller `c`'s link, for the inbox."""
+        data = self.links[c].recv(READ_POLL)
+        return None if data is None else (c, data)
 
     # -- loops -----------------------------------------------------------------------------
     def _run_lockstep(self) -> None:
@@ -380,32 +312,13 @@ class VirtualMasterControllers:
             if self._deadline is not None and time.perf_counter() >= self._deadline:
                 self._advance(partial=True)
 
-    def _run_realtime(self) -> None:
-        alive = [True]
-
-        def serve_until(duration: float) -> None:
-            end = time.perf_counter() + duration
-            while alive[0]:
-                alive[0] = self._serve_one(max(end - time.perf_counter(), 0.0))
-                if time.perf_counter() >= end and self._inbox.empty():
-                    return
-
-        pacer = Pacer(True, self._period, sleep=serve_until)
-        while alive[0]:
-            serve_until(0.0)
-            missed = pacer.missed_periods(self._reading.time)
-            self.stats.overruns += missed
-            for _ in range(missed + 1):
-                self._step()
-            pacer.wait_until(self._reading.time)
-
     def _serve_one(self, timeout: float) -> bool:
         """Handle the next inbox item, waiting up to `timeout` s. False: stop."""
         try:
             item = self._inbox.get(timeout=timeout)
         except queue.Empty:
             return True
-        if item is _STOP:
+        if item is STOP:
             return False
         while not self._actions.empty():
             self._actions.get_nowait()()

@@ -1,0 +1,136 @@
+"""The running of a simulated device (the virtual Torobo on CAN, the virtual master
+controllers): a background thread that opens the device, serves what its readers put in the
+inbox, steps the simulation in lockstep or paced to the wall clock, and closes; one reader
+thread per bus or link. The devices say what a frame or packet means; this is how they run."""
+
+from __future__ import annotations
+
+import queue
+import threading
+import time
+from collections.abc import Callable
+
+from torobo.hal.pacing import Pacer
+
+STOP = object()  # inbox marker: leave the loop
+READ_POLL = 0.05  # s: how often a reader checks that the device still runs
+
+
+class SimulatedDevice:
+    """Base of the simulated devices. Subclasses implement `_open` (make the simulation, open
+    the buses or links, `_start_readers`), `_close`, `_serve_one(timeout) -> bool` (handle
+    one inbox item; False on STOP), `_step` (one period of the simulation, updating
+    `_reading`), `_run_lockstep`, and may override `_due`.
+
+    Args:
+        name: the thread's name.
+        realtime: pace the simulation to the wall clock (else lockstep).
+        period: the simulation's period [s].
+    """
+
+    def __init__(self, name: str, realtime: bool, period: float) -> None:
+        self._name = name
+        self._realtime = realtime
+        self._period = period
+        self._inbox: queue.Queue = queue.Queue()
+        self._thread: threading.Thread | None = None
+        self._readers: list[threading.Thread] = []
+        self._ready = threading.Event()
+        self._failure: BaseException | None = None
+        self._running = False
+
+    def start(self) -> None:
+        """Run the device in a background thread of this process; returns once it is open.
+
+        Raises:
+            HalError: a bus or link does not open (or whatever else stopped the start).
+        """
+        if self._thread is not None:
+            return
+        self._ready.clear()
+        self._failure = None
+        self._thread = threading.Thread(target=self.run, name=self._name, daemon=True)
+        self._thread.start()
+        self._ready.wait()
+        if self._failure is not None:
+            self._thread.join()
+            self._thread = None
+            raise self._failure
+
+    def stop(self) -> None:
+        """Close the device and stop the simulation (from another thread). Safe twice."""
+        if self._thread is None:
+            return
+        self._inbox.put(STOP)
+        self._thread.join()
+        self._thread = None
+
+    def run(self) -> None:
+        """Serve in this thread until `stop()` (`torobo device` runs this)."""
+        try:
+            self._open()
+        except BaseException as exc:
+            self._failure = exc
+            self._ready.set()
+            self._close()
+            return
+        self._ready.set()
+        try:
+            self._run_realtime() if self._realtime else self._run_lockstep()
+        finally:
+            self._close()
+
+    def _start_readers(self, n: int, read: Callable[[int], object | None]) -> None:
+        """One thread per bus or link: `read(i)` waits up to READ_POLL for the next item
+        (None: nothing) and raises to end the reader; items go to the inbox."""
+        self._running = True
+
+        def reader(i: int) -> None:
+            while self._running:
+                try:
+                    item = read(i)
+                except Exception:  # the bus or link closed under it
+                    return
+                if item is not None:
+                    self._inbox.put(item)
+
+        self._readers = [
+            threading.Thread(target=reader, args=(i,), name=f"{self._name}-{i}", daemon=True)
+            for i in range(n)
+        ]
+        for r in self._readers:
+            r.start()
+
+    def _stop_readers(self) -> None:
+        self._running = False
+        for r in self._readers:
+            r.join()
+        self._readers = []
+        while not self._inbox.empty():  # a later start() begins with an empty inbox
+            self._inbox.get_nowait()
+
+    def _due(self, end: float) -> float:
+        """Realtime: the wall time [s] to wait for frames until (a device with periodic work,
+        such as heartbeats, does it here and returns the time it is next due)."""
+        return end
+
+    def _run_realtime(self) -> None:
+        alive = [True]
+
+        def serve_until(duration: float) -> None:
+            """The Pacer's sleep: serve the inbox until `duration` s passed and it is empty."""
+            end = time.perf_counter() + duration
+            while alive[0]:
+                wait = self._due(end) - time.perf_counter()
+                alive[0] = self._serve_one(max(wait, 0.0))
+                if time.perf_counter() >= end and self._inbox.empty():
+                    return
+
+        pacer = Pacer(True, self._period, sleep=serve_until)
+        while alive[0]:
+            serve_until(0.0)
+            missed = pacer.missed_periods(self._reading.time)
+            self.stats.overruns += missed
+            for _ in range(missed + 1):
+                self._step()
+            pacer.wait_until(self._reading.time)
