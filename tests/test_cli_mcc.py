@@ -35,18 +35,25 @@ def _free_ports(n: int) -> list[int]:
     return ports
 
 
+def _on_free_ports(tmp_path, **section) -> Path:
+    """The bundled master-controller robot on free loopback ports, `backend.
+    master_controller` settings changed; its YAML's path."""
+    raw = yaml.safe_load(MCC_ROBOT.read_text())
+    raw["model"] = str(ROBOTS_DIR / "torobo.xml")
+    mc = raw["backend"]["master_controller"]
+    mc.update(section)
+    for c, port in zip(mc["controllers"], _free_ports(3), strict=True):
+        c["port"] = port
+    path = tmp_path / "mcc.yaml"
+    path.write_text(yaml.safe_dump(raw, sort_keys=False))
+    return path
+
+
 @pytest.fixture
 def controllers(tmp_path):
     """The bundled master-controller robot on free loopback ports, its virtual controllers
     in another process; yields the YAML's path."""
-    raw = yaml.safe_load(MCC_ROBOT.read_text())
-    raw["model"] = str(ROBOTS_DIR / "torobo.xml")
-    for c, port in zip(
-        raw["backend"]["master_controller"]["controllers"], _free_ports(3), strict=True
-    ):
-        c["port"] = port
-    path = tmp_path / "mcc.yaml"
-    path.write_text(yaml.safe_dump(raw, sort_keys=False))
+    path = _on_free_ports(tmp_path)
     device = subprocess.Popen(
         [sys.executable, "-m", "torobo.tools", "device", str(path), "--duration", "120"],
         stdout=subprocess.PIPE,
@@ -110,14 +117,7 @@ def test_torobo_probe_reads_the_controllers(controllers, capsys):
 def test_torobo_probe_names_a_controller_that_does_not_answer(tmp_path, capsys):
     """Nothing on the ports: probe says so per controller (loopback answers UDP to a closed
     port with "connection refused") and exits 1."""
-    raw = yaml.safe_load(MCC_ROBOT.read_text())
-    raw["model"] = str(ROBOTS_DIR / "torobo.xml")
-    for c, port in zip(
-        raw["backend"]["master_controller"]["controllers"], _free_ports(3), strict=True
-    ):
-        c["port"] = port
-    path = tmp_path / "mcc.yaml"
-    path.write_text(yaml.safe_dump(raw, sort_keys=False))
+    path = _on_free_ports(tmp_path)
     started = time.perf_counter()
     assert main(["probe", str(path), "--packets", "1", "--timeout", "0.1"]) == 1
     assert time.perf_counter() - started < 5
@@ -140,10 +140,6 @@ def test_torobo_check_lists_what_is_unverified(capsys):
 def test_torobo_device_refuses_controllers_meant_for_the_host_process(tmp_path, capsys):
     """`device: virtual` starts the controllers inside the host: `torobo device` says to use
     `external` for a host in another process."""
-    raw = yaml.safe_load(MCC_ROBOT.read_text())
-    raw["model"] = str(ROBOTS_DIR / "torobo.xml")
-    raw["backend"]["master_controller"]["device"] = "virtual"
-    path = tmp_path / "mcc.yaml"
-    path.write_text(yaml.safe_dump(raw, sort_keys=False))
+    path = _on_free_ports(tmp_path, device="virtual")
     assert main(["device", str(path)]) == 2
     assert "for a host in another process set `external`" in capsys.readouterr().err

@@ -18,9 +18,9 @@ READ_POLL = 0.05  # s: how often a reader checks that the device still runs
 
 class SimulatedDevice:
     """Base of the simulated devices. Subclasses implement `_open` (make the simulation, open
-    the buses or links, `_start_readers`), `_close`, `_serve_one(timeout) -> bool` (handle
-    one inbox item; False on STOP), `_step` (one period of the simulation, updating
-    `_reading`), `_run_lockstep`, and may override `_due`.
+    the buses or links, `_start_readers`), `_close`, `_handle(item)` (one inbox item),
+    `_step` (one period of the simulation, updating `_reading`), `_run_lockstep` (serving
+    with `_serve_one`), and may override `_due`.
 
     Args:
         name: the thread's name.
@@ -108,6 +108,17 @@ class SimulatedDevice:
         self._readers = []
         while not self._inbox.empty():  # a later start() begins with an empty inbox
             self._inbox.get_nowait()
+
+    def _serve_one(self, timeout: float) -> bool:
+        """Handle the next inbox item, waiting up to `timeout` s. False: stop."""
+        try:
+            item = self._inbox.get(timeout=timeout)
+        except queue.Empty:
+            return True
+        if item is STOP:
+            return False
+        self._handle(item)
+        return True
 
     def _due(self, end: float) -> float:
         """Realtime: the wall time [s] to wait for frames until (a device with periodic work,

@@ -36,7 +36,6 @@ answered at once with the latest state, as the real controllers do.
 from __future__ import annotations
 
 import contextlib
-import queue
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -59,7 +58,7 @@ from torobo.hal.can.messages import (
 from torobo.hal.can.transport import BusSpec, Transport, open_bus
 from torobo.hal.config import HalConfig
 from torobo.hal.robot import Command, CommandMode, LifecycleState, Robot
-from torobo.hal.simulated_device import READ_POLL, STOP, SimulatedDevice
+from torobo.hal.simulated_device import READ_POLL, SimulatedDevice
 
 _RESTART = object()  # inbox marker: simulate a power cycle of every node
 
@@ -209,31 +208,24 @@ class VirtualTorobo(SimulatedDevice):
         self._heartbeat_if_due()
         return min(end, self._next_heartbeat)
 
-    def _serve_one(self, timeout: float) -> bool:
-        """Handle the next inbox item, waiting up to `timeout` s. False: stop."""
-        try:
-            item = self._inbox.get(timeout=timeout)
-        except queue.Empty:
-            return True
-        if item is STOP:
-            return False
+    def _handle(self, item) -> None:
+        """One inbox item from a reader, or a marker."""
         if item is _RESTART:
             self._reset_nodes()
             self._send_heartbeats(boot=True)
-            return True
+            return
         b, msg = item
         if msg.is_error_frame:
-            return True
+            return
         try:
             frame = self._codec.decode(msg)
         except ProtocolError:
             self.stats.bad_frames[b] += 1
-            return True
+            return
         if isinstance(frame, NodeControl):
             self._on_control(b, frame)
         elif isinstance(frame, Sync | CommandSet):
             self._on_request(b, frame)
-        return True
 
     # -- requests --------------------------------------------------------------------------
     def _on_request(self, b: int, f: Sync | CommandSet) -> None:

@@ -63,7 +63,7 @@ from torobo.hal.master_controller.protocol import PARAMETERS, UNVERIFIED
 from torobo.hal.master_controller.trajectory import RUNNING, Trajectory, Via
 from torobo.hal.master_controller.transport import Link, link_specs, serve_link
 from torobo.hal.robot import Command, LifecycleState, Robot
-from torobo.hal.simulated_device import READ_POLL, STOP, SimulatedDevice
+from torobo.hal.simulated_device import READ_POLL, SimulatedDevice
 
 STREAMING = (
     ControlMode.CURRENT,
@@ -312,50 +312,43 @@ class VirtualMasterControllers(SimulatedDevice):
             if self._deadline is not None and time.perf_counter() >= self._deadline:
                 self._advance(partial=True)
 
-    def _serve_one(self, timeout: float) -> bool:
-        """Handle the next inbox item, waiting up to `timeout` s. False: stop."""
-        try:
-            item = self._inbox.get(timeout=timeout)
-        except queue.Empty:
-            return True
-        if item is STOP:
-            return False
+    def _handle(self, item) -> None:
+        """One inbox item from a reader, or a marker."""
         while not self._actions.empty():
             self._actions.get_nowait()()
         if item is None:
-            return True
+            return
         c, data = item
         if c in self._silent:
-            return True
+            return
         codec = self._codecs[c]
         try:
             packet = codec.decode_command(data)
         except PacketError:
             self.stats.bad[c] += 1
             self._bad_since[c] += 1
-            return True
+            return
         if packet.timestamp == self._last_ts[c]:
             self.stats.resends[c] += 1
             if c not in self._wants:
                 self._answer(c, packet.timestamp)
-            return True
+            return
         self._last_ts[c] = packet.timestamp
         self.stats.packets[c] += 1
         self._apply(c, packet)
         if self._mc.pacing == "realtime":
             self._answer(c, packet.timestamp)
-            return True
+            return
         until = packet.timestamp // self._period_us * self._period_us
         if not self._now_us < until <= self._now_us + LOCKSTEP_REACH_US:
             self._answer(c, packet.timestamp)
-            return True
+            return
         self._wants[c] = (until, packet.timestamp)
         if self._deadline is None:
             self._deadline = time.perf_counter() + self._mc.lockstep_timeout / 4
         live = set(range(len(self._slots))) - self._silent
         if live <= set(self._wants):
             self._advance(partial=False)
-        return True
 
     def _advance(self, *, partial: bool) -> None:
         """Lockstep: run the physics until the earliest time asked, answer who asked."""
