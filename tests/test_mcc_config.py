@@ -124,3 +124,14 @@ def test_device_side_compliance_by_override():
         {"backend.master_controller.compliance": "device", "controller.command": "position"},
     )
     assert config.backend.device_compliance
+
+
+def test_factory_refuses_in_process_controllers_without_their_law(tmp_path):
+    """`device: virtual` with device-side compliance: make_robot cannot give the controllers
+    the stack's law (the HAL does not know it) and says what to do instead."""
+    from tests.mcc_tools import mcc_config
+    from torobo.hal.errors import HalError
+
+    config = mcc_config(tmp_path, compliance="device", controller={"command": "position"})
+    with pytest.raises(HalError, match="run them in another process \\(`torobo device`"):
+        make_robot(config)

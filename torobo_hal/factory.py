@@ -34,6 +34,13 @@ def make_robot(config: HalConfig) -> Robot:
         from torobo.hal.master_controller import MasterControllerRobot
 
         virtual = config.backend.master_controller.device == "virtual"
+        if virtual and config.backend.device_compliance:
+            raise HalError(
+                f"{config.path or 'robot config'}: backend.master_controller: device-side "
+                "compliance needs the virtual controllers' law, which the HAL does not build: "
+                "run them in another process (`torobo device`, device: external) or build them "
+                "with torobo.build.build_virtual_master_controllers"
+            )
         return MasterControllerRobot(
             config, device=make_virtual_master_controllers(config) if virtual else None
         )
