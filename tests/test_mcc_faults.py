@@ -15,7 +15,7 @@ from tests.mcc_tools import FaultyLink, Script, faulty_host_links, mcc_config
 from torobo.build import build_virtual_master_controllers
 from torobo.hal.master_controller import MasterControllerRobot, NotConfirmedError
 from torobo.hal.master_controller.messages import ControlMode
-from torobo.hal.robot import LifecycleState
+from torobo.hal.robot import Command, LifecycleState
 
 
 def _robot(tmp_path, device_faults=None, host_faults=None, **options):
@@ -193,13 +193,20 @@ def test_one_of_three_controllers_goes_silent(tmp_path):
 
 
 def test_the_realtime_watchdog_holds_when_the_host_stops(tmp_path):
-    """Real time: the host stops sending; within the watchdog timeout every joint of every
-    controller latches the watchdog bit and holds where it was."""
-    config, device, robot = _robot(tmp_path, pacing="realtime", watchdog_timeout=0.05)
+    """Real time: the host holds the posture through the controllers' position loops (a
+    host-side torque PD is not stable with a real-time round trip, docs/can.md), then stops
+    sending; within the watchdog timeout every joint of every controller latches the watchdog
+    bit and holds where it was."""
+    config, device, robot = _robot(
+        tmp_path, pacing="realtime", watchdog_timeout=0.05, controller={"command": "position"}
+    )
     robot.connect()
     robot.activate()
+    home = Command.position(config.joint_array("home"))
     for _ in range(20):
-        run_pd(robot, config, 1)
+        robot.read()
+        robot.write(home)
+        time.sleep(0.002)
     q = robot.read().position
     time.sleep(0.4)
     modes = device.joint_modes()
