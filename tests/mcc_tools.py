@@ -39,7 +39,7 @@ def mcc_config(tmp_path: Path, **options) -> RobotConfig:
 
 Injector = Callable[[str, bytes], list[bytes]]
 """What becomes of one packet an endpoint sends to (or as) controller `name`: the packets that
-go out instead ([] drops it, [d, d] duplicates it, a changed copy corrupts it)."""
+go out instead ([] drops it, [d, d] sends it twice, a changed copy corrupts it)."""
 
 
 class FaultyLink(Link):
