@@ -16,6 +16,7 @@ BENCHMARKS: dict[str, str] = {
     "pvrnn": "torobo.tools.bench.pvrnn",
     "can": "torobo.tools.bench.can",
     "backdrive": "torobo.tools.bench.backdrive",
+    "mcc": "torobo.tools.bench.mcc",
 }
 
 
