@@ -340,9 +340,14 @@ def test_second_sender_on_the_bus_faults_within_one_tick(config):
     """Another sender puts a 75 N m torque frame with the host's next counter on the left-arm
     bus: the host sees a frame with its own id that it did not send and faults at the next
     read; the device sees two different frames for one counter and holds that bus's nodes,
-    so the foreign torque moves nothing."""
+    so the foreign torque moves nothing.
+
+    The intruder sends between the host's read and its write, so that the device gets the
+    foreign frame before the host's own one for that counter (otherwise the host may see the
+    frame, fault and hold first: also safe, but another outcome)."""
     robot, device = _start(config)
     run_pd(robot, config, 100)
+    before = robot.read().position  # the last command's statuses are in: nothing in flight
     spec = bus_specs(config.backend.can)[1]
     joints = config.backend.can.buses[1].joints
     torques = tuple(75.0 if j == ELBOW else 0.0 for j in joints)
@@ -350,17 +355,19 @@ def test_second_sender_on_the_bus_faults_within_one_tick(config):
     intruder = open_bus(spec)
     intruder.send(codec.encode(CommandSet(CommandMode.TORQUE, torques, robot._counter + 1)))
     intruder.shutdown()
+    robot.write(Command.torque(np.zeros(robot.n_joints)))
     q = run_pd(robot, config, 50)
-    assert len(q) <= 2
+    assert len(q) == 1
     assert robot.fault.joint is None
     assert "carries a frame with the host's id 0x100 that this host did not send" in (
         robot.fault.reason
     )
     assert robot.stats.foreign[1] == 1
+    robot.read()  # a round trip: the device has handled every frame sent before
     states = device.node_states()
     assert {states[j] for j in joints} == {(NodeState.HOLD, ErrorCode.SECOND_STREAM)}
     j = _j(config, ELBOW)
-    assert abs(robot.read().position[j] - q[0][j]) < 0.01
+    assert abs(robot.read().position[j] - before[j]) < 0.01
     robot.close()
 
 
