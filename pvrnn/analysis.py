@@ -297,3 +297,41 @@ def _state_of_pattern(spec: TeachingSpec) -> dict[str, str]:
             )
         out[pattern] = state
     return out
+
+
+FOLLOWED_RMS = 0.05
+"""rad: a cycle's one-step predictions within this RMS error count as following the data."""
+
+
+def switch_lags(
+    prediction: np.ndarray, angles: np.ndarray, labels: np.ndarray, cycle_length: int
+) -> list[int | None]:
+    """For every switch of pattern in labelled data (a cycle whose label differs from the one
+    before), the number of cycles of the new pattern until a whole cycle's one-step
+    predictions (`prediction` row t predicts `angles` row t + 1) came within `FOLLOWED_RMS`
+    (0: in the switch's first cycle); None if that did not happen while the new pattern
+    lasted."""
+    n = len(labels)
+    error = np.array(
+        [
+            np.sqrt(
+                np.mean(
+                    (
+                        prediction[c * cycle_length : (c + 1) * cycle_length - 1]
+                        - angles[c * cycle_length + 1 : (c + 1) * cycle_length]
+                    )
+                    ** 2
+                )
+            )
+            for c in range(n)
+        ]
+    )
+    lags: list[int | None] = []
+    for c in range(1, n):
+        if labels[c] == labels[c - 1]:
+            continue
+        end = c
+        while end < n and labels[end] == labels[c]:
+            end += 1
+        lags.append(next((k - c for k in range(c, end) if error[k] < FOLLOWED_RMS), None))
+    return lags

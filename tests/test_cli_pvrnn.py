@@ -194,6 +194,33 @@ def test_generate_analyze_regress(run_dir, tmp_path, capsys):
         assert z["prediction"].shape == (12, 4)
 
 
+def test_regress_switches_reports_each_switch_of_pattern(run_dir, tmp_path, capsys):
+    """--switches regresses every labelled sequence and reports one lag per switch of pattern
+    (as many as the labels hold); data without labels is refused with one line."""
+    from torobo.pvrnn import dataset
+
+    data = dataset.load(run_dir / "d.npz")
+    labels = data.cycle_labels
+    expected = int(sum(np.count_nonzero(np.diff(row[row >= 0])) for row in labels))
+    out = tmp_path / "s.json"
+    args = ["regress", str(run_dir / "run"), str(run_dir / "d.npz"), "--switches"]
+    small = ["--window", "4", "--iterations", "2", "--proposal", "0.1", "--out", str(out)]
+    assert main([*args, *small]) == 0
+    result = json.loads(out.read_text())
+    assert result["switches"] == len(result["lags"]) == expected
+    assert result["settings"]["proposal"] == 0.1
+    assert f"{expected} switches" in capsys.readouterr().out
+    unlabelled = tmp_path / "u.npz"
+    dataset.TeachingData(data.angles, data.lengths, data.joint_names, data.joint_ranges).save(
+        unlabelled
+    )
+    assert (
+        main(["regress", str(run_dir / "run"), str(unlabelled), "--switches", "--out", str(out)])
+        == 2
+    )
+    assert "--switches needs teaching data with cycle labels" in capsys.readouterr().err
+
+
 def test_planner_from_a_trained_run(run_dir):
     """A planner loads from a run directory and plans the run's joints."""
     from torobo.pvrnn.planner import PvrnnPlanner

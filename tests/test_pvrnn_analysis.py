@@ -118,3 +118,19 @@ def test_ambiguous_pfsm_and_bad_trajectories_are_refused():
         analysis.classify(np.full((30, 2), np.nan), spec)
     with pytest.raises(AnalysisError, match=r"expected \(steps, 2\)"):
         analysis.classify(np.zeros((30, 3)), spec)
+
+
+def test_switch_lags_count_cycles_until_the_prediction_follows():
+    """Three cycles of A, then B: a prediction that is right from B's second cycle has lag 1;
+    one that never comes within FOLLOWED_RMS has None; a switch followed at once has 0."""
+    length = 5
+    labels = np.array([0, 0, 0, 1, 1, 1, 0])
+    angles = np.repeat(labels.astype(float), length)[:, None]
+    prediction = np.roll(angles, -1, axis=0)  # row t predicts row t + 1 exactly
+    late = prediction.copy()
+    late[3 * length : 4 * length] += 1.0  # B's first cycle predicted wrongly
+    assert analysis.switch_lags(late, angles, labels, length) == [1, 0]
+    never = prediction.copy()
+    never[3 * length : 6 * length] += 2 * analysis.FOLLOWED_RMS
+    assert analysis.switch_lags(never, angles, labels, length) == [None, 0]
+    assert analysis.switch_lags(prediction, angles, labels, length) == [0, 0]

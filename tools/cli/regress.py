@@ -4,7 +4,9 @@ sequence, predicting each next step; saves predictions and diagnostics."""
 from __future__ import annotations
 
 import argparse
+import json
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -12,6 +14,7 @@ import torch
 
 from torobo.configs import DEFAULT_MODEL
 from torobo.pvrnn import dataset
+from torobo.pvrnn.analysis import switch_lags
 from torobo.pvrnn.checkpoint import load_model
 from torobo.pvrnn.errors import DataError, RegressionError
 from torobo.pvrnn.fast import DTYPES, ENGINES
@@ -46,6 +49,19 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--w", default=None, help="meta-prior w per layer, comma separated (default: trained)"
     )
+    p.add_argument(
+        "--proposal",
+        type=float,
+        default=None,
+        help="the proposal factor r in (0, 1) (a second regression at r w; the interaction "
+        "uses 0.1); default: plain error regression",
+    )
+    p.add_argument(
+        "--switches",
+        action="store_true",
+        help="regress every sequence of labelled teaching data and report, per switch of "
+        "pattern, the cycles until the one-step prediction followed (JSON to --out)",
+    )
     p.add_argument("--seed", type=int, default=0, help="seed of the noise (default 0)")
     p.add_argument("--engine", choices=list(ENGINES), default=d.engine, help="default: fast")
     p.add_argument("--dtype", choices=list(DTYPES), default=d.dtype)
@@ -74,7 +90,10 @@ def run(args: argparse.Namespace) -> int:
         w=w,
         engine=args.engine,
         dtype=args.dtype,
+        proposal=args.proposal,
     )
+    if args.switches:
+        return _switches(model, data, settings, args)
     t0 = time.perf_counter()
     out = regress_sequence(model, angles, settings)
     seconds = time.perf_counter() - t0
@@ -87,5 +106,34 @@ def run(args: argparse.Namespace) -> int:
         "one-step prediction "
         f"RMS error {rms:.4f} rad, mean step error {np.nanmean(out['step_error']):.4f} -> "
         f"{args.out}"
+    )
+    return 0
+
+
+def _switches(model, data, settings: RegressionSettings, args: argparse.Namespace) -> int:
+    """Every sequence's switches: the cycles until the prediction followed (`switch_lags`)."""
+    if data.cycle_labels is None:
+        raise DataError(f"{args.paths[-1]}: --switches needs teaching data with cycle labels")
+    spec = data.spec
+    lags: list[int | None] = []
+    for k in range(data.n_sequences):
+        angles = data.sequence(k)[: args.steps]
+        out = regress_sequence(model, angles, replace(settings, seed=settings.seed + k))
+        labels = data.cycle_labels[k][: len(angles) // spec.cycle_length]
+        lags += switch_lags(out["prediction"], angles, labels, spec.cycle_length)
+    within = {n: sum(1 for x in lags if x is not None and x < n) for n in (1, 2)}
+    summary = {
+        "switches": len(lags),
+        "followed_in_first_cycle": within[1],
+        "followed_within_2_cycles": within[2],
+        "never": sum(1 for x in lags if x is None),
+        "lags": lags,
+        "settings": {"w": settings.w, "proposal": settings.proposal},
+    }
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.out).write_text(json.dumps(summary, indent=2))
+    print(
+        f"{len(lags)} switches: the prediction followed within 2 cycles in {within[2]} "
+        f"({within[1]} in the first), never in {summary['never']} -> {args.out}"
     )
     return 0
