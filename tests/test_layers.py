@@ -23,17 +23,18 @@ TEST_HELPERS = tuple(
 )
 
 # What each layer may import of ours (the root package's modules are layers of their own:
-# errors and schema at the bottom, config, build and schema_doc composing the layers above).
-BASE = {"torobo.errors", "torobo.schema"}
+# errors, schema and files at the bottom, config, build and schema_doc composing the layers above).
+BASE = {"torobo.errors", "torobo.schema", "torobo.files"}
 LIBRARY = {*BASE, "torobo.configs", "torobo.hal", "torobo.estimators", "torobo.controllers"}
 ALLOWED = {
     "torobo": {"torobo.errors"},
     "torobo.errors": set(),
     "torobo.schema": set(),
+    "torobo.files": {"torobo.errors"},
     "torobo.configs": set(),
     "torobo.hal": BASE,
     "torobo.estimators": BASE,
-    "torobo.pvrnn": {"torobo.errors"},
+    "torobo.pvrnn": {"torobo.errors", "torobo.files"},
     "torobo.controllers": {
         *BASE,
         "torobo.configs",
@@ -55,9 +56,9 @@ ALLOWED = {
 # Inside a package: each part may import the parts listed before it, not those after.
 ORDER = {
     "torobo.controllers": ["errors", "law", "planners", "recording", "runtime"],
-    "torobo.tools": ["bench", "interaction", "cli"],
+    "torobo.tools": ["interaction", "bench", "cli"],
 }
-HAL_BACKENDS = ("torobo.hal.can", "torobo.hal.mujoco")
+HAL_BACKENDS = ("torobo.hal.can", "torobo.hal.master_controller", "torobo.hal.mujoco")
 
 
 def _modules() -> dict[str, Path]:
@@ -123,12 +124,13 @@ def test_arrows_point_down(module):
 
 def test_pvrnn_imports_no_robot_code():
     """Every pvrnn module imports only the standard library, numpy, torch, safetensors, numba
-    (the compiled fast path), pvrnn itself and the error root (arrows point down)."""
+    (the compiled fast path), pvrnn itself, the error root and the bounded file readers
+    (arrows point down)."""
     allowed = set(sys.stdlib_module_names) | {"numpy", "torch", "safetensors", "numba"}
     for module, path in MODULES.items():
         if _within(module, "torobo.pvrnn"):
             for name in _imports(path):
-                ours = _within(name, "torobo.pvrnn") or name == "torobo.errors"
+                ours = _within(name, "torobo.pvrnn") or name in ("torobo.errors", "torobo.files")
                 assert ours or name.split(".")[0] in allowed, f"{module} imports {name}"
 
 
@@ -143,8 +145,8 @@ def test_only_the_planner_registry_knows_the_pvrnn():
 
 @pytest.mark.parametrize("package", sorted(ORDER))
 def test_parts_of_a_package_point_down(package):
-    """Inside controllers/ (errors, law, planners, recording, runtime) and tools/ (bench,
-    interaction, cli) a part imports only the parts before it."""
+    """Inside controllers/ (errors, law, planners, recording, runtime) and tools/
+    (interaction, bench, cli) a part imports only the parts before it."""
     parts = ORDER[package]
     for module, path in MODULES.items():
         part = module.removeprefix(package + ".").split(".")[0]
@@ -157,8 +159,9 @@ def test_parts_of_a_package_point_down(package):
 
 
 def test_hal_backends_do_not_know_each_other():
-    """The MuJoCo and CAN backends import neither each other nor the factory; the HAL's
-    interface, config and helpers import no backend: only the factory knows them all."""
+    """The MuJoCo, CAN and master-controller backends import neither each other nor the
+    factory; the HAL's interface, config and helpers import no backend: only the factory
+    knows them all."""
     for module, path in MODULES.items():
         if not _within(module, "torobo.hal"):
             continue

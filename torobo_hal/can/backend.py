@@ -30,6 +30,7 @@ it is encoded, and the codec refuses what its frame cannot carry.
 from __future__ import annotations
 
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Protocol
@@ -56,6 +57,8 @@ from torobo.hal.errors import ConfigError
 from torobo.hal.robot import Command, CommandMode, JointState, LifecycleState, Robot, RobotStats
 
 CAN_ERR_BUSOFF = 0x40  # error class bit of a bus-off error frame (linux/can/error.h)
+CLOCK_DRIFT = 1e-3
+"""How much faster than the host's clock a device clock may run (0.1%; crystals: 50 ppm)."""
 
 Problem = tuple[str | None, str]  # (joint or None, what happened in plain words)
 
@@ -79,7 +82,8 @@ class CanStats(RobotStats):
         duplicates: extra copies of a status already received, ignored.
         restarts: boot-up heartbeats of a node after connect.
         bus_errors: per bus: error frames received and frames the bus refused.
-        foreign: per bus: frames from nodes that are not configured on that bus.
+        foreign: per bus: frames from nodes that are not configured on that bus, and frames
+            with a host's id that this host did not send (a second sender: a fault).
     """
 
     requests: int = 0
@@ -132,6 +136,13 @@ class CanRobot(Robot):
             for (b, node), j in self._joint_at.items()
             for m in ("STATUS", "HEARTBEAT")
         }
+        self._host_ids = self._codec.frame_ids(
+            "NODE_CONTROL", "SYNC", "COMMAND_TORQUE", "COMMAND_POSITION"
+        )
+        # per bus: (id, data) of the frames sent lately, to know this host's own frames
+        # when an interface echoes them (udp_multicast); any other frame with a host's id
+        # on the bus comes from a second sender
+        self._sent: list[deque[tuple[int, bytes]]] = [deque(maxlen=64) for _ in self._slots]
         self._torque_limit = config.joint_array("torque_limit")
         limits = np.array([j.position_limits for j in config.joints.values()], dtype=float)
         self._position_lo, self._position_hi = limits[:, 0], limits[:, 1]
@@ -346,6 +357,21 @@ class CanRobot(Robot):
             if msg.arbitration_id & CAN_ERR_BUSOFF:
                 problems.append((None, f"{self._spec(b)} is bus-off: {self._bus_advice()}"))
             return
+        if msg.arbitration_id in self._host_ids and not msg.is_extended_id:
+            own = (msg.arbitration_id, bytes(msg.data))
+            if own in self._sent[b]:
+                self._sent[b].remove(own)  # our own frame, echoed by the interface
+            else:
+                self.stats.foreign[b] += 1
+                problems.append(
+                    (
+                        None,
+                        f"{self._spec(b)} carries a frame with the host's id "
+                        f"0x{msg.arbitration_id:03x} that this host did not send: a second "
+                        "host (or a replayed frame) on the bus; stop it before clear_fault()",
+                    )
+                )
+            return
         try:
             frame = self._codec.decode(msg)
         except ProtocolError as exc:
@@ -406,7 +432,10 @@ class CanRobot(Robot):
             return
         self._clock_raw, self._clock_offset = s.time, offset
         self._q[j], self._dq[j], self._tau[j] = s.position, s.velocity, s.torque
-        self._fresh_time[j] = t
+        now, requests = time.perf_counter(), self.stats.requests
+        if not np.isfinite(self._fresh_time[j]):  # the first status: the clocks' origin
+            self._origin_time[j], self._origin_wall[j], self._origin_request[j] = t, now, requests
+        self._fresh_time[j], self._fresh_wall[j], self._fresh_request[j] = t, now, requests
         self._time = max(self._time, t)
 
     def _implausible(self, j: int, s: Status, t: float) -> str | None:
@@ -435,14 +464,35 @@ class CanRobot(Robot):
                     f"is {-dt:g} s older than its previous one (device time went backwards): "
                     "a corrupted frame or a restarted device"
                 )
+            # The device's clock may not run ahead of the host's (one period per request in
+            # lockstep, the wall clock in real time) since the joint's first status, by more
+            # than one period, `clock_margin` and CLOCK_DRIFT; it may fall behind and catch up
+            # (a simulated device that stalled). A claimed step never widens the jump bound
+            # beyond what the host's clock allows for it.
+            host = self._host_clock(self._origin_wall[j], self._origin_request[j])
+            device = t - self._origin_time[j]
+            slack = self._period + self._can.plausibility.clock_margin
+            most = host * (1.0 + CLOCK_DRIFT) + slack
+            if device > most:
+                return (
+                    f"claims {device:.6g} s of device time since its first status, while the "
+                    f"host's clock moved {host:.6g} s (at most {most:.6g} s is plausible): a "
+                    "corrupted frame or a device clock jump"
+                )
+            step = self._host_clock(self._fresh_wall[j], self._fresh_request[j])
             jump = abs(s.position - self._q[j])
-            allowed = self._speed_bound[j] * (dt + self._period)
+            allowed = self._speed_bound[j] * (min(dt, step + slack) + self._period)
             if jump > allowed:
                 return (
                     f"jumps by {jump:.4f} rad in {1e3 * dt:g} ms (more than {allowed:.4f} rad at "
                     f"{self._speed_bound[j]:g} rad/s): a corrupted frame or an encoder fault"
                 )
         return None
+
+    def _host_clock(self, wall: float, requests: int) -> float:
+        """Time [s] on the host's clock since wall time `wall`, when `requests` requests had
+        been sent: the wall clock, or one period per request since (lockstep runs faster)."""
+        return max(time.perf_counter() - wall, (self.stats.requests - requests) * self._period)
 
     def _on_heartbeat(self, b: int, hb: Heartbeat, problems: list[Problem]) -> None:
         j = self._joint_at.get((b, hb.node))
@@ -496,8 +546,10 @@ class CanRobot(Robot):
             self._send(b, NodeControl(request, 0, self._control_counter), quiet)
 
     def _send(self, b: int, frame, quiet: bool) -> bool:
+        msg = self._codec.encode(frame)
+        self._sent[b].append((msg.arbitration_id, bytes(msg.data)))
         try:
-            self._transport.send(b, self._codec.encode(frame))
+            self._transport.send(b, msg)
             return True
         except BusError as exc:
             self.stats.bus_errors[b] += 1
@@ -537,7 +589,12 @@ class CanRobot(Robot):
     def _reset_tracking(self) -> None:
         """Forget per-joint history (missed ticks, last fresh status) after a fault is cleared."""
         self._missed = np.zeros(self.n_joints, dtype=np.int64)
-        self._fresh_time = np.full(self.n_joints, np.nan)
+        self._fresh_time = np.full(self.n_joints, np.nan)  # device time of the last status [s]
+        self._fresh_wall = np.zeros(self.n_joints)  # host's wall time when it came [s]
+        self._fresh_request = np.zeros(self.n_joints, dtype=np.int64)  # requests sent by then
+        self._origin_time = np.zeros(self.n_joints)  # the same of the first status
+        self._origin_wall = np.zeros(self.n_joints)
+        self._origin_request = np.zeros(self.n_joints, dtype=np.int64)
         self._stale_counter: list[int | None] = [None] * self.n_joints
 
     def _where(self, j: int) -> str:

@@ -14,8 +14,9 @@ Per node (joint):
   damped position hold below at the posture where it was disabled.
 - ENABLED: applies the host's latest command, a torque or a position target for the
   controller's position loop. Until the first command after `enable` it holds where it was
-  enabled. Commands outside the joint's limits, or a frame whose slot count differs from the
-  bus's joints, latch HOLD.
+  enabled. Commands outside the joint's limits, a frame whose slot count differs from the
+  bus's joints, or a second sender on the bus (one request counter carrying two different
+  frames) latch HOLD.
 - HOLD (latched until `clear_fault`): the damped position hold at the posture where it began,
   after the host asked (`hold`) or the watchdog fired: no fresh command for
   `backend.can.watchdog_timeout` of device time.
@@ -36,8 +37,6 @@ answered at once with the latest state, as the real controllers do.
 from __future__ import annotations
 
 import contextlib
-import queue
-import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -59,12 +58,10 @@ from torobo.hal.can.messages import (
 )
 from torobo.hal.can.transport import BusSpec, Transport, open_bus
 from torobo.hal.config import HalConfig
-from torobo.hal.pacing import Pacer
 from torobo.hal.robot import Command, CommandMode, LifecycleState, Robot
+from torobo.hal.simulated_device import READ_POLL, SimulatedDevice
 
 _RESTART = object()  # inbox marker: simulate a power cycle of every node
-_STOP = object()  # inbox marker: leave the loop
-_READ_POLL = 0.05  # s: how often a bus reader checks that the device still runs
 
 
 @dataclass
@@ -99,7 +96,7 @@ class _Tick:
     requests: dict[int, Sync | CommandSet] = field(default_factory=dict)
 
 
-class VirtualTorobo:
+class VirtualTorobo(SimulatedDevice):
     """The joint controllers of a robot YAML's robot, simulated.
 
     Args:
@@ -118,6 +115,8 @@ class VirtualTorobo:
         open_bus: Callable[[BusSpec], can.BusABC] = open_bus,
         codec: Codec | None = None,
     ) -> None:
+        realtime = config.backend.can.pacing == "realtime"
+        super().__init__("virtual-torobo", realtime, 1.0 / config.control.rate_hz)
         self.config = config
         self._simulation = simulation
         self._can = config.backend.can
@@ -125,7 +124,6 @@ class VirtualTorobo:
         self._codec = codec or Codec()
         names = config.joint_names
         self.joint_names = names
-        self._period = 1.0 / config.control.rate_hz
         self._slots = [np.array([names.index(j) for j in b.joints]) for b in self._can.buses]
         self._node = np.array([self._can.node_ids[j] for j in names])
         self._joint_at = [
@@ -147,12 +145,6 @@ class VirtualTorobo:
         }
         n_buses = len(self._slots)
         self.stats = DeviceStats(*(np.zeros(n_buses, dtype=np.int64) for _ in range(6)))
-        self._inbox: queue.Queue = queue.Queue()
-        self._thread: threading.Thread | None = None
-        self._readers: list[threading.Thread] = []
-        self._ready = threading.Event()
-        self._failure: BaseException | None = None
-        self._running = False
         self._transport: Transport | None = None
         self._plant = None
         self._tick: _Tick | None = None  # lockstep: the host tick being gathered
@@ -160,33 +152,6 @@ class VirtualTorobo:
         self._reset_nodes()
 
     # -- running ---------------------------------------------------------------------------
-    def start(self) -> None:
-        """Run the device in a background thread of this process; returns once it is on the
-        bus (boot-up heartbeats sent).
-
-        Raises:
-            BusError: a bus does not open (or whatever else stopped the device starting).
-        """
-        if self._thread is not None:
-            return
-        self._ready.clear()
-        self._failure = None
-        self._thread = threading.Thread(target=self.run, name="virtual-torobo", daemon=True)
-        self._thread.start()
-        self._ready.wait()
-        if self._failure is not None:
-            self._thread.join()
-            self._thread = None
-            raise self._failure
-
-    def stop(self) -> None:
-        """Leave the bus and stop the simulation (from another thread). Safe to call twice."""
-        if self._thread is None:
-            return
-        self._inbox.put(_STOP)
-        self._thread.join()
-        self._thread = None
-
     def restart(self) -> None:
         """Simulate a power cycle of every joint controller: commands and latched faults are
         lost, every node boots DISABLED and says so in a boot-up heartbeat. The simulated
@@ -202,24 +167,6 @@ class VirtualTorobo:
         """Device time [s] (simulated time)."""
         return self._reading.time if self._plant is not None else 0.0
 
-    def run(self) -> None:
-        """Serve the bus in this thread until `stop()` (`torobo device` runs this)."""
-        try:
-            self._open()
-        except BaseException as exc:
-            self._failure = exc
-            self._ready.set()
-            self._close()
-            return
-        self._ready.set()
-        try:
-            if self._can.pacing == "realtime":
-                self._run_realtime()
-            else:
-                self._run_lockstep()
-        finally:
-            self._close()
-
     def _open(self) -> None:
         self._plant = self._simulation()
         self._plant.connect()
@@ -227,40 +174,24 @@ class VirtualTorobo:
         self._reading = self._plant.read()
         self._reset_nodes()
         self._transport = Transport(self._can, self._open_bus)
-        self._running = True
-        self._readers = [
-            threading.Thread(
-                target=self._reader, args=(b,), name=f"virtual-torobo-bus{b}", daemon=True
-            )
-            for b in range(len(self._slots))
-        ]
-        for r in self._readers:
-            r.start()
+        self._start_readers(len(self._slots), self._read)
         self._send_heartbeats(boot=True)
         self._next_heartbeat = time.perf_counter() + 1.0 / self._can.heartbeat_hz
 
     def _close(self) -> None:
-        self._running = False
-        for r in self._readers:
-            r.join()
-        self._readers = []
+        self._stop_readers()
         if self._transport is not None:
             self._transport.close()
             self._transport = None
         if self._plant is not None:
             self._plant.close()
-        while not self._inbox.empty():  # a later start() begins with an empty inbox
-            self._inbox.get_nowait()
 
-    def _reader(self, b: int) -> None:
-        """One thread per bus: forward the host's frames (and error frames) to the inbox."""
-        while self._running:
-            try:
-                msg = self._transport.recv(b, _READ_POLL)
-            except BusError:
-                return
-            if msg is not None and (msg.arbitration_id in self._wanted or msg.is_error_frame):
-                self._inbox.put((b, msg))
+    def _read(self, b: int) -> tuple | None:
+        """The host's next frame (or error frame) on bus `b`, for the inbox."""
+        msg = self._transport.recv(b, READ_POLL)
+        if msg is not None and (msg.arbitration_id in self._wanted or msg.is_error_frame):
+            return (b, msg)
+        return None
 
     def _run_lockstep(self) -> None:
         while True:
@@ -274,57 +205,34 @@ class VirtualTorobo:
                 self._complete_tick()
             self._heartbeat_if_due()
 
-    def _run_realtime(self) -> None:
-        alive = [True]
+    def _due(self, end: float) -> float:
+        self._heartbeat_if_due()
+        return min(end, self._next_heartbeat)
 
-        def serve_until(duration: float) -> None:
-            """The Pacer's sleep: answer frames (and send heartbeats) until `duration` s passed
-            and nothing is queued."""
-            end = time.perf_counter() + duration
-            while alive[0]:
-                self._heartbeat_if_due()
-                wait = min(end, self._next_heartbeat) - time.perf_counter()
-                alive[0] = self._serve_one(max(wait, 0.0))
-                if time.perf_counter() >= end and self._inbox.empty():
-                    return
-
-        pacer = Pacer(True, self._period, sleep=serve_until)
-        while alive[0]:
-            serve_until(0.0)
-            missed = pacer.missed_periods(self._reading.time)
-            self.stats.overruns += missed
-            for _ in range(missed + 1):
-                self._step()
-            pacer.wait_until(self._reading.time)
-
-    def _serve_one(self, timeout: float) -> bool:
-        """Handle the next inbox item, waiting up to `timeout` s. False: stop."""
-        try:
-            item = self._inbox.get(timeout=timeout)
-        except queue.Empty:
-            return True
-        if item is _STOP:
-            return False
+    def _handle(self, item) -> None:
+        """One inbox item from a reader, or a marker."""
         if item is _RESTART:
             self._reset_nodes()
             self._send_heartbeats(boot=True)
-            return True
+            return
         b, msg = item
         if msg.is_error_frame:
-            return True
+            return
         try:
             frame = self._codec.decode(msg)
         except ProtocolError:
             self.stats.bad_frames[b] += 1
-            return True
+            return
         if isinstance(frame, NodeControl):
             self._on_control(b, frame)
         elif isinstance(frame, Sync | CommandSet):
-            self._on_request(b, frame)
-        return True
+            self._on_request(b, frame, bytes(msg.data))
 
     # -- requests --------------------------------------------------------------------------
-    def _on_request(self, b: int, f: Sync | CommandSet) -> None:
+    def _on_request(self, b: int, f: Sync | CommandSet, data: bytes) -> None:
+        """A request of the host: take it, or drop it as a duplicate or stale. One counter
+        carrying two different frames is a second sender on the bus (one host counts each
+        counter once): every node of the bus holds, so that neither stream moves it."""
         last = self._last_request[b]
         done = self._last_tick
         if last is None and done is not None and self._codec.counter_delta(f.counter, done) <= 0:
@@ -333,12 +241,15 @@ class VirtualTorobo:
             d = self._codec.counter_delta(f.counter, last)
             if d == 0:
                 self.stats.duplicates[b] += 1
+                if self._last_data[b] is not None and data != self._last_data[b]:
+                    for j in self._slots[b]:
+                        self._latch(j, ErrorCode.SECOND_STREAM)
                 return
             if d < 0:
                 self.stats.stale[b] += 1
                 return
             self.stats.lost[b] += d - 1
-        self._last_request[b] = f.counter
+        self._last_request[b], self._last_data[b] = f.counter, data
         if self._can.pacing == "realtime":
             if isinstance(f, CommandSet):
                 self._apply(b, f)
@@ -360,6 +271,7 @@ class VirtualTorobo:
             if b not in tick.requests:
                 self.stats.partial_ticks[b] += 1
                 self._last_request[b] = tick.counter  # its request is late or lost
+                self._last_data[b] = None
         advance = False
         for b, f in tick.requests.items():
             if isinstance(f, CommandSet):
@@ -398,7 +310,7 @@ class VirtualTorobo:
         if f.counter == self._last_control[b]:
             self.stats.duplicates[b] += 1
         self._last_control[b] = f.counter
-        self._last_request[b] = None
+        self._last_request[b], self._last_data[b] = None, None
         self._last_tick = None
         targets = self._slots[b] if f.node == 0 else [self._joint_at[b].get(f.node)]
         q = self._reading.position
@@ -470,6 +382,7 @@ class VirtualTorobo:
             else self.config.joint_array("home")
         )
         self._last_request: list[int | None] = [None] * len(self._slots)
+        self._last_data: list[bytes | None] = [None] * len(self._slots)  # its frame's bytes
         self._last_tick: int | None = None  # lockstep: counter of the last tick run
         self._last_control: list[int | None] = [None] * len(self._slots)
         self._heartbeat_counter = np.zeros(n, dtype=np.int64)
