@@ -31,15 +31,40 @@ efficient BLAS products, little memory."""
 _SCRATCH = 4096  # elements of the kernels' int64 scratch (vectorized exp in pieces)
 _BLAS = ThreadpoolController()
 
-_HELPER: list[ThreadPoolExecutor] = []
+_SECOND: list[ThreadPoolExecutor] = []
 
 
-def helper_thread() -> ThreadPoolExecutor:
-    """The one helper thread of training with two threads: the first half of the batch, the
-    next epoch's noise."""
-    if not _HELPER:
-        _HELPER.append(ThreadPoolExecutor(1, thread_name_prefix="pvrnn-half"))
-    return _HELPER[0]
+def second_thread() -> ThreadPoolExecutor:
+    """Training's second thread when it runs on two: the first half of the batch, the next
+    epoch's noise."""
+    if not _SECOND:
+        _SECOND.append(ThreadPoolExecutor(1, thread_name_prefix="pvrnn-half"))
+    return _SECOND[0]
+
+
+_GUARD = 4096
+"""Bytes of free space around every array the kernels touch (`zeros`)."""
+
+
+def zeros(shape: tuple[int, ...], dtype) -> np.ndarray:
+    """np.zeros, 64-byte aligned, with `_GUARD` bytes of its own memory before and after.
+    Why: the compiled loops check at run time how far apart the arrays they write and read
+    lie, and run a scalar version when two are close; the scalar and vector versions round
+    differently (fast math), so results changed in the last bit with where numpy happened to
+    put small arrays (measured: float32 error regression repeated with one seed differed by
+    up to 4e-4). Kept apart, every run takes the vector path and repeats bit for bit."""
+    dtype = np.dtype(dtype)
+    size = int(np.prod(shape, dtype=np.int64)) * dtype.itemsize
+    raw = np.zeros(size + 64 + 2 * _GUARD, np.uint8)
+    start = _GUARD + -raw.ctypes.data % 64
+    return raw[start : start + size].view(dtype).reshape(shape)
+
+
+def padded(x: np.ndarray, dtype) -> np.ndarray:
+    """A copy of `x` in `dtype` in memory of `zeros`."""
+    out = zeros(x.shape, dtype)
+    out[...] = x
+    return out
 
 
 def kl_weights(cfg: PvrnnConfig, steps: int, w, beta, at_start: bool, dtype) -> np.ndarray:
@@ -69,16 +94,16 @@ class PackedNet:
         self.nin = [
             la.z + (cfg.layers[i + 1].d if i < n - 1 else 0) for i, la in enumerate(cfg.layers)
         ]
-        zeros = lambda *shape: np.zeros(shape, dtype)  # noqa: E731
+        z = lambda *shape: zeros(shape, dtype)  # noqa: E731
         layers = list(enumerate(cfg.layers))
-        self.Win = tuple(zeros(la.d, self.nin[i]) for i, la in layers)
-        self.Wdd = tuple(zeros(la.d, la.d) for la in cfg.layers)
-        self.Wp = tuple(zeros(2 * la.z, la.d) for la in cfg.layers)
-        self.WinT = tuple(zeros(self.nin[i], la.d) for i, la in layers)
-        self.WddbT = tuple(zeros(la.d + 1, la.d) for la in cfg.layers)
-        self.WpbT = tuple(zeros(la.d + 1, 2 * la.z) for la in cfg.layers)
-        self.Wo = zeros(cfg.n_out, cfg.layers[0].d)
-        self.WobT = zeros(cfg.layers[0].d + 1, cfg.n_out)
+        self.Win = tuple(z(la.d, self.nin[i]) for i, la in layers)
+        self.Wdd = tuple(z(la.d, la.d) for la in cfg.layers)
+        self.Wp = tuple(z(2 * la.z, la.d) for la in cfg.layers)
+        self.WinT = tuple(z(self.nin[i], la.d) for i, la in layers)
+        self.WddbT = tuple(z(la.d + 1, la.d) for la in cfg.layers)
+        self.WpbT = tuple(z(la.d + 1, 2 * la.z) for la in cfg.layers)
+        self.Wo = z(cfg.n_out, cfg.layers[0].d)
+        self.WobT = z(cfg.layers[0].d + 1, cfg.n_out)
         self.inv_tau = np.array([1.0 / la.tau for la in cfg.layers], dtype)
 
     def load(self, params: Params) -> PackedNet:
@@ -119,9 +144,9 @@ class PackedNet:
 
     def new_grads(self) -> tuple:
         """Weight gradients in the kernels' layout (`gW` of `kernels.backward`), zero."""
-        with_bias = lambda w: np.zeros((w.shape[0], w.shape[1] + 1), self.dtype)  # noqa: E731
+        with_bias = lambda w: zeros((w.shape[0], w.shape[1] + 1), self.dtype)  # noqa: E731
         return (
-            tuple(np.zeros_like(w) for w in self.Win),
+            tuple(zeros(w.shape, self.dtype) for w in self.Win),
             tuple(with_bias(w) for w in self.Wdd),
             tuple(with_bias(w) for w in self.Wp),
             with_bias(self.Wo),
@@ -158,12 +183,12 @@ class Workspace:
     ) -> None:
         cfg, dtype = net.cfg, net.dtype
         self.B, self.T, self.Tq = B, T, Tq
-        z = lambda *shape: np.zeros(shape, dtype)  # noqa: E731
+        z = lambda *shape: zeros(shape, dtype)  # noqa: E731
         layers = cfg.layers
         DX = tuple(z(T + 1, B, la.d + 1) for la in layers)
         for dx in DX:
             dx[..., -1] = 1.0  # [d, 1]: the biases ride along as a weight row
-        SI = np.zeros(_SCRATCH, np.int64 if np.dtype(dtype).itemsize == 8 else np.int32)
+        SI = zeros((_SCRATCH,), np.int64 if np.dtype(dtype).itemsize == 8 else np.int32)
         self.forward = kernels.Forward(
             XI=tuple(z(T, B, n) for n in net.nin),
             DX=DX,
@@ -209,8 +234,8 @@ class Workspace:
 
 
 def time_major(x: np.ndarray, dtype) -> np.ndarray:
-    """(B, T, ...) -> a contiguous (T, B, ...) copy in `dtype`."""
-    return np.ascontiguousarray(np.swapaxes(x, 0, 1), dtype=dtype)
+    """(B, T, ...) -> a contiguous (T, B, ...) copy in `dtype`, in memory of `zeros`."""
+    return padded(np.swapaxes(x, 0, 1), dtype)
 
 
 class FastTraining:
@@ -228,11 +253,12 @@ class FastTraining:
         self.cfg, self.dtype, self.threads = cfg, dtype, threads
         self.net = PackedNet(cfg, dtype)
         Q = targets.reshape(B, T, cfg.n_out)
-        kl_weight = kl_weights(
-            cfg, T, [la.w for la in cfg.layers], [la.beta for la in cfg.layers], True, dtype
-        )
-        self.gA_mu = tuple(np.zeros((B, T, la.z), dtype) for la in cfg.layers)
-        self.gA_ls = tuple(np.zeros((B, T, la.z), dtype) for la in cfg.layers)
+        w, beta = [la.w for la in cfg.layers], [la.beta for la in cfg.layers]
+        kl_weight = padded(kl_weights(cfg, T, w, beta, True, dtype), dtype)
+        A = lambda: tuple(zeros((B, T, la.z), dtype) for la in cfg.layers)  # noqa: E731
+        self.gA_mu, self.gA_ls = A(), A()
+        self._post = (A(), A())
+        self._eps = zeros((1, B, T, sum(cfg.z_sizes)), dtype)
         half = B // 2
         chunk = min(TRAIN_CHUNK, T)
         self._parts = []
@@ -259,8 +285,10 @@ class FastTraining:
         `A_mu<l>` / `A_sigma<l>` (l = 0 bottom). A_mu, A_sigma: per layer (B, T, z) in the
         engine's dtype; eps: (B, T, sum z) noise."""
         net = self.net.load(params).kernel_net()
-        post = (tuple(A_mu), tuple(A_sigma))
-        noise = np.ascontiguousarray(eps[None], dtype=self.dtype)
+        post, noise = self._post, self._eps  # copied into memory of `zeros`
+        for src, dst in zip((*A_mu, *A_sigma), (*post[0], *post[1]), strict=True):
+            dst[...] = src
+        noise[0] = eps
 
         def run_part(part: _Part) -> None:
             ws = part.ws
@@ -278,7 +306,7 @@ class FastTraining:
 
         with _BLAS.limit(limits=1, user_api="blas"):  # the threads are the halves'
             if self.threads > 1 and len(self._parts) > 1:
-                pending = helper_thread().submit(run_part, self._parts[0])
+                pending = second_thread().submit(run_part, self._parts[0])
                 run_part(self._parts[1])
                 pending.result()
             else:
@@ -317,8 +345,8 @@ class _Part:
     net: PackedNet
 
     def __post_init__(self) -> None:
-        zeros = tuple(np.zeros((self.ws.B, la.d), self.net.dtype) for la in self.net.cfg.layers)
-        self.state = (zeros, zeros)
+        start = tuple(zeros((self.ws.B, la.d), self.net.dtype) for la in self.net.cfg.layers)
+        self.state = (start, start)
         self.grads = (self.net.new_grads(), self.net.new_grads())
 
 
@@ -349,10 +377,36 @@ class _WindowSpace:
         self.fit = Workspace(net, 1, W, W, W, backward=True)
         self.predict = Workspace(net, 1, W + 1, W, W + 1)
         shapes = [(1, W, la.z) for la in cfg.layers]
-        self.gA = tuple(tuple(np.zeros(s, dtype) for s in shapes) for _ in range(2))
-        self.moments = tuple(tuple(np.zeros(s, dtype) for s in shapes) for _ in range(4))
-        self.mask = np.ones((W, 1), dtype)
+        self.gA = tuple(tuple(zeros(s, dtype) for s in shapes) for _ in range(2))
+        self.moments = tuple(tuple(zeros(s, dtype) for s in shapes) for _ in range(4))
+        self.mask = padded(np.ones((W, 1)), dtype)
         self.kl_weight: dict[tuple, np.ndarray] = {}
+        self._inputs: dict[tuple, _WindowInputs] = {}
+        self._net = net
+
+    def inputs(self, eps_shape: tuple[int, ...]) -> _WindowInputs:
+        """The buffers the window's inputs are copied into, per noise shape."""
+        found = self._inputs.get(eps_shape)
+        if found is None:
+            found = self._inputs[eps_shape] = _WindowInputs(self._net, eps_shape)
+        return found
+
+
+class _WindowInputs:
+    """A window's inputs in memory of `zeros`: A (post), the start state, noise and targets;
+    `copied` lists A_mu, A_sigma, h0, d0 per layer in the order `FastWindow.run` fills them."""
+
+    def __init__(self, net: PackedNet, eps_shape: tuple[int, ...]) -> None:
+        cfg, dtype = net.cfg, net.dtype
+        W = eps_shape[2] - 1
+        A = lambda: tuple(zeros((1, W, la.z), dtype) for la in cfg.layers)  # noqa: E731
+        S = lambda: tuple(zeros((1, la.d), dtype) for la in cfg.layers)  # noqa: E731
+        self.post = (A(), A())
+        self.state = (S(), S())
+        self.copied = (*self.post[0], *self.post[1], *self.state[0], *self.state[1])
+        self.eps = zeros(eps_shape, dtype)
+        self.Q = zeros((W, 1, cfg.n_out), dtype)
+        self.qlogq = zeros((W, 1), dtype)
 
 
 class FastWindow:
@@ -361,10 +415,15 @@ class FastWindow:
     call. Workspaces are kept per window length."""
 
     def __init__(self, model, dtype) -> None:
-        self.cfg, self.dtype = model.cfg, dtype
+        self.model, self.cfg, self.dtype = model, model.cfg, dtype
         self.net = PackedNet(model.cfg, dtype).load(model.params)
         self._kernel_net = self.net.kernel_net()
         self._spaces: dict[int, _WindowSpace] = {}
+
+    def __deepcopy__(self, memo) -> FastWindow:
+        """A new engine of the same model: the workspaces are scratch, and a copy would lose
+        their layout (SF a view of SI, the guards of `zeros`)."""
+        return FastWindow(self.model, self.dtype)
 
     def run(
         self, A_mu, A_sigma, targets, qlogq, eps, state, at_start, w, beta, lr, adam_eps
@@ -381,20 +440,21 @@ class FastWindow:
         key = (tuple(w), tuple(beta), at_start)
         kl_weight = space.kl_weight.get(key)
         if kl_weight is None:
-            kl_weight = space.kl_weight[key] = kl_weights(cfg, W, w, beta, at_start, dt)
-        h0, d0 = state
+            kl_weight = padded(kl_weights(cfg, W, w, beta, at_start, dt), dt)
+            space.kl_weight[key] = kl_weight
+        inputs = space.inputs(eps.shape)  # copied into memory of `zeros`
+        for src, dst in zip((*A_mu, *A_sigma, *state[0], *state[1]), inputs.copied, strict=True):
+            dst[...] = src
+        inputs.eps[...] = eps
+        inputs.Q[...] = targets.reshape(W, 1, cfg.n_out)
+        inputs.qlogq[...] = qlogq.reshape(W, 1)
         kernels.regress(
             self._kernel_net,
-            (tuple(A_mu), tuple(A_sigma)),
-            np.ascontiguousarray(eps, dtype=dt),
+            inputs.post,
+            inputs.eps,
             at_start,
-            (tuple(h0), tuple(d0)),
-            kernels.Targets(  # one sequence: (1, W, ...) is (W, 1, ...), time-major
-                np.ascontiguousarray(targets.reshape(W, 1, cfg.n_out), dtype=dt),
-                np.ascontiguousarray(qlogq.reshape(W, 1), dtype=dt),
-                space.mask,
-                kl_weight,
-            ),
+            inputs.state,
+            kernels.Targets(inputs.Q, inputs.qlogq, space.mask, kl_weight),
             (lr, 0.9, 0.999, adam_eps),
             eps.shape[0] - 1,
             space.fit.forward,
@@ -402,6 +462,8 @@ class FastWindow:
             space.moments,
             space.predict.forward,
         )  # Eq. LossFunction_interaction
+        for a, b in zip((*A_mu, *A_sigma), inputs.copied, strict=False):
+            a[...] = b
         fw = space.predict.forward
         first = lambda xs: [x[:, 0] for x in xs]  # noqa: E731
         return WindowTrace(
@@ -424,7 +486,7 @@ def run_prior(net: PackedNet, eps: np.ndarray, chunk: int = 1024) -> Workspace:
     dtype = net.dtype
     ws = Workspace(net, B, T, 0, min(chunk, T))
     empty = tuple(np.zeros((B, 0, la.z), dtype) for la in net.cfg.layers)
-    state = tuple(np.zeros((B, la.d), dtype) for la in net.cfg.layers)
+    state = tuple(zeros((B, la.d), dtype) for la in net.cfg.layers)
     no_targets = kernels.Targets(
         np.zeros((0, B, net.cfg.n_out), dtype),
         np.zeros((0, B), dtype),
@@ -435,7 +497,7 @@ def run_prior(net: PackedNet, eps: np.ndarray, chunk: int = 1024) -> Workspace:
         kernels.forward(
             net.kernel_net(),
             (empty, empty),
-            np.ascontiguousarray(eps[None], dtype=dtype),
+            padded(eps[None], dtype),
             0,
             0,
             True,

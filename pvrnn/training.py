@@ -22,7 +22,7 @@ from torobo.pvrnn.config import PvrnnConfig
 from torobo.pvrnn.dataset import TeachingData
 from torobo.pvrnn.encoding import SoftmaxEncoding
 from torobo.pvrnn.errors import CheckpointError, ModelConfigError
-from torobo.pvrnn.fast import DTYPES, ENGINES, FastTraining, helper_thread
+from torobo.pvrnn.fast import DTYPES, ENGINES, FastTraining, second_thread
 from torobo.pvrnn.params import init_params
 
 
@@ -140,7 +140,7 @@ class Trainer:
             grads[f"train.layer{i + 1}.A_mu"] = grads.pop(f"A_mu{i}")
             grads[f"train.layer{i + 1}.A_sigma"] = grads.pop(f"A_sigma{i}")
         if self.settings.threads > 1:  # draw the next epoch's noise while Adam runs
-            pool = helper_thread()
+            pool = second_thread()
             self._next_noise = (self.epoch + 1, pool.submit(self._draw, self.epoch + 1))
         # the loss is the mean per sequence-step: its gradients, scaled inside Adam
         adam_step(self._trained(), grads, self.adam, self.adam_settings, 1.0 / count)
@@ -158,7 +158,7 @@ class Trainer:
         return noise.draw(rng, self.cfg, self.data.n_sequences, self.data.n_steps)
 
     def _noise(self, epoch: int) -> np.ndarray:
-        """Epoch `epoch`'s noise: the one drawn ahead on the helper thread, if it is that."""
+        """Epoch `epoch`'s noise: the one drawn ahead on the second thread, if it is that."""
         ahead, self._next_noise = self._next_noise, None
         if ahead is not None and ahead[0] == epoch:
             return ahead[1].result()

@@ -225,7 +225,7 @@ def test_fractional_sequence_ids_are_refused(tmp_path, capsys):
 def _nan_model(tiny, tmp_path) -> Path:
     ckpt = load_checkpoint(tiny / "run")
     name = next(iter(ckpt.params))
-    ckpt.params[name] = ckpt.params[name].clone().fill_(float("nan"))
+    ckpt.params[name] = np.full_like(ckpt.params[name], np.nan)
     return save_checkpoint(tmp_path / "nan" / "model.safetensors", ckpt)
 
 

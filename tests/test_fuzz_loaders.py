@@ -32,7 +32,7 @@ from torobo.hal.errors import ConfigError
 from torobo.pvrnn import dataset
 from torobo.pvrnn.checkpoint import Checkpoint, load_checkpoint, save_checkpoint
 from torobo.pvrnn.errors import CheckpointError, DataError
-from torobo.pvrnn.model import init_params
+from torobo.pvrnn.params import init_params
 from torobo.pvrnn.spec import TeachingSpec
 
 FUZZ_EXAMPLES = 2000
@@ -217,6 +217,7 @@ TEACHING = _teaching_arrays()
 def _filled(shape: tuple, fill: float, dtype: str) -> np.ndarray:
     with np.errstate(invalid="ignore", over="ignore"):  # NaN as an integer: whatever it gives
         return np.full(shape, fill).astype(dtype)
+
 
 ARRAYS = st.one_of(
     st.builds(np.array, SCALARS.filter(lambda v: not isinstance(v, int) or abs(v) < 2**63)),
@@ -416,4 +417,4 @@ def test_fuzz_checkpoint(checkpoint_parts, tmp_path_factory, tensor_edits, meta_
         return
     assert ckpt.epoch >= 0
     for t in ckpt.params.values():
-        assert torch.isfinite(t).all()
+        assert np.isfinite(t).all()

@@ -1,18 +1,19 @@
 """The fast path of the PV-RNN equals the reference (torch autograd): losses and gradients of a
-training pass, and whole error-regression trajectories, on networks of several shapes."""
+training pass, and whole error-regression trajectories, on networks of several shapes; and
+neither depends on the number of threads."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
-import torch
 from numba import njit
 
 from torobo.pvrnn import kernels, noise
 from torobo.pvrnn.checkpoint import PvrnnModel
 from torobo.pvrnn.config import LayerConfig, PvrnnConfig
-from torobo.pvrnn.fast import FastTraining
-from torobo.pvrnn.model import forward, free_energy, init_params
+from torobo.pvrnn.fast import DTYPES, FastTraining
+from torobo.pvrnn.params import init_params
+from torobo.pvrnn.reference import ReferenceTraining
 from torobo.pvrnn.regression import ErrorRegression, RegressionSettings
 
 SHAPES = {
@@ -21,7 +22,6 @@ SHAPES = {
     "three layers": ((9, 2, 2.0), (6, 2, 4.0), (4, 1, 8.0)),
 }
 TOL = {"float64": 1e-10, "float32": 1e-4}
-TORCH = {"float64": torch.float64, "float32": torch.float32}
 
 
 def _config(layers, joints: int = 3) -> PvrnnConfig:
@@ -33,14 +33,11 @@ def _config(layers, joints: int = 3) -> PvrnnConfig:
     )
 
 
-def _params(cfg: PvrnnConfig, seed: int, dtype: torch.dtype) -> dict[str, torch.Tensor]:
+def _params(cfg: PvrnnConfig, seed: int, dtype=np.float64) -> dict[str, np.ndarray]:
     """Glorot weights with non-zero biases, so that every term of the loss is exercised."""
-    g = torch.Generator().manual_seed(seed)
-    params = init_params(cfg, seed, torch.float64)
-    return {
-        k: (v + 0.2 * torch.randn(v.shape, generator=g, dtype=torch.float64)).to(dtype)
-        for k, v in params.items()
-    }
+    rng = np.random.default_rng(seed)
+    params = init_params(cfg, seed, np.float64)
+    return {k: (v + 0.2 * rng.standard_normal(v.shape)).astype(dtype) for k, v in params.items()}
 
 
 def _rel(a, b) -> float:
@@ -55,56 +52,32 @@ CASES = [(shape, "float64") for shape in SHAPES] + [("paper", "float32"), ("one 
 @pytest.mark.parametrize(("shape", "dtype"), CASES)
 def test_training_pass_equals_reference(shape, dtype):
     """Loss per sequence and the gradients of every weight and of A match autograd (sequences
-    of unequal length via the mask; random A, targets and noise)."""
+    of unequal length via the mask; random A, targets and noise), on one thread and on two."""
     cfg = _config(SHAPES[shape])
-    tdt = TORCH[dtype]
+    dt = DTYPES[dtype]
     B, T = 3, 17
-    g = torch.Generator().manual_seed(3)
-    params = _params(cfg, 1, tdt)
-    A_mu = [
-        0.5 * torch.randn(B, T, la.z, generator=g, dtype=torch.float64).to(tdt) for la in cfg.layers
-    ]
-    A_ls = [
-        (0.5 * torch.randn(B, T, la.z, generator=g, dtype=torch.float64) - 1).to(tdt)
-        for la in cfg.layers
-    ]
-    targets = torch.softmax(
-        2 * torch.randn(B, T, cfg.n_joints, cfg.n_soft, generator=g, dtype=torch.float64), -1
-    ).to(tdt)
-    mask = torch.ones(B, T, dtype=tdt)
+    rng = np.random.default_rng(3)
+    params = _params(cfg, 1, dt)
+    A_mu = [(0.5 * rng.standard_normal((B, T, la.z))).astype(dt) for la in cfg.layers]
+    A_ls = [(0.5 * rng.standard_normal((B, T, la.z)) - 1).astype(dt) for la in cfg.layers]
+    x = np.exp(2 * rng.standard_normal((B, T, cfg.n_joints, cfg.n_soft)))
+    targets = (x / x.sum(-1, keepdims=True)).astype(dt)
+    mask = np.ones((B, T), dt)
     mask[1, 12:] = 0
     mask[2, 5:] = 0
     eps = noise.draw(np.random.default_rng(4), cfg, B, T)
 
-    leaves = [*params.values(), *A_mu, *A_ls]
-    for v in leaves:
-        v.requires_grad_(True)
-    trace = forward(params, cfg, A_mu, A_ls, noise.split(eps, cfg, tdt), targets=targets)
-    F = free_energy(trace, cfg, mask=mask)
-    grads = torch.autograd.grad(F.sum(), leaves)
-    ref = dict(
-        zip(
-            [
-                *params,
-                *(f"A_mu{i}" for i in range(len(A_mu))),
-                *(f"A_sigma{i}" for i in range(len(A_ls))),
-            ],
-            grads,
-            strict=True,
-        )
-    )
-
-    fast = FastTraining(cfg, targets.detach().numpy(), mask.numpy(), targets.detach().numpy().dtype)
-    F_fast, g_fast = fast.run(
-        {k: v.detach() for k, v in params.items()},
-        [a.detach() for a in A_mu],
-        [a.detach() for a in A_ls],
-        eps,
-    )
-    assert _rel(F_fast, F.detach().numpy()) < TOL[dtype]
+    F_ref, ref = ReferenceTraining(cfg, targets, mask, dt).run(params, A_mu, A_ls, eps)
+    one = FastTraining(cfg, targets, mask, dt, threads=1).run(params, A_mu, A_ls, eps)
+    F_fast, g_fast = (one[0].copy(), {k: v.copy() for k, v in one[1].items()})
+    assert _rel(F_fast, F_ref) < TOL[dtype]
     assert set(g_fast) == set(ref)
     for name, g_ref in ref.items():
-        assert _rel(g_fast[name], g_ref.numpy()) < TOL[dtype], name
+        assert _rel(g_fast[name], g_ref) < TOL[dtype], name
+    F_two, g_two = FastTraining(cfg, targets, mask, dt, threads=2).run(params, A_mu, A_ls, eps)
+    assert np.array_equal(F_two, F_fast)  # the thread count changes nothing, bit for bit
+    for name, g in g_fast.items():
+        assert np.array_equal(g_two[name], g), name
 
 
 @pytest.mark.parametrize("dtype", ["float64", "float32"])
@@ -112,7 +85,7 @@ def test_error_regression_trajectories_equal(dtype):
     """For one seed, fast and reference error regression give the same predictions and
     diagnostics step after step, through window growth, sliding and a change of w."""
     cfg = _config(SHAPES["paper"], joints=4)
-    model = PvrnnModel(cfg, _params(cfg, 2, torch.float64))
+    model = PvrnnModel(cfg, _params(cfg, 2))
     rng = np.random.default_rng(0)
     angles = np.cumsum(rng.normal(0, 0.1, (14, 4)), axis=0) + 0.5
     runs = {}
@@ -139,24 +112,51 @@ def test_error_regression_trajectories_equal(dtype):
             assert _rel(np.hstack(getattr(fast, name)), np.hstack(getattr(ref, name))) < tol, name
 
 
-def test_vectorized_exp_and_tanh_are_accurate():
-    """The kernels' vectorizable exp and tanh match numpy to 1e-15 (float64) and 1e-6 (float32)
-    over the range the network meets, saturating cleanly beyond it."""
+def test_vectorized_exp_tanh_and_log_are_accurate():
+    """The kernels' vectorizable exp, tanh and log match numpy to ~1e-15 (float64) and ~1e-6
+    (float32) over the range the network meets, exp and tanh saturating cleanly beyond it."""
 
     @njit
-    def run(x, a, b, scratch):
-        kernels._vexp(x, a, scratch)
-        kernels._vtanh(x, b, scratch)
+    def run(x, a, b, c, SI, SF, SW):
+        n = x.size
+        for s in range(0, n, SI.size):
+            m = min(SI.size, n - s)
+            kernels._vexp(x, s, a, s, m, SI, SF, SW)
+            kernels._vtanh(x, s, b, s, m, SI, SF, SW)
+        for s in range(0, n, SI.size):
+            m = min(SI.size, n - s)
+            kernels._vlog(a, s, c, s, m, SI, SF, SW)
 
-    for dtype, tol in ((np.float64, 1e-15), (np.float32, 1e-6)):
+    for dtype, itype, tol in ((np.float64, np.int64, 1e-15), (np.float32, np.int32, 1e-6)):
+        SI = np.zeros(256, itype)
+        scratch = (SI, SI.view(dtype), np.zeros(256, dtype))
         x = np.linspace(-30, 30, 20001).astype(dtype)
-        a, b = np.empty_like(x), np.empty_like(x)
-        run(x, a, b, np.empty(x.size, np.int64))
+        a, b, c = np.empty_like(x), np.empty_like(x), np.empty_like(x)
+        run(x, a, b, c, *scratch)
         ref = x.astype(np.float64)
         assert np.max(np.abs(a / np.exp(ref) - 1)) < 4 * tol
         assert np.max(np.abs(b - np.tanh(ref))) < 2 * tol
-    big = np.array([-1e4, 1e4])
-    out, th = np.empty(2), np.empty(2)
-    run(big, out, th, np.empty(2, np.int64))
-    assert np.all(np.isfinite(out))
-    assert th.tolist() == [-1.0, 1.0]
+        log_ref = np.log(a.astype(np.float64))
+        assert np.max(np.abs(c - log_ref) / np.maximum(1, np.abs(log_ref))) < 4 * tol
+        big = np.array([-1e4, 1e4], dtype)
+        out, th, lg = np.empty_like(big), np.empty_like(big), np.empty_like(big)
+        run(big, out, th, lg, *scratch)
+        assert np.all(np.isfinite(out))
+        assert th.tolist() == [-1.0, 1.0]
+
+
+def test_same_seed_repeats_bit_for_bit_wherever_numpy_allocates():
+    """Float32 error regression with one seed repeats its predictions bit for bit, with other
+    small arrays allocated between the runs (before the kernels' arrays were kept apart, the
+    compiled loops took a scalar or a vector path by the arrays' distance: up to 4e-4 apart)."""
+    cfg = _config(SHAPES["paper"], joints=4)
+    model = PvrnnModel(cfg, _params(cfg, 2))
+    angles = np.cumsum(np.random.default_rng(0).normal(0, 0.1, (12, 4)), axis=0) + 0.5
+    settings = RegressionSettings(window=6, iterations=6, lr=0.1, seed=7, dtype="float32")
+    runs, kept = [], []
+    for size in (1, 37, 500, 3000):
+        kept.append(np.ones(size, np.float32))  # moves where the next arrays land
+        er = ErrorRegression(model, settings)
+        runs.append(np.stack([er.step(q).prediction_softmax for q in angles]))
+    for other in runs[1:]:
+        np.testing.assert_array_equal(other, runs[0])

@@ -12,20 +12,18 @@ import torch
 from torobo.pvrnn import noise
 from torobo.pvrnn.config import LayerConfig, PvrnnConfig, paper_config
 from torobo.pvrnn.errors import ModelConfigError
-from torobo.pvrnn.model import (
+from torobo.pvrnn.model import State, forward, free_energy, kl_gaussian, prediction_error
+from torobo.pvrnn.params import (
     LOG_SIGMA_MAX,
     LOG_SIGMA_MIN,
-    State,
     check_params,
-    forward,
-    free_energy,
     init_params,
-    kl_gaussian,
     param_shapes,
-    prediction_error,
 )
+from torobo.pvrnn.reference import noise_tensors, tensors
 
 torch.set_num_threads(1)  # the test machine's cores are shared
+NP = {torch.float32: np.float32, torch.float64: np.float64}
 
 
 def tiny_config(n_layers: int = 2) -> PvrnnConfig:
@@ -50,7 +48,9 @@ def random_inputs(cfg, batch, n_post, n_total, dtype=torch.float64, seed=0, scal
     }
     A_mu = [torch.randn(batch, n_post, z, generator=g, dtype=dtype) for z in cfg.z_sizes]
     A_sigma = [0.5 * torch.randn(batch, n_post, z, generator=g, dtype=dtype) for z in cfg.z_sizes]
-    eps = noise.split(noise.draw(np.random.default_rng(seed), cfg, batch, n_total), cfg, dtype)
+    eps = noise_tensors(
+        noise.draw(np.random.default_rng(seed), cfg, batch, n_total), cfg, NP[dtype]
+    )
     targets = torch.softmax(
         torch.randn(batch, n_post, cfg.n_joints, cfg.n_soft, generator=g, dtype=dtype), -1
     )
@@ -168,10 +168,11 @@ def test_shapes_and_dtypes(dtype):
     """Every trace tensor has the documented shape and the inputs' dtype."""
     cfg = paper_config()
     B, Tq, T = 2, 5, 8
-    params = init_params(cfg, 0, dtype)
+    params = init_params(cfg, 0, NP[dtype])
     check_params(params, cfg)
+    params = tensors(params)
     A = [torch.zeros(B, Tq, z, dtype=dtype) for z in cfg.z_sizes]
-    eps = noise.split(noise.draw(np.random.default_rng(0), cfg, B, T), cfg, dtype)
+    eps = noise_tensors(noise.draw(np.random.default_rng(0), cfg, B, T), cfg, NP[dtype])
     targets = torch.full((B, Tq, 4, 10), 0.1, dtype=dtype)
     tr = forward(params, cfg, A, A, eps, targets=targets)
     assert tr.log_p.shape == (B, T, 4, 10)
@@ -295,8 +296,8 @@ def test_wrong_shapes_are_rejected():
         forward(params, cfg, A_mu, A_sigma, [eps[0], eps[1][..., :1]])
     with pytest.raises(ModelConfigError, match="posterior steps but noise for only"):
         forward(params, cfg, A_mu, A_sigma, [e[:, :2] for e in eps])
-    bad = dict(params)
-    bad["layer1.W_dd"] = torch.zeros(3, 3)
+    bad = {k: v.numpy() for k, v in params.items()}
+    bad["layer1.W_dd"] = np.zeros((3, 3))
     with pytest.raises(
         ModelConfigError, match=r"layer1.W_dd has shape \(3, 3\), expected \(5, 5\)"
     ):

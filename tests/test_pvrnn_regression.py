@@ -4,6 +4,8 @@ procedure, meta-priors, determinism, following a switching sequence, the planner
 from __future__ import annotations
 
 import copy
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -12,11 +14,13 @@ import torch
 from tests.pvrnn_helpers import tiny_training_config
 from torobo.controllers.planners.planner import Planner
 from torobo.pvrnn import dataset
-from torobo.pvrnn.checkpoint import PvrnnModel
+from torobo.pvrnn.checkpoint import Checkpoint, PvrnnModel, save_checkpoint
 from torobo.pvrnn.errors import RegressionError
 from torobo.pvrnn.generation import generate
-from torobo.pvrnn.model import forward, init_params
+from torobo.pvrnn.model import forward
+from torobo.pvrnn.params import init_params
 from torobo.pvrnn.planner import PvrnnPlanner
+from torobo.pvrnn.reference import tensors
 from torobo.pvrnn.regression import ErrorRegression, RegressionSettings, regress_sequence
 from torobo.pvrnn.spec import paper_spec
 from torobo.pvrnn.training import Trainer, TrainSettings
@@ -32,7 +36,7 @@ def spec():
 @pytest.fixture(scope="module")
 def untrained(spec):
     cfg = tiny_training_config(spec)
-    return PvrnnModel(cfg, init_params(cfg, 0, torch.float64), spec.to_dict())
+    return PvrnnModel(cfg, init_params(cfg, 0, np.float64), spec.to_dict())
 
 
 @pytest.fixture(scope="module")
@@ -43,7 +47,7 @@ def trained(spec):
     trainer = Trainer(cfg, data, TrainSettings(lr=0.03, seed=0))
     for _ in range(100):
         trainer.run_epoch()
-    return PvrnnModel(cfg, trainer.params, spec.to_dict()).to(torch.float64)
+    return PvrnnModel(cfg, trainer.params, spec.to_dict()).to(np.float64)
 
 
 class ZeroNoise:
@@ -84,17 +88,17 @@ def test_sliding_window_is_consistent_with_one_long_run(untrained, spec):
         pred = er.step(x[k]).prediction_softmax
         A = [torch.zeros(1, k + 1, z, dtype=torch.float64) for z in cfg.z_sizes]
         eps = [torch.zeros(1, k + 2, z, dtype=torch.float64) for z in cfg.z_sizes]
-        ref = forward(model.params, cfg, A, A, eps).log_p[0, k + 1].exp().numpy()
+        ref = forward(tensors(model.params), cfg, A, A, eps).log_p[0, k + 1].exp().numpy()
         np.testing.assert_allclose(pred, ref, rtol=1e-8, atol=1e-10)
 
 
 def test_only_the_window_adaptive_variables_change(untrained, spec):
     """Weights stay untouched; A inside the window move away from their initial guess."""
-    before = {k: v.clone() for k, v in untrained.params.items()}
+    before = {k: v.copy() for k, v in untrained.params.items()}
     er = ErrorRegression(untrained, RegressionSettings(window=5, iterations=5, lr=0.1))
     for q in spec.patterns["C"][:8]:
         er.step(q)
-    assert all(torch.equal(before[k], untrained.params[k]) for k in before)
+    assert all(np.array_equal(before[k], untrained.params[k]) for k in before)
     assert np.abs(er.A_mu[0]).max() > 0.05
 
 
@@ -195,6 +199,34 @@ def test_bad_settings_and_observations(untrained, spec):
     planner = PvrnnPlanner(untrained)
     with pytest.raises(RegressionError, match="planner input of shape"):
         planner.reset(np.zeros(5))
+
+
+def test_planner_on_the_fast_path_never_loads_torch(tmp_path, untrained):
+    """A process that loads a checkpoint and plans with the fast engine (as `torobo run
+    --planner pvrnn`, the proposal regression included) has not imported torch; choosing the
+    reference engine imports it."""
+    path = save_checkpoint(tmp_path / "m.safetensors", Checkpoint(untrained.cfg, untrained.params))
+    script = f"""
+import sys
+import numpy as np
+from torobo.tools.cli.main import build_parser
+from torobo.pvrnn.planner import PvrnnPlanner
+from torobo.pvrnn.regression import RegressionSettings
+build_parser()
+engine = sys.argv[1]
+planner = PvrnnPlanner.from_checkpoint(
+    {str(path)!r}, RegressionSettings(window=3, iterations=2, proposal=0.5, engine=engine)
+)
+planner.reset(np.zeros(4))
+for _ in range(4):
+    planner.step(np.full(4, 0.1))
+print("torch" in sys.modules)
+"""
+    for engine, loaded in (("fast", "False"), ("reference", "True")):
+        out = subprocess.run(
+            [sys.executable, "-c", script, engine], capture_output=True, text=True, check=True
+        )
+        assert out.stdout.split()[-1] == loaded, out.stderr
 
 
 def test_window_of_one_keeps_the_warm_start(untrained, spec):

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 
-import numba
 import numpy as np
 import pytest
 import torch
@@ -33,15 +32,15 @@ def test_adam_equals_torch_adam():
     """The written-out Adam gives torch.optim.Adam's parameters step after step."""
     g = torch.Generator().manual_seed(0)
     p_ref = torch.randn(5, 3, generator=g, dtype=torch.float64, requires_grad=True)
-    p = {"x": p_ref.detach().clone()}
+    p = {"x": p_ref.detach().numpy().copy()}
     opt = torch.optim.Adam([p_ref], lr=0.05, eps=1e-4)
     state = AdamState()
     for _ in range(20):
         grad = torch.randn(5, 3, generator=g, dtype=torch.float64)
         p_ref.grad = grad.clone()
         opt.step()
-        adam_step(p, {"x": grad}, state, AdamSettings(lr=0.05, eps=1e-4))
-    torch.testing.assert_close(p["x"], p_ref.detach(), rtol=1e-13, atol=1e-15)
+        adam_step(p, {"x": grad.numpy()}, state, AdamSettings(lr=0.05, eps=1e-4))
+    np.testing.assert_allclose(p["x"], p_ref.detach().numpy(), rtol=1e-13, atol=1e-15)
 
 
 def test_tiny_training_lowers_the_loss_tenfold(tiny):
@@ -66,30 +65,24 @@ def test_same_seed_same_result_other_seed_other_result(tiny):
         return t.params
 
     a, b, c = train(0), train(0), train(1)
-    assert all(torch.equal(a[k], b[k]) for k in a)
-    assert not torch.equal(a["output.W_o"], c["output.W_o"])
+    assert all(np.array_equal(a[k], b[k]) for k in a)
+    assert not np.array_equal(a["output.W_o"], c["output.W_o"])
 
 
-@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs two numba threads")
 def test_result_does_not_depend_on_the_thread_count(tiny):
-    """Two threads (sequences in parallel, weight gradients and noise on the helper thread)
+    """Two threads (the batch's halves at once, the next epoch's noise on the second thread)
     give bit for bit the weights, A and losses of one thread."""
     _, data, cfg = tiny
 
     def train(threads):
-        numba.set_num_threads(threads)
-        try:
-            t = Trainer(cfg, data, TrainSettings(lr=0.01, seed=4, dtype="float32"))
-            losses = [t.run_epoch().loss for _ in range(6)]
-        finally:
-            numba.set_num_threads(1)
-        return t, losses
+        t = Trainer(cfg, data, TrainSettings(lr=0.01, seed=4, dtype="float32", threads=threads))
+        return t, [t.run_epoch().loss for _ in range(6)]
 
     (one, l1), (two, l2) = train(1), train(2)
     assert l1 == l2
-    assert all(torch.equal(one.params[k], two.params[k]) for k in one.params)
+    assert all(np.array_equal(one.params[k], two.params[k]) for k in one.params)
     pairs = zip(one.A_mu + one.A_sigma, two.A_mu + two.A_sigma, strict=True)
-    assert all(torch.equal(a, b) for a, b in pairs)
+    assert all(np.array_equal(a, b) for a, b in pairs)
 
 
 def test_resumed_run_equals_uninterrupted_run(tmp_path, tiny):
@@ -108,8 +101,8 @@ def test_resumed_run_equals_uninterrupted_run(tmp_path, tiny):
     for _ in range(7):
         resumed.run_epoch()
     for k in straight.params:
-        torch.testing.assert_close(resumed.params[k], straight.params[k], rtol=0, atol=0)
-    torch.testing.assert_close(resumed.A_mu[0], straight.A_mu[0], rtol=0, atol=0)
+        np.testing.assert_array_equal(resumed.params[k], straight.params[k])
+    np.testing.assert_array_equal(resumed.A_mu[0], straight.A_mu[0])
 
 
 def test_checkpoint_round_trip(tmp_path, tiny):
@@ -126,16 +119,14 @@ def test_checkpoint_round_trip(tmp_path, tiny):
     assert back.spec == spec.to_dict()
     assert back.fingerprint == data.fingerprint()
     for k, v in trainer.params.items():
-        assert torch.equal(back.params[k], v)
-    assert torch.equal(back.A_sigma[1], trainer.A_sigma[1])
+        assert np.array_equal(back.params[k], v)
+    assert np.array_equal(back.A_sigma[1], trainer.A_sigma[1])
     assert back.adam.step == 3
-    assert torch.equal(back.adam.v["train.layer1.A_mu"], trainer.adam.v["train.layer1.A_mu"])
+    assert np.array_equal(back.adam.v["train.layer1.A_mu"], trainer.adam.v["train.layer1.A_mu"])
     assert json.loads(path.with_suffix(".json").read_text()) == {"hello": 1}
     model = load_model(path)
-    assert model.params["layer1.W_dd"].dtype == torch.float64
-    np.testing.assert_allclose(
-        model.params["layer1.W_dd"].numpy(), trainer.params["layer1.W_dd"].numpy()
-    )
+    assert model.params["layer1.W_dd"].dtype == np.float64
+    np.testing.assert_allclose(model.params["layer1.W_dd"], trainer.params["layer1.W_dd"])
 
 
 def test_foreign_checkpoints_are_refused(tmp_path, tiny):

@@ -5,8 +5,6 @@ from __future__ import annotations
 import argparse
 import time
 
-import torch
-
 from torobo.configs import DEFAULT_MODEL
 from torobo.pvrnn.checkpoint import load_model, resolve
 from torobo.pvrnn.generation import generate, save_generated
@@ -35,7 +33,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    torch.set_num_threads(1)
     path = resolve(args.model)
     model = load_model(path)
     t0 = time.perf_counter()

@@ -10,7 +10,6 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
-import torch
 
 from torobo.configs import DEFAULT_MODEL
 from torobo.pvrnn import dataset
@@ -69,7 +68,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    torch.set_num_threads(1)
     if len(args.paths) > 2:
         raise DataError(f"give [MODEL] DATA, got {len(args.paths)} paths: {args.paths}")
     model_path, data_path = args.paths if len(args.paths) == 2 else (DEFAULT_MODEL, args.paths[0])

@@ -14,7 +14,6 @@ import sys
 from pathlib import Path
 
 import numba
-import torch
 from threadpoolctl import threadpool_limits
 
 from torobo.pvrnn import dataset
@@ -95,7 +94,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    torch.set_num_threads(1)
     if args.threads < 1:
         raise ModelConfigError(f"--threads must be at least 1, got {args.threads}")
     numba.set_num_threads(min(args.threads, numba.config.NUMBA_NUM_THREADS))
