@@ -42,8 +42,9 @@ def second_thread() -> ThreadPoolExecutor:
     return _SECOND[0]
 
 
-_GUARD = 4096
-"""Bytes of free space around every array the kernels touch (`zeros`)."""
+_GUARD = 1024
+"""Bytes of free space around every array the kernels touch (`zeros`): more than the widest
+vectorized step (AVX-512 registers of 64 bytes, unrolled up to 8 times)."""
 
 
 def zeros(shape: tuple[int, ...], dtype) -> np.ndarray:

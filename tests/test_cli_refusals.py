@@ -311,3 +311,13 @@ def test_yaml_spec_with_duplicate_keys(tmp_path, capsys):
     err = _one_line_error(["dataset", "--spec", str(spec), "--out", str(tmp_path / "d.npz")],
                           capsys)  # fmt: skip
     assert "key 'cycle_length' is given twice" in err
+
+
+def test_benches_refuse_a_cpu_they_cannot_use_and_no_work(capsys):
+    """--pin of a CPU this process may not run on, and a scaling run without steps."""
+    for name in ("pvrnn", "pvrnn_scaling"):
+        err = _one_line_error(["bench", name, "--pin", "4096"], capsys)
+        assert "--pin 4096: this process may run on CPUs" in err
+    err = _one_line_error(["bench", "pvrnn_scaling", "--epochs", "0"], capsys)
+    assert "--epochs must be at least 1" in err
+

@@ -14,6 +14,7 @@ BENCHMARKS: dict[str, str] = {
     "loop": "torobo.tools.bench.loop",
     "experimenter": "torobo.tools.bench.experimenter",
     "pvrnn": "torobo.tools.bench.pvrnn",
+    "pvrnn_scaling": "torobo.tools.bench.pvrnn_scaling",
     "can": "torobo.tools.bench.can",
     "backdrive": "torobo.tools.bench.backdrive",
     "mcc": "torobo.tools.bench.mcc",
