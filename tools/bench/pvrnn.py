@@ -9,8 +9,9 @@ are its own; the fast engine's never loads torch), and the parent alternates the
 measurement by measurement, so each pair sees the same machine and their ratio holds on a
 noisy one. The first call of each kind (compiling or loading the kernels, filling caches) is
 reported apart as warm-up. One thread unless stated (numba, BLAS and torch); with `--pin`
-both children run on that one CPU. Peak memory is measured in a fresh child per engine
-training two epochs, and for the planner's work (fast error regression, 30 x 30) alone.
+both children run on that one CPU (the two-thread epoch on every CPU this process may use).
+Peak memory is measured in a fresh child per engine training two epochs, and for the
+planner's work (fast error regression, 30 x 30) alone.
 LibPvrnn's and the published figures are printed as reference values measured elsewhere,
 never divided by: only what this run timed forms a ratio.
 """
@@ -81,7 +82,7 @@ def run(args: argparse.Namespace) -> dict:
         children = {"fast": fast, "reference": ref}
         training = {d: _paired_training(children, d, args.epochs) for d in dtypes}
         regression = {f"{w}x{k}": _paired_regression(children, w, k, args) for w, k in settings}
-        two = fast.call("train", "float32", 2, args.epochs)
+        two = fast.call("train", "float32", 2, args.epochs, allowed)
         fast_imports_torch = fast.call("torch_imported")
     memory = {}
     if not args.skip_memory:
@@ -233,9 +234,15 @@ def _serve(conn, engine: str, model_path: str | None, pin: int | None) -> None:
         )
         return timed(trainers[dtype, threads].run_epoch)
 
-    def train(dtype: str, threads: int, epochs: int) -> dict:
-        warmup = train_setup(dtype, threads)
-        times = [timed(trainers[dtype, threads].run_epoch) for _ in range(epochs)]
+    def train(dtype: str, threads: int, epochs: int, cpus: list[int]) -> dict:
+        """`threads` threads on `cpus` (not pinned to one: two threads need two cores)."""
+        pinned = os.sched_getaffinity(0)
+        os.sched_setaffinity(0, cpus)
+        try:
+            warmup = train_setup(dtype, threads)
+            times = [timed(trainers[dtype, threads].run_epoch) for _ in range(epochs)]
+        finally:
+            os.sched_setaffinity(0, pinned)
         return {"warmup_s": warmup, "times": summarize_durations(times)}
 
     def er_setup(name: str, dtype: str, window: int, iterations: int) -> dict:

@@ -52,19 +52,24 @@ SUBCOMMANDS = [
 ]
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The parser of every subcommand, or with `command` (a subcommand's name, the last part
+    of its module's) of that one alone: a command imports only what it uses (measured:
+    `torobo train` would load the robot stack and the experiments, ~240 MiB, otherwise)."""
     parser = argparse.ArgumentParser(
         prog="torobo",
         description="torobo-hri: PV-RNN driven physical human-robot interaction on Torobo.",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    for name in SUBCOMMANDS:
+    chosen = [m for m in SUBCOMMANDS if m.rsplit(".", 1)[1] == command]
+    for name in chosen or SUBCOMMANDS:
         importlib.import_module(name).register(sub)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    argv = sys.argv[1:] if argv is None else argv
+    args = build_parser(argv[0] if argv else None).parse_args(argv)
     try:
         check_counts(args)
         return int(args.func(args) or 0)
