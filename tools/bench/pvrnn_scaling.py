@@ -151,12 +151,13 @@ def _plot(series: dict, path: str) -> None:
         fit = s["fit_power"]
         grid = np.geomspace(x.min(), x.max(), 50)
         ax.loglog(x, t, "o", label="measured (median)")
-        ax.loglog(
-            grid,
-            1e3 * fit["a_s"] * grid ** fit["exponent"],
-            "-",
-            label=f"fit ~ x^{fit['exponent']:.2f}",
-        )
+        power = 1e3 * fit["a_s"] * grid ** fit["exponent"]
+        ax.loglog(grid, power, ":", label=f"power fit ~ x^{fit['exponent']:.2f}")
+        poly = s["fit_polynomial_s"]
+        terms = " + ".join(f"{1e3 * c:.3g}" + ("", " x", " x^2")[i] for i, c in enumerate(poly))
+        ax.loglog(grid, 1e3 * np.polynomial.polynomial.polyval(grid, poly), "-", label=terms)
+        ax.set_xticks(x, [f"{v:g}" for v in x])
+        ax.minorticks_off()
         ax.set_xlabel(labels[name][0])
         ax.set_ylabel(labels[name][1])
         ax.grid(True, which="both", alpha=0.3)
