@@ -48,7 +48,6 @@ _inline = njit(**_FAST, inline="always")
 _kernel = njit(**_FAST, cache=True, nogil=True)
 
 
-
 def _strip(context, builder, typ, value):
     """`value` of numba type `typ` with every array's meminfo and parent set to null."""
     if isinstance(typ, types.Array):
@@ -304,28 +303,22 @@ def _vlog_typed(x, xo, out, oo, n, SI, SF, SW):
     return impl
 
 
-@_inline
-def _exp_all(x, xo, out, oo, n, fw):
-    """out[oo:oo + n] = exp(x[xo:xo + n]) for any n, in pieces of the scratch's length."""
-    c = fw.SI.shape[0]
-    for s in range(0, n, c):
-        _vexp(x, xo + s, out, oo + s, min(c, n - s), fw.SI, fw.SF, fw.SW)
+_EXP, _TANH, _LOG = 0, 1, 2
 
 
 @_inline
-def _tanh_all(x, xo, out, oo, n, fw):
-    """As `_exp_all`, tanh."""
+def _apply(fn, x, xo, out, oo, n, fw):
+    """out[oo:oo + n] = fn(x[xo:xo + n]) for any n, fn one of _EXP, _TANH, _LOG (a constant
+    at every call, so the branch folds away), in pieces of the scratch's length."""
     c = fw.SI.shape[0]
     for s in range(0, n, c):
-        _vtanh(x, xo + s, out, oo + s, min(c, n - s), fw.SI, fw.SF, fw.SW)
-
-
-@_inline
-def _log_all(x, xo, out, oo, n, fw):
-    """As `_exp_all`, ln."""
-    c = fw.SI.shape[0]
-    for s in range(0, n, c):
-        _vlog(x, xo + s, out, oo + s, min(c, n - s), fw.SI, fw.SF, fw.SW)
+        m = min(c, n - s)
+        if fn == _EXP:
+            _vexp(x, xo + s, out, oo + s, m, fw.SI, fw.SF, fw.SW)
+        elif fn == _TANH:
+            _vtanh(x, xo + s, out, oo + s, m, fw.SI, fw.SF, fw.SW)
+        else:
+            _vlog(x, xo + s, out, oo + s, m, fw.SI, fw.SF, fw.SW)
 
 
 # -- small dense algebra -------------------------------------------------------------------
@@ -475,8 +468,8 @@ def _posterior(l, k, b0, zo, post, eps, fw):
             for i in range(nz):
                 mq[qo + i] = a_mu[ao + i]
                 lq[qo + i] = _clamp(a_ls[ao + i])
-    _tanh_all(mq, 0, mq, 0, n, fw)
-    _exp_all(lq, 0, sq, 0, n, fw)
+    _apply(_TANH, mq, 0, mq, 0, n, fw)
+    _apply(_EXP, lq, 0, sq, 0, n, fw)
     for b in range(B):
         for t in range(Tq):
             xo = (t * B + b) * ni
@@ -582,8 +575,8 @@ def _priors(l, Tq, at_start, net, fw):
             mp[row * nz + i] = ap[row * 2 * nz + i]
             lp[row * nz + i] = _clamp(ap[row * 2 * nz + nz + i])
     n = Tq * B * nz
-    _tanh_all(mp, 0, mp, 0, n, fw)
-    _exp_all(lp, 0, fw.SP[l].reshape(fw.SP[l].size), 0, n, fw)
+    _apply(_TANH, mp, 0, mp, 0, n, fw)
+    _apply(_EXP, lp, 0, fw.SP[l].reshape(fw.SP[l].size), 0, n, fw)
 
 
 @_inline
@@ -653,7 +646,7 @@ def _output(T, Tq, net, targets, fw, losses):
             for c in range(n_out):
                 acc -= q[row * n_out + c] * p[row * n_out + c]
             e[row] = acc
-    _exp_all(p, 0, p, 0, T * B * n_out, fw)
+    _apply(_EXP, p, 0, p, 0, T * B * n_out, fw)
     for g in range(T * B * nj):  # normalise, keeping each joint's sum s_j
         base = g * n_soft
         sj = p[base]
@@ -665,7 +658,7 @@ def _output(T, Tq, net, targets, fw, losses):
             p[base + i] *= inv
     if losses and Tq > 0:
         ls = T * B * nj  # ln s_j after the sums
-        _log_all(S, 0, S, ls, Tq * B * nj, fw)
+        _apply(_LOG, S, 0, S, ls, Tq * B * nj, fw)
         for row in range(Tq * B):
             acc = e[row]
             for j in range(nj):
