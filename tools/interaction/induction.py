@@ -97,7 +97,7 @@ class Inducer(ExperimenterSignals):
         *,
         planner_every: int,
         control_period: float,
-        release_force: float = 8.0,
+        release_force: float,
         classifier: ClassifierSettings | None = None,
     ) -> None:
         super().__init__(experimenter)

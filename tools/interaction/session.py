@@ -47,7 +47,10 @@ class SessionSettings:
             shakes (`torobo.hal.mujoco.Effort`, its defaults), or `constant`, a fixed
             impedance.
         release_force: the experimenter lets go when the mean hand force of a guided cycle is
-            below this [N].
+            below this [N]. Default 4 (our choice): above the 2-3 N it takes to drag the
+            compliant arm through a pattern (`torobo bench backdrive`), so below it the robot
+            is making the movement itself; at 8 N the experimenter let go of arms that then
+            went back to their pattern.
         robot: robot YAML; overrides: dotted settings applied on top (the interaction's
             settings, configs/robots/interaction.yaml, first).
     """
@@ -64,7 +67,7 @@ class SessionSettings:
     stiffness: float = 300.0
     damping: float = 15.0
     force_limit: float = 40.0
-    release_force: float = 8.0
+    release_force: float = 4.0
     experimenter: str = "person"
     robot: str = str(DEFAULT_ROBOT)
     overrides: dict = field(default_factory=dict)
