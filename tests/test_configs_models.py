@@ -34,27 +34,19 @@ def test_bundled_model_is_the_papers_network(name):
     assert (folder / "training.png").stat().st_size > 10_000
 
 
-MODEL1_ER = (
-    "measured: model 1 (epoch 30,000) at w = 0.01 does not follow this sequence's switch from A "
-    "to C for four cycles (one-step RMS 2.1x that of repeating the posture; 1.7-2.4x on six "
-    "sequences); models 2 and 3 follow it. See the README's results."
-)
+INTERACTION_PROPOSAL = 0.1  # the error regression of the interaction (SessionSettings.proposal)
 
 
-@pytest.mark.parametrize(
-    "name",
-    [
-        pytest.param("model1", marks=pytest.mark.xfail(strict=True, reason=MODEL1_ER)),
-        "model2",
-        "model3",
-    ],
-)
+@pytest.mark.parametrize("name", list(PAPER_MODELS))
 def test_error_regression_beats_repeating_the_last_step(name):
     """On unseen teaching data (another seed: A, then C, then D), a bundled model's one-step
-    predictions are closer to the movement than repeating the current posture."""
+    predictions with the interaction's error regression (the proposal r = 0.1) are closer to
+    the movement than repeating the current posture. Without the proposal, model 1 does not
+    follow the switch from A to C for four cycles (one-step RMS 2.1x that of repeating; with
+    it 0.75x; docs/pvrnn.md)."""
     model = load_model(PAPER_MODELS[name])
     x = dataset.generate(paper_spec(), sequences=1, cycles=40, seed=5).sequence(0)
-    out = regress_sequence(model, x, RegressionSettings())
+    out = regress_sequence(model, x, RegressionSettings(proposal=INTERACTION_PROPOSAL))
     er_rms = np.sqrt(np.mean((out["prediction"][:-1] - x[1:]) ** 2))
     repeat_rms = np.sqrt(np.mean((x[:-1] - x[1:]) ** 2))
     assert er_rms < 0.8 * repeat_rms
