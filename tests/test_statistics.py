@@ -115,3 +115,38 @@ def test_summary_orders_follow_and_event_lags():
         "attempts": 18,
         "before_excess_torque": 0,
     }
+
+
+def test_experiment2_order_expects_every_measure_larger_untrained():
+    """In Experiment 2 the paper finds untrained transitions larger in excess torque,
+    prediction error and KL alike: a model whose KL is larger untrained is in the paper's
+    order (in Experiment 1 the KL's direction is the opposite, falling with w^i)."""
+    rows = []
+    for condition, level in (("trained", 0.0), ("untrained", 1.0)):
+        for k in range(3):
+            rows.append(
+                {
+                    "model": "m1",
+                    "w": 0.01,
+                    "condition": condition,
+                    "transition": "AB" if condition == "trained" else "BA",
+                    "start": k,
+                    "success": True,
+                    "note": "",
+                    "excess_torque": level + 0.1 * k,
+                    "prediction_error": level + 0.1 * k,
+                    "kl_layer1": level + 0.1 * k,
+                    "excess_torque_true": level,
+                    "hand_force": level,
+                    "transition_force": level,
+                    "peak_force": level,
+                    "follow_cycles": 1,
+                    "onset_excess_torque": 2,
+                    "onset_prediction_error": 5,
+                    "onset_kl_layer1": 6,
+                    "onset_prediction": 20,
+                }
+            )
+    order = summarize(2, rows)["order"]
+    for measure in ("excess_torque", "prediction_error", "kl_layer1"):
+        assert order[measure] == {"direction": 1, "per_model": {"m1": True}, "all_models": True}

@@ -42,10 +42,11 @@ def label_of(measure: str) -> str:
     return LABELS[measure]
 
 
-def direction(measure: str) -> int:
-    """+1 if the paper finds the measure growing with w^i (and with untrained transitions),
-    -1 for the KL divergences, which shrink with w^i (and grow with untrained ones)."""
-    return DIRECTION.get(measure, -1)
+def direction(measure: str, experiment: int = 1) -> int:
+    """The paper's direction of a measure: Experiment 1, +1 if it grows with w^i, -1 for the
+    KL divergences, which shrink with w^i; Experiment 2, +1 for every measure (untrained
+    transitions take more torque and have larger prediction errors and KL)."""
+    return DIRECTION.get(measure, -1) if experiment == 1 else 1
 
 
 def summarize(experiment: int, rows: list[dict]) -> dict:
@@ -160,7 +161,7 @@ def _order(experiment: int, levels: list, per_model: dict, names: list[str]) -> 
     for m in names:
         if m in EXTRA_MEASURES:
             continue
-        sign = direction(m)
+        sign = direction(m, experiment)
         models = {}
         for model, means in per_model.items():
             values = [means.get(str(lv), {}).get(m) for lv in levels]
