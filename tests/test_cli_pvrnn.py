@@ -19,7 +19,7 @@ torch.set_num_threads(1)  # the test machine's cores are shared
 
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory):
-    """Tiny data and a tiny model trained 6 epochs with checkpoints every 3."""
+    """Tiny data and a tiny model trained 6 epochs on two threads with checkpoints every 3."""
     root = tmp_path_factory.mktemp("cli")
     assert (
         main(
@@ -52,6 +52,8 @@ def run_dir(tmp_path_factory):
         "3",
         "--lr",
         "0.01",
+        "--threads",
+        "2",
     ]
     assert main(args) == 0
     return root
@@ -68,6 +70,7 @@ def test_train_writes_model_card_log_plot_checkpoints(run_dir):
     assert card["training"]["lr"] == 0.01
     assert len(card["data"]["sha256"]) == 64
     assert card["code_version"].startswith("torobo-hri")
+    assert card["threads"] == 2  # --threads reaches the training
     with (run / "log.csv").open() as fh:
         rows = list(csv.DictReader(fh))
     assert [int(r["epoch"]) for r in rows] == [1, 2, 3, 4, 5, 6]

@@ -13,7 +13,6 @@ import argparse
 import sys
 from pathlib import Path
 
-import numba
 from threadpoolctl import threadpool_limits
 
 from torobo.pvrnn import dataset
@@ -75,8 +74,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--threads",
         type=int,
         default=1,
-        help="threads of the fast engine, sequences in parallel (default 1; results do not "
-        "depend on it; 2 on two cores trains about 1.5x faster)",
+        help="threads: 2 runs the batch's two halves at once (default 1; results do not depend "
+        "on it)",
     )
     p.add_argument(
         "--checkpoint-every",
@@ -96,7 +95,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     if args.threads < 1:
         raise ModelConfigError(f"--threads must be at least 1, got {args.threads}")
-    numba.set_num_threads(min(args.threads, numba.config.NUMBA_NUM_THREADS))
     # BLAS (the weight gradients, ~15% of an epoch) on one thread: its threads spin after
     # each call and would take the cores from numba's (measured: 0.20 s per epoch with both
     # at two threads, 0.086 s with BLAS at one)
@@ -121,7 +119,7 @@ def _train(args: argparse.Namespace) -> int:
             )
     data = dataset.load(args.data)
     if args.resume:
-        run = TrainingRun.resume(args.out, data, args.data, args.engine)
+        run = TrainingRun.resume(args.out, data, args.data, args.engine, args.threads)
     else:
         cfg = PvrnnConfig(
             layers=parse_layers(args.layers, _floats(args.w, "--w"), _floats(args.beta, "--beta")),
@@ -130,7 +128,9 @@ def _train(args: argparse.Namespace) -> int:
             n_soft=args.n_soft,
             soft_sigma=args.soft_sigma,
         )
-        settings = TrainSettings(lr=args.lr, seed=args.seed, dtype=args.dtype, engine=args.engine)
+        settings = TrainSettings(
+            lr=args.lr, seed=args.seed, dtype=args.dtype, engine=args.engine, threads=args.threads
+        )
         run = TrainingRun.start(args.out, data, args.data, cfg, settings)
 
     def progress(log: EpochLog, elapsed_s: float) -> None:
