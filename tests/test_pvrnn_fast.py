@@ -151,8 +151,8 @@ def test_same_seed_repeats_bit_for_bit_wherever_numpy_allocates():
     compiled loops took a scalar or a vector path by the arrays' distance: up to 4e-4 apart)."""
     cfg = _config(SHAPES["paper"], joints=4)
     model = PvrnnModel(cfg, _params(cfg, 2))
-    angles = np.cumsum(np.random.default_rng(0).normal(0, 0.1, (12, 4)), axis=0) + 0.5
-    settings = RegressionSettings(window=6, iterations=6, lr=0.1, seed=7, dtype="float32")
+    angles = np.cumsum(np.random.default_rng(0).normal(0, 0.1, (40, 4)), axis=0) + 0.5
+    settings = RegressionSettings(iterations=10, lr=0.1, seed=7, proposal=0.1)
     runs, kept = [], []
     for size in (1, 37, 500, 3000):
         kept.append(np.ones(size, np.float32))  # moves where the next arrays land
