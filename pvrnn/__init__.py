@@ -1,27 +1,41 @@
 """PV-RNN: model, training and its run format, online error regression and the planner of the
 control loop, prior generation, teaching data and its analysis (numpy and torch only: no
-robot code)."""
+robot code).
 
-from torobo.pvrnn.analysis import ClassifierSettings, analyze, analyze_sequences, classify
-from torobo.pvrnn.checkpoint import Checkpoint, PvrnnModel, load_checkpoint, load_model
-from torobo.pvrnn.config import LayerConfig, PvrnnConfig, paper_config
-from torobo.pvrnn.dataset import TeachingData
-from torobo.pvrnn.encoding import SoftmaxEncoding
-from torobo.pvrnn.errors import (
-    AnalysisError,
-    CheckpointError,
-    DataError,
-    ModelConfigError,
-    PvrnnError,
-    RegressionError,
-    TrainingError,
-)
-from torobo.pvrnn.generation import Generated, generate
-from torobo.pvrnn.planner import PvrnnPlanner
-from torobo.pvrnn.regression import ErrorRegression, RegressionSettings, regress_sequence
-from torobo.pvrnn.run import TrainingRun
-from torobo.pvrnn.spec import TeachingSpec, paper_spec
-from torobo.pvrnn.training import EpochLog, Trainer, TrainSettings
+The names below load their module on first use (PEP 562), so that importing a light module
+of the package (the teaching spec, the analysis) does not load torch."""
+
+import importlib
+
+_MODULES = {
+    "analysis": ("ClassifierSettings", "analyze", "analyze_sequences", "classify"),
+    "checkpoint": ("Checkpoint", "PvrnnModel", "load_checkpoint", "load_model"),
+    "config": ("LayerConfig", "PvrnnConfig", "paper_config"),
+    "dataset": ("TeachingData",),
+    "encoding": ("SoftmaxEncoding",),
+    "errors": (
+        "AnalysisError",
+        "CheckpointError",
+        "DataError",
+        "ModelConfigError",
+        "PvrnnError",
+        "RegressionError",
+        "TrainingError",
+    ),
+    "generation": ("Generated", "generate"),
+    "planner": ("PvrnnPlanner",),
+    "regression": ("ErrorRegression", "RegressionSettings", "regress_sequence"),
+    "run": ("TrainingRun",),
+    "spec": ("TeachingSpec", "paper_spec"),
+    "training": ("EpochLog", "Trainer", "TrainSettings"),
+}
+_HOME = {name: module for module, names in _MODULES.items() for name in names}
+
+
+def __getattr__(name: str) -> object:
+    if name not in _HOME:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(importlib.import_module(f"{__name__}.{_HOME[name]}"), name)
 
 __all__ = [
     "AnalysisError",

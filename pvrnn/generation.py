@@ -14,8 +14,7 @@ from torobo.pvrnn import noise
 from torobo.pvrnn.checkpoint import PvrnnModel
 from torobo.pvrnn.errors import PvrnnError
 from torobo.pvrnn.model import forward
-
-GENERATED_FORMAT = "torobo-pvrnn-generated"
+from torobo.pvrnn.movement import GENERATED_FORMAT
 
 
 @dataclass

@@ -89,6 +89,26 @@ class PvrnnPlanner:
                 out[name + k] = getattr(s, name)[i].copy()
         return out
 
+    def diagnostic_signals(self) -> dict[str, tuple[str, tuple[str, ...] | None]]:
+        """The unit and column labels of every diagnostic (`diagnostics()`'s keys): errors,
+        KL and free energy in nats, the prediction in rad by joint, latent values (d, z's
+        means and sigmas) dimensionless, numbered by unit."""
+        cfg = self.regression.model.cfg
+        out: dict[str, tuple[str, tuple[str, ...] | None]] = {
+            "window": ("planner steps", None),
+            "prediction_error": ("nats", None),
+            "step_error": ("nats", None),
+            "free_energy": ("nats", None),
+            "proposal_taken": ("1 if the proposal's window was taken", None),
+            "prediction": ("rad", tuple(cfg.joint_names)),
+        }
+        for i in range(1, len(cfg.layers) + 1):
+            out[f"kl_layer{i}"] = ("nats", None)
+            out[f"w_layer{i}"] = ("1", None)
+            for name in ("mu_q", "sigma_q", "mu_p", "sigma_p", "next_mu_p", "next_sigma_p", "d"):
+                out[f"{name}_layer{i}"] = ("1", None)  # columns numbered by unit
+        return out
+
     def _check(self, theta: np.ndarray) -> np.ndarray:
         theta = np.asarray(theta, dtype=float)
         n = self.regression.model.cfg.n_joints

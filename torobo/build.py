@@ -17,6 +17,7 @@ from torobo.controllers.law import FastLaw, LawParams
 from torobo.controllers.law.feedforward import ModelFeedforward
 from torobo.controllers.planners.planner import Planner
 from torobo.controllers.recording.ground_truth import ExternalTorqueTruth
+from torobo.controllers.recording.levels import FULL, Recording
 from torobo.controllers.recording.recorder import Recorder
 from torobo.controllers.recording.ticks import TickHook
 from torobo.controllers.runtime.clock import Clock, DeviceClock, Lockstep, WallClock
@@ -201,6 +202,7 @@ def build_loop(
     hooks: Sequence[TickHook] = (),
     metadata: dict | None = None,
     record_ground_truth: bool = True,
+    recording: Recording = FULL,
 ) -> ControlLoop:
     """A control loop for `robot` (connected) as `config` describes it.
 
@@ -213,6 +215,8 @@ def build_loop(
         hooks: extra per-tick hooks (a simulated experimenter, extra signals).
         metadata: extra facts to store in run.json (planner name, seed, ...).
         record_ground_truth: also record `tau_ext_true` when the robot reports it.
+        recording: how much to record (`full`, or `compact` with what it keeps at the
+            control rate).
     """
     mode = mode or default_mode(config)
     clock = build_clock(config, mode)
@@ -234,6 +238,7 @@ def build_loop(
                 "planner_every_ticks": config.planner_period_ticks,
                 "joint_names": list(config.joint_names),
                 "planner_joints": list(config.planner_joints),
+                "recording": recording.level,
                 "started": datetime.datetime.now().astimezone().isoformat(timespec="seconds"),
                 **(metadata or {}),
             },
@@ -258,6 +263,7 @@ def build_loop(
         interpolation=ctl.interpolation,
         clock=clock,
         recorder=recorder,
+        recording=recording,
         hooks=hooks,
         stop_hold_s=config.safety.stop_hold_s,
     )

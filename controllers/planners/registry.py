@@ -29,8 +29,25 @@ def _hold(config: HalConfig, args: list[str]) -> Planner:
 
 
 def _replay(config: HalConfig, args: list[str]) -> Planner:
-    _expect(args, 1, "replay FILE")
-    return ReplayPlanner.from_file(args[0], config.planner_joints)
+    """`replay FILE [K]`: K (`torobo run --sequence K`) picks a sequence of an .npz."""
+    if len(args) not in (1, 2):
+        _expect(args, 1, "replay FILE")
+    path, sequence = args[0], args[1] if len(args) == 2 else None
+    if not path.lower().endswith(".npz"):
+        if sequence is not None:
+            raise PlannerError(f"--sequence {sequence}: only an .npz file has sequences")
+        return ReplayPlanner.from_file(path, config.planner_joints)
+    from torobo.pvrnn.errors import PvrnnError  # deferred: the PV-RNN's file formats
+    from torobo.pvrnn.movement import load_movement
+
+    try:
+        k = int(sequence) if sequence is not None else 0
+        trajectory = load_movement(path).sequence(k, tuple(config.planner_joints))
+    except ValueError:
+        raise PlannerError(f"--sequence {sequence}: a whole number") from None
+    except PvrnnError as exc:
+        raise PlannerError(f"replay {path}: {exc}") from None
+    return ReplayPlanner(trajectory)
 
 
 def _pvrnn(config: HalConfig, args: list[str]) -> Planner:
@@ -52,7 +69,9 @@ def _pvrnn(config: HalConfig, args: list[str]) -> Planner:
 PLANNERS: dict[str, PlannerEntry] = {
     "hold": PlannerEntry(_hold, "hold: keep the planner joints where they start"),
     "replay": PlannerEntry(
-        _replay, "replay FILE: play a trajectory of the planner joints (.npy or .csv, rad)"
+        _replay,
+        "replay FILE: play a trajectory of the planner joints (.npy or .csv, rad; or a "
+        "teaching-data or generated .npz, its sequence --sequence K)",
     ),
     "pvrnn": PlannerEntry(
         _pvrnn,

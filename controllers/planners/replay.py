@@ -88,6 +88,9 @@ class ReplayPlanner:
     def diagnostics(self) -> dict[str, float | np.ndarray]:
         return {"row": float(self.index - 1)}
 
+    def diagnostic_signals(self) -> dict[str, tuple[str, None]]:
+        return {"row": ("row of the trajectory played", None)}
+
 
 def _read_csv(path: Path, joint_names: Sequence[str]) -> np.ndarray:
     """The columns `joint_names` of a CSV file with a header row, as floats (`#` lines are

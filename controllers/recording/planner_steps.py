@@ -4,7 +4,7 @@ once with its unit and its getter, then the planner's own diagnostics."""
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -39,18 +39,32 @@ def planner_schema(planner_joints: tuple[str, ...]) -> tuple[tuple[Signal, Gette
     )
 
 
+Described = Callable[[], Mapping[str, tuple[str, Sequence[str] | None]]]
+"""A planner's `diagnostic_signals`: the unit and the column labels (None: one column) of each
+diagnostic, by key."""
+
+
 class PlannerTable:
     """The planner table of a run, opened at the first step: its diagnostics fix the columns
-    after the schema's (one per value; a key that is one of ours gets a `diagnostic.` prefix).
+    after the schema's (one per value; a key that is one of ours gets a `diagnostic.` prefix),
+    with the units and labels the planner declares (`diagnostic_signals`), else numbered
+    columns of unit `planner diagnostic`.
 
     Args:
         recorder: the run's recorder.
         planner_joints: the planner joints, planner order.
+        described: the planner's `diagnostic_signals`, or None.
     """
 
-    def __init__(self, recorder: Recorder, planner_joints: tuple[str, ...]) -> None:
+    def __init__(
+        self,
+        recorder: Recorder,
+        planner_joints: tuple[str, ...],
+        described: Described | None = None,
+    ) -> None:
         self._recorder = recorder
         self._schema = planner_schema(planner_joints)
+        self._described = described
         self._table: Table | None = None
 
     def write(self, applied: AppliedStep) -> None:
@@ -69,12 +83,17 @@ class PlannerTable:
     def _open(self, diagnostics: dict) -> None:
         signals = [s for s, _ in self._schema]
         own = {s.name for s in signals}
+        described = self._described() if self._described is not None else {}
         self._diagnostic_names = {}
         for key, value in diagnostics.items():
             size = np.size(value)
-            labels = None if np.ndim(value) == 0 else tuple(str(i) for i in range(size))
+            unit, labels = described.get(key, ("planner diagnostic", None))
+            if np.ndim(value) == 0:
+                labels = None
+            elif labels is None or len(labels) != size:
+                labels = tuple(str(i) for i in range(size))
             name = f"diagnostic.{key}" if key in own else key  # never shadow our columns
             self._diagnostic_names[key] = name
-            signals.append(Signal(name, "planner diagnostic", labels))
+            signals.append(Signal(name, unit, None if labels is None else tuple(labels)))
         self._table = self._recorder.table("planner", signals, block_rows=64)
         self._columns = [(self._table.slices[s.name], get) for s, get in self._schema]

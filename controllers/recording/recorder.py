@@ -9,7 +9,8 @@ Layout of a run folder::
     planner.npy   one row per planner step (absent if no step was taken)
 
 A table is a standard `.npy` file holding a 1-D structured array whose fields are all float64
-columns named `signal` or `signal.label` (e.g. `q.right_arm/joint_4`), so
+(float32 in a compact recording's decimated table) columns named `signal` or `signal.label`
+(e.g. `q.right_arm/joint_4`), so
 
     ticks = np.load("run/ticks.npy")            # ticks["q.right_arm/joint_4"], ticks["time"]
     df = pd.DataFrame(np.load("run/ticks.npy"))
@@ -68,14 +69,16 @@ class Signal(NamedTuple):
 
 
 class _NpyFile:
-    """An .npy file of float64 columns that grows by appending raw rows."""
+    """An .npy file of float columns (`dtype`: "<f8" or "<f4") that grows by appending raw
+    rows."""
 
-    def __init__(self, path: Path, columns: list[str]) -> None:
+    def __init__(self, path: Path, columns: list[str], dtype: str = "<f8") -> None:
         if len(set(columns)) != len(columns):
             dup = sorted({c for c in columns if columns.count(c) > 1})
             raise RecordingError(f"{path.name}: duplicate column names {', '.join(dup)}")
         self.path = path
-        self.dtype = np.dtype([(c, "<f8") for c in columns])
+        self.dtype = np.dtype([(c, dtype) for c in columns])
+        self._row_dtype = np.dtype(dtype)
         self._descr = repr(np.lib.format.dtype_to_descr(self.dtype))
         longest = len(self._text(10**_ROW_DIGITS - 1))
         for self._version, prefix, most in ((1, 10, 2**16 - 1), (2, 12, 2**32 - 1)):
@@ -97,8 +100,9 @@ class _NpyFile:
         return _MAGIC + bytes([self._version, 0]) + size + text.encode("latin1")
 
     def append(self, block: np.ndarray) -> None:
-        """Append rows (a C-contiguous float64 array of shape (rows, columns)), then make
-        them visible in the header."""
+        """Append rows (a C-contiguous float64 array of shape (rows, columns), stored in the
+        file's dtype), then make them visible in the header."""
+        block = np.ascontiguousarray(block, dtype=self._row_dtype)
         view = memoryview(block).cast("B")
         written = 0
         while written < len(view):
@@ -121,7 +125,12 @@ class Table:
     """
 
     def __init__(
-        self, recorder: Recorder, name: str, signals: Sequence[Signal], block_rows: int
+        self,
+        recorder: Recorder,
+        name: str,
+        signals: Sequence[Signal],
+        block_rows: int,
+        dtype: str = "<f8",
     ) -> None:
         self.name = name
         self.signals = tuple(signals)
@@ -133,7 +142,7 @@ class Table:
             start += len(cols)
         self.columns = columns
         self._recorder = recorder
-        self._file = _NpyFile(recorder.folder / f"{name}.npy", columns)
+        self._file = _NpyFile(recorder.folder / f"{name}.npy", columns, dtype)
         self._rows = block_rows
         self._spare: queue.SimpleQueue[np.ndarray] = queue.SimpleQueue()
         self._spare.put(self._new_block())  # the writer recycles written blocks into _spare
@@ -203,15 +212,24 @@ class Recorder:
         self._writer = threading.Thread(target=self._write_blocks, name="recorder", daemon=True)
         self._writer.start()
 
-    def table(self, name: str, signals: Sequence[Signal], block_rows: int | None = None) -> Table:
-        """Start table `name` with these signals (columns fixed from now on). A full block of
-        any table flushes all tables; `block_rows` (default: the recorder's) sizes this
-        table's blocks, smaller for rare rows."""
-        table = Table(self, name, signals, block_rows or self.block_rows)
+    def table(
+        self,
+        name: str,
+        signals: Sequence[Signal],
+        block_rows: int | None = None,
+        dtype: str = "<f8",
+        **facts: object,
+    ) -> Table:
+        """Start table `name` with these signals (columns fixed from now on), stored as
+        `dtype`. A full block of any table flushes all tables; `block_rows` (default: the
+        recorder's) sizes this table's blocks, smaller for rare rows. `facts` go into the
+        table's entry in run.json (e.g. its rate)."""
+        table = Table(self, name, signals, block_rows or self.block_rows, dtype)
         self.tables[name] = table
         self.metadata["tables"][name] = {
             "file": f"{name}.npy",
             "signals": {s.name: {"unit": s.unit, "columns": s.columns} for s in signals},
+            **facts,
         }
         if table._file.header_chars > NUMPY_MAX_HEADER:
             self.metadata["tables"][name]["np_load"] = (
@@ -287,22 +305,52 @@ def _json_default(value: object) -> object:
 
 @dataclass
 class Run:
-    """A recorded run: `meta` (run.json), `ticks` and `planner` (structured arrays, or None
-    when the table was not written)."""
+    """A recorded run: `meta` (run.json) and its tables by name (structured arrays, or None
+    when a table was not written): `ticks` (one row per control tick), `planner` (one per
+    planner step) and, in a compact recording, `decimated` (`torobo.controllers.recording.
+    levels`)."""
 
     folder: Path
     meta: dict
-    ticks: np.ndarray
-    planner: np.ndarray | None
+    tables: dict[str, np.ndarray | None]
 
-    def signal(self, name: str, table: str = "ticks") -> np.ndarray:
-        """All columns of one signal as a float array, (rows,) or (rows, labels): e.g.
-        `run.signal("q")` is (ticks, joints) in config order."""
-        data = self.ticks if table == "ticks" else self.planner
-        columns = self.meta["tables"][table]["signals"][name]["columns"]
+    @property
+    def ticks(self) -> np.ndarray | None:
+        return self.tables.get("ticks")
+
+    @property
+    def planner(self) -> np.ndarray | None:
+        return self.tables.get("planner")
+
+    def has(self, name: str, table: str = "ticks") -> bool:
+        """Whether `table` records the signal `name`."""
+        return name in self.meta["tables"].get(table, {}).get("signals", {})
+
+    def signal(
+        self, name: str, table: str = "ticks", labels: Sequence[str] | None = None
+    ) -> np.ndarray:
+        """All columns of one signal as a float64 array, (rows,) or (rows, labels): e.g.
+        `run.signal("q")` is (ticks, joints) in config order; `labels` picks columns by
+        label, in that order (`run.signal("tau_ext", labels=planner_joints)`).
+
+        Raises:
+            RecordingError: the table does not record the signal or one of the labels.
+        """
+        data = self.tables.get(table)
+        info = self.meta["tables"].get(table, {}).get("signals", {}).get(name)
+        if data is None or info is None:
+            raise RecordingError(f"{self.folder}: the {table} table does not record `{name}`")
+        columns = info["columns"]
+        if labels is not None:
+            missing = [x for x in labels if f"{name}.{x}" not in columns]
+            if missing:
+                raise RecordingError(
+                    f"{self.folder}: the {table} table records `{name}` without {missing}"
+                )
+            columns = [f"{name}.{x}" for x in labels]
         if len(columns) == 1 and columns[0] == name:
-            return np.asarray(data[name])
-        return np.column_stack([data[c] for c in columns])
+            return np.asarray(data[name], dtype=float)
+        return np.column_stack([data[c] for c in columns]).astype(float, copy=False)
 
 
 def load_run(folder: str | Path) -> Run:
@@ -317,4 +365,4 @@ def load_run(folder: str | Path) -> Run:
         tables[name] = (
             np.load(path, mmap_mode="r", max_header_size=1 << 24) if path.is_file() else None
         )
-    return Run(folder, meta, tables.get("ticks"), tables.get("planner"))
+    return Run(folder, meta, tables)

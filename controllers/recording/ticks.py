@@ -14,6 +14,7 @@ import numpy as np
 from torobo.controllers.errors import RecordingError
 from torobo.controllers.law.excess_filter import ExcessTorque
 from torobo.controllers.planners.planner import PlannerStep
+from torobo.controllers.recording.levels import FULL, Recording
 from torobo.controllers.recording.recorder import Recorder, Signal
 from torobo.hal.robot import Command, JointState
 
@@ -101,12 +102,15 @@ def tick_schema(
 
 
 class TickTable:
-    """The ticks table of a run: the schema's columns, then every hook's.
+    """The ticks table of a run: the schema's columns, then every hook's; at the `compact`
+    level the decimated table of all of them and the control-rate table of the kept ones
+    (`torobo.controllers.recording.levels`).
 
     Args:
         recorder: the run's recorder.
         schema: the tick's signals with their getters (`tick_schema`).
         hooks: the loop's hooks, whose declared signals follow.
+        recording: the level; control_rate_hz: the loop's rate [Hz] (for `compact`).
     """
 
     def __init__(
@@ -114,9 +118,26 @@ class TickTable:
         recorder: Recorder,
         schema: Sequence[tuple[Signal, Getter]],
         hooks: Sequence[TickHook],
+        recording: Recording = FULL,
+        control_rate_hz: float = 1000.0,
     ) -> None:
         signals = [s for s, _ in schema] + [s for hook in hooks for s in hook.signals]
-        self._table = recorder.table("ticks", signals)
+        self._every = 1
+        self._kept: np.ndarray | None = None
+        if recording.compact:
+            self._every = recording.every(control_rate_hz)
+            self._table = recorder.table(
+                "decimated", signals, dtype="<f4", rate_hz=control_rate_hz / self._every
+            )
+            kept = recording.kept(signals)
+            self._ticks = recorder.table("ticks", [s for s, _ in kept], rate_hz=control_rate_hz)
+            slices = self._table.slices
+            self._kept = np.array(
+                [_columns(slices[s.name])[i] for s, index in kept for i in index], dtype=np.intp
+            )
+            self._scratch = np.empty(len(self._table.columns))
+        else:
+            self._table = recorder.table("ticks", signals, rate_hz=control_rate_hz)
         self._columns = [(self._table.slices[s.name], get) for s, get in schema]
         self._hooks = [(hook, {s.name for s in hook.signals}) for hook in hooks]
 
@@ -126,7 +147,11 @@ class TickTable:
         Raises:
             RecordingError: a hook returned a signal it did not declare.
         """
-        row = self._table.row()
+        if self._kept is None or tick.index % self._every == 0:
+            row = self._table.row()
+        else:
+            row = self._scratch
+            row.fill(np.nan)
         for columns, get in self._columns:
             row[columns] = get(tick)
         for (hook, declared), values in zip(self._hooks, extras, strict=True):
@@ -135,3 +160,10 @@ class TickTable:
                     if name not in declared:
                         raise RecordingError(f"hook {hook!r} returned undeclared signal `{name}`")
                     row[self._table.slices[name]] = value
+        if self._kept is not None:
+            self._ticks.row()[:] = row[self._kept]
+
+
+def _columns(where: int | slice) -> list[int]:
+    """The column indices of a signal in a table row (`Table.slices` value)."""
+    return [where] if isinstance(where, int) else list(range(where.start, where.stop))

@@ -40,6 +40,7 @@ from torobo.controllers.errors import ControllerError, NonFiniteTargetError
 from torobo.controllers.law import ControlLaw, FastLaw, LawOutput, LawParams, ReferenceLaw
 from torobo.controllers.law.feedforward import ModelFeedforward
 from torobo.controllers.planners.planner import Planner, PlannerStep
+from torobo.controllers.recording.levels import FULL, Recording
 from torobo.controllers.recording.planner_steps import AppliedStep, PlannerTable
 from torobo.controllers.recording.recorder import Recorder
 from torobo.controllers.recording.ticks import Tick, TickHook, TickTable, tick_schema
@@ -79,7 +80,8 @@ class ControlLoop:
             `cubic`, `PlannerReference`).
         clock: `Lockstep()` (default), `WallClock(period)` or `DeviceClock(period)`; a real-time
             clock runs the planner in a worker thread.
-        recorder: where to record the run, or None.
+        recorder: where to record the run, or None; recording: how much of it (`full` or
+            `compact`, `torobo.controllers.recording.levels`).
         hooks: per-tick hooks (see TickHook).
         stop_hold_s: how long to hold after a stop request or a fault [s].
         fast: run the control law through its compiled kernel (`FastLaw`) instead of the
@@ -99,6 +101,7 @@ class ControlLoop:
         interpolation: Interpolation = "hold",
         clock: Clock | None = None,
         recorder: Recorder | None = None,
+        recording: Recording = FULL,
         hooks: Sequence[TickHook] = (),
         stop_hold_s: float = 0.5,
         fast: bool = True,
@@ -119,6 +122,7 @@ class ControlLoop:
         )
         self.clock = clock if clock is not None else Lockstep()
         self.recorder = recorder
+        self.recording = recording
         self.hooks = tuple(hooks)
         self.stop_hold_s = stop_hold_s
         self.fast = fast
@@ -239,8 +243,12 @@ class ControlLoop:
             planner_names = tuple(names[i] for i in self.planner_indices)
             unit = "N m" if self.mode is CommandMode.TORQUE else "rad"
             schema = tick_schema(names, planner_names, unit)
-            self._ticks = TickTable(self.recorder, schema, self.hooks)
-            self._planner_table = PlannerTable(self.recorder, planner_names)
+            self._ticks = TickTable(
+                self.recorder, schema, self.hooks, self.recording, 1.0 / self.period
+            )
+            self._planner_table = PlannerTable(
+                self.recorder, planner_names, getattr(self.planner, "diagnostic_signals", None)
+            )
 
     def _hold_periods(self) -> int:
         return round(self.stop_hold_s / self.period)

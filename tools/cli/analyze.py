@@ -10,10 +10,9 @@ from pathlib import Path
 
 import numpy as np
 
-from torobo.files import read_npz
-from torobo.pvrnn import analysis, dataset
-from torobo.pvrnn.errors import AnalysisError, DataError
-from torobo.pvrnn.generation import GENERATED_FORMAT
+from torobo.pvrnn import analysis
+from torobo.pvrnn.errors import AnalysisError
+from torobo.pvrnn.movement import load_movement as movement_of
 from torobo.pvrnn.spec import TeachingSpec
 from torobo.tools.cli.inputs import load_spec
 
@@ -21,7 +20,6 @@ from torobo.tools.cli.inputs import load_spec
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "analyze",
-        help="classify cycles and estimate PFSM transition probabilities (JSON)",
         description="Classify the cycles of generated (torobo generate) or observed movement "
         "(teaching data .npz, .csv recording) with the spec's patterns and estimate the "
         "transition probabilities of its PFSM.",
@@ -36,7 +34,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--tolerance",
         type=float,
         default=d.tolerance,
-        help=f"RMS error [rad] to accept a cycle (default {d.tolerance})",
+        help="RMS error [rad] to accept a cycle",
     )
     p.add_argument(
         "--stretch",
@@ -44,7 +42,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         nargs=2,
         default=(d.min_stretch, d.max_stretch),
         metavar=("MIN", "MAX"),
-        help=f"cycle length range relative to the spec's (default {d.min_stretch} {d.max_stretch})",
+        help="cycle length range relative to the spec's [1]",
     )
     p.add_argument(
         "--amplitude",
@@ -52,7 +50,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         nargs=2,
         default=(d.min_amplitude, d.max_amplitude),
         metavar=("MIN", "MAX"),
-        help=f"amplitude scaling range (default {d.min_amplitude} {d.max_amplitude})",
+        help="amplitude scaling range [1]",
     )
     p.add_argument("--segments", action="store_true", help="include every segment in the JSON")
     p.set_defaults(func=run)
@@ -78,29 +76,12 @@ def load_movement(
 ) -> tuple[list[np.ndarray], TeachingSpec, np.ndarray | None]:
     """The trajectories (each (T, J) rad), the spec to analyse them with and, for teaching
     data, the pattern label of every cycle (N, C)."""
-    labels = None
-    embedded = None
-    arrays = read_npz(path, DataError) if path.suffix.lower() == ".npz" else {}
-    if str(arrays.get("format", "")) == GENERATED_FORMAT:
-        for key in ("angles", "joint_names"):
-            if key not in arrays:
-                raise DataError(f"{path}: missing array {key!r}")
-        sequences = list(np.asarray(arrays["angles"], dtype=float))
-        names = tuple(str(s) for s in arrays["joint_names"])
-        if "spec" in arrays:
-            try:
-                embedded = TeachingSpec.from_dict(json.loads(str(arrays["spec"])))
-            except json.JSONDecodeError as exc:
-                raise DataError(f"{path}: its spec is not JSON ({exc})") from None
-    else:
-        data = dataset.load(path)
-        sequences = [data.sequence(n) for n in range(data.n_sequences)]
-        names = data.joint_names
-        embedded = data.spec
-        labels = data.cycle_labels
+    movement = movement_of(path)
+    embedded, labels = movement.spec, movement.labels
     spec = load_spec(spec_path) if spec_path else embedded
     if spec is None:
         raise AnalysisError(f"{path} carries no teaching spec; give --spec FILE")
+    names = movement.joint_names
     if tuple(spec.joint_names) != tuple(names):
         raise AnalysisError(f"{path} has joints {list(names)}, the spec {list(spec.joint_names)}")
     if (
@@ -109,7 +90,7 @@ def load_movement(
         and spec.pattern_names != (embedded.pattern_names if embedded else ())
     ):
         labels = None  # labels index another spec's patterns
-    return sequences, spec, labels
+    return movement.sequences, spec, labels
 
 
 def table(result: dict) -> str:

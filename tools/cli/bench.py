@@ -21,7 +21,7 @@ BENCHMARKS: dict[str, str] = {
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("bench", help="run a benchmark, write JSON")
+    p = sub.add_parser("bench")
     names = p.add_subparsers(dest="benchmark", metavar="NAME", required=True)
     for name, module in BENCHMARKS.items():
         mod = importlib.import_module(module)

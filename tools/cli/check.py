@@ -11,9 +11,9 @@ from torobo.schema_doc import schema_markdown
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("check", help="validate a robot YAML and print a summary")
+    p = sub.add_parser("check")
     p.add_argument(
-        "config", nargs="?", default=str(DEFAULT_ROBOT), help="robot YAML (default: bundled Torobo)"
+        "config", nargs="?", default=str(DEFAULT_ROBOT), help="robot YAML"
     )
     p.add_argument(
         "--schema", action="store_true", help="print the reference of every key and exit"
@@ -43,13 +43,14 @@ def summary(config: RobotConfig) -> str:
         f"(every {config.planner_period_ticks} ticks)",
         f"planner  {', '.join(config.planner_joints)}",
         f"joints   {len(config.joints)}",
-        f"  {'name':<20} {'home':>7} {'limits [rad]':>20} {'vel':>5} {'torque':>7}",
+        f"  {'name':<20} {'home [rad]':>10} {'limits [rad]':>20} {'vel [rad/s]':>11} "
+        f"{'torque [N m]':>12}",
     ]
     for name, j in config.joints.items():
         lo, hi = j.position_limits
         lines.append(
-            f"  {name:<20} {j.home:7.3f} {f'[{lo:.3f}, {hi:.3f}]':>20} "
-            f"{j.velocity_limit:5.2f} {j.torque_limit:7.1f}"
+            f"  {name:<20} {j.home:10.3f} {f'[{lo:.3f}, {hi:.3f}]':>20} "
+            f"{j.velocity_limit:11.2f} {j.torque_limit:12.1f}"
         )
     return "\n".join(lines)
 

@@ -17,15 +17,14 @@ from torobo.tools.cli.inputs import load_spec
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "dataset",
-        help="generate PFSM teaching data (default: the paper's), print the spec, check a file",
         description="Generate teaching data from a spec (patterns + PFSM, YAML or JSON; default: "
         "the paper's), or print the bundled spec to start your own, or check a data file.",
     )
     p.add_argument("--spec", default=None, help="teaching spec (.yaml/.json); default: the paper's")
     p.add_argument("--out", default=None, help="write the data here (.npz)")
-    p.add_argument("--sequences", type=int, default=10, help="number of sequences (default 10)")
-    p.add_argument("--cycles", type=int, default=200, help="cycles per sequence (default 200)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the PFSM draws (default 0)")
+    p.add_argument("--sequences", type=int, default=10, help="number of sequences")
+    p.add_argument("--cycles", type=int, default=200, help="cycles per sequence")
+    p.add_argument("--seed", type=int, default=0, help="seed of the PFSM draws")
     p.add_argument(
         "--print-spec", action="store_true", help="print the bundled paper spec (JSON) and exit"
     )

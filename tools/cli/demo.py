@@ -4,9 +4,10 @@ The bundled PV-RNN (paper model 1) drives Torobo's shoulders and elbows in MuJoC
 control loop; the simulated experimenter holds both hands and three times induces a trained
 transition, once with the paper's w^i = 0.01 (the robot's prediction follows the person) and
 once with 0.1 (a strong intention: it resists longer and the transition takes more torque),
-two sessions of 42 s of robot time, lockstep. Prints a summary table and writes the
-recordings, the attempts table, the figures and (where offscreen rendering works) a video of
-the first session into OUT.
+two sessions of 42 s of robot time, lockstep. Prints a summary table (descriptive: three
+attempts per session are too few for tests) and writes the recordings, the attempts table,
+the figures and (where offscreen rendering works) a video of the first session into OUT; the
+video's rendering is announced with its cost, measured on the first frame.
 """
 
 from __future__ import annotations
@@ -17,9 +18,10 @@ from pathlib import Path
 
 from torobo.configs import DEFAULT_MODEL
 from torobo.hal.errors import RenderingUnavailableError
-from torobo.tools.cli.experiment import add_session_arguments, session_settings
+from torobo.tools.cli.experiment import add_session_arguments, run_with_bars
+from torobo.tools.cli.run import add_rerun_argument
 from torobo.tools.interaction.errors import InteractionError
-from torobo.tools.interaction.experiments import Condition, run_experiment, stamped
+from torobo.tools.interaction.experiments import Condition, stamped
 from torobo.tools.interaction.statistics import summary_text
 from torobo.tools.interaction.video import VideoRecorder
 
@@ -29,18 +31,16 @@ DEMO = {"steps": 420, "first": 60, "every": 120}
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "demo",
-        help="a short simulated interaction on the bundled defaults (the main job)",
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     add_session_arguments(p)
     p.set_defaults(**DEMO)
-    p.add_argument("--model", default=str(DEFAULT_MODEL), help="PV-RNN (default: bundled 1)")
-    p.add_argument(
-        "--w", type=float, nargs="+", default=[0.01, 0.1], help="meta-priors w^i (0.01 0.1)"
-    )
-    p.add_argument("--out", default=None, help="output folder (default out/demo-<date>-<time>)")
+    p.add_argument("--model", default=str(DEFAULT_MODEL), help="PV-RNN checkpoint")
+    p.add_argument("--w", type=float, nargs="+", default=[0.01, 0.1], help="meta-priors w^i")
+    p.add_argument("--out", default=None, help="output folder; default: out/demo-<date>-<time>")
     p.add_argument("--no-video", action="store_true", help="do not render a video")
+    add_rerun_argument(p)
     p.set_defaults(func=run)
 
 
@@ -57,9 +57,15 @@ def run(args: argparse.Namespace) -> int:
     )
     recorders: list[VideoRecorder] = []
 
-    def film(index, robot, experimenter):
+    def hooks(index, robot, experimenter):
+        extra = []
+        if args.rerun:
+            from torobo.tools.view.live import live_hooks
+
+            key = conditions[index].key
+            extra += live_hooks(args.rerun, f"torobo demo {key}", robot.config, robot, None)
         if index or args.no_video:
-            return []
+            return extra
         recorder = VideoRecorder(
             robot,
             experimenter,
@@ -67,21 +73,30 @@ def run(args: argparse.Namespace) -> int:
             planner_every=robot.config.planner_period_ticks,
             start=max(0, args.first - 20),
         )
+        frames = recorder.frames_in(args.steps)
+        print(
+            f"rendering a video of the first session: {frames} frames at "
+            f"{recorder.frame_s:.2f} s each (the first, measured) adds about "
+            f"{frames * recorder.frame_s:.0f} s; --no-video skips it"
+        )
         recorders.append(recorder)
-        return [recorder]
+        return [*extra, recorder]
 
     try:
-        summary = run_experiment(
-            1, conditions, session_settings(args, args.model), out, extra_hooks=film
-        )
+        summary = run_with_bars(args, 1, conditions, out, extra_hooks=hooks)
     except RenderingUnavailableError as exc:
         print(f"no video: {exc}\nrunning again without it")
-        summary = run_experiment(1, conditions, session_settings(args, args.model), out)
+        args.no_video = True
+        summary = run_with_bars(args, 1, conditions, out, extra_hooks=hooks)
         recorders.clear()
-    print(summary_text(summary))
+    print(summary_text(summary, tests=False))
     if recorders and recorders[0].frames:
+        t = time.perf_counter()
         video = recorders[0].save(out / "video.mp4")
-        print(f"video of the first session: {video} ({len(recorders[0].frames)} frames)")
+        print(
+            f"video of the first session: {video} ({len(recorders[0].frames)} frames, "
+            f"{recorders[0].render_s:.0f} s rendering, {time.perf_counter() - t:.0f} s encoding)"
+        )
     print(
         f"recordings: {out / 'sessions'}; attempts: {out / 'attempts.csv'}; figures: "
         f"{out / 'experiment1.png'}, {out / 'time_development.png'}; "

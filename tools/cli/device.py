@@ -16,13 +16,11 @@ from torobo.hal.errors import ConfigError
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
-        "device",
-        help="run the virtual Torobo of a robot YAML: CAN joint controllers or master "
-        "controllers (docs/can.md, docs/master-controller.md)",
+        "device", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     p.add_argument("config", help="robot YAML with `backend.type: can` or `master_controller`")
     p.add_argument(
-        "--duration", type=float, default=None, help="stop after this many s (default: never)"
+        "--duration", type=float, default=None, help="stop after this time [s]; default: never"
     )
     p.set_defaults(func=run)
 

@@ -1,10 +1,12 @@
 """`torobo experiment 1|2`: the paper's kinaesthetic-interaction experiments in simulation.
 
-Experiment 1: each model x w^i in {0.01, 0.05, 0.1}: a session of 2200 planner steps in which
-the simulated experimenter attempts a trained transition every 200 steps from step 200.
+Experiment 1: each model x w^i in {0.01, 0.05, 0.1}: a session of 2200 planner steps (0.1 s
+each) in which the simulated experimenter attempts a trained transition every 200 steps from
+step 200.
 Experiment 2: w^i = 0.01, each model x trained / untrained transitions. Writes per-attempt
 `attempts.csv`, `summary.json` (means, standard deviations, tests with p-values), the figures
-and every session's recording into OUT. Lockstep: the results depend on the seed only.
+and every session's recording into OUT (`--record compact` by default: about a tenth of the
+full size, the same measures and figures). Lockstep: the results depend on the seed only.
 """
 
 from __future__ import annotations
@@ -14,6 +16,8 @@ from pathlib import Path
 
 from torobo.configs import DEFAULT_ROBOT, PAPER_MODELS
 from torobo.tools.cli.inputs import parse_settings
+from torobo.tools.cli.progress import SessionBars, bars
+from torobo.tools.cli.run import add_record_argument
 from torobo.tools.interaction.experiments import grid, model_names, run_experiment, stamped
 from torobo.tools.interaction.schedule import Schedule
 from torobo.tools.interaction.session import EXPERIMENTERS, SessionSettings
@@ -23,7 +27,6 @@ from torobo.tools.interaction.statistics import summary_text
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "experiment",
-        help="run Experiment 1 or 2 of the paper in simulation",
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
@@ -33,17 +36,17 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--models",
         nargs="+",
         default=[str(p) for p in PAPER_MODELS.values()],
-        help="PV-RNN checkpoints (default: the three bundled paper models)",
+        help="PV-RNN checkpoints (the three bundled paper models)",
     )
     p.add_argument(
         "--w",
         type=float,
         nargs="+",
         default=None,
-        help="meta-priors w^i (default: 0.01 0.05 0.1 for experiment 1, 0.01 for 2)",
+        help="meta-priors w^i; default: 0.01 0.05 0.1 for experiment 1, 0.01 for 2",
     )
     p.add_argument(
-        "--out", default=None, help="output folder (default out/experiment<N>-<date>-<time>)"
+        "--out", default=None, help="output folder; default: out/experiment<N>-<date>-<time>"
     )
     p.set_defaults(func=run)
 
@@ -51,32 +54,37 @@ def register(sub: argparse._SubParsersAction) -> None:
 def add_session_arguments(p: argparse.ArgumentParser) -> None:
     """The options of a session, shared by `experiment` and `demo`."""
     d = SessionSettings(model="")
-    p.add_argument("--seed", type=int, default=0, help="seed of the first session (default 0)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the first session")
     schedule = (
-        ("--steps", d.schedule.steps, "planner steps per session"),
-        ("--first", d.schedule.first, "step of the first attempt"),
-        ("--every", d.schedule.every, "steps between attempts"),
-        ("--duration", d.schedule.duration, "longest attempt and averaging period"),
+        ("--steps", d.schedule.steps, "session length [planner steps of 0.1 s]"),
+        ("--first", d.schedule.first, "first attempt's start [planner step]"),
+        ("--every", d.schedule.every, "time between attempts [planner steps]"),
+        ("--duration", d.schedule.duration, "longest attempt and averaging period [planner steps]"),
     )
     for flag, default, what in schedule:
-        p.add_argument(flag, type=int, default=default, help=f"{what} (default {default})")
-    p.add_argument("--window", type=int, default=d.window, help="error-regression window")
+        p.add_argument(flag, type=int, default=default, help=what)
     p.add_argument(
-        "--iterations", type=int, default=d.iterations, help="error-regression iterations per step"
+        "--window", type=int, default=d.window, help="error-regression window [planner steps]"
+    )
+    p.add_argument(
+        "--iterations",
+        type=int,
+        default=d.iterations,
+        help="error-regression Adam updates per planner step",
     )
     p.add_argument(
         "--proposal",
         type=_proposal,
         default=d.proposal,
         help="error regression's proposal factor r in (0, 1), or `none` for plain error "
-        f"regression (default {d.proposal:g})",
+        "regression",
     )
     p.add_argument(
         "--experimenter",
         choices=EXPERIMENTERS,
         default=d.experimenter,
         help="`person`: the grip firms up while the robot lags and loosens when it shakes; "
-        f"`constant`: a fixed impedance (default {d.experimenter})",
+        "`constant`: a fixed impedance",
     )
     experimenter = (
         ("--stiffness", d.stiffness, "experimenter hand stiffness [N/m]"),
@@ -85,8 +93,8 @@ def add_session_arguments(p: argparse.ArgumentParser) -> None:
         ("--release-force", d.release_force, "let go below this mean hand force [N]"),
     )
     for flag, default, what in experimenter:
-        p.add_argument(flag, type=float, default=default, help=f"{what} (default {default:g})")
-    p.add_argument("--robot", default=str(DEFAULT_ROBOT), help="robot YAML (default: bundled)")
+        p.add_argument(flag, type=float, default=default, help=what)
+    p.add_argument("--robot", default=str(DEFAULT_ROBOT), help="robot YAML")
     p.add_argument(
         "--set",
         action="append",
@@ -94,6 +102,8 @@ def add_session_arguments(p: argparse.ArgumentParser) -> None:
         metavar="KEY=VALUE",
         help="override a robot YAML setting (repeatable), e.g. controller.k_p=0.004",
     )
+    add_record_argument(p, d.record)
+    p.add_argument("--quiet", action="store_true", help="no progress display")
 
 
 def _proposal(text: str) -> float | None:
@@ -120,7 +130,26 @@ def session_settings(args: argparse.Namespace, model: str) -> SessionSettings:
         release_force=args.release_force,
         robot=args.robot,
         overrides=parse_settings(args.set),
+        record=args.record,
     )
+
+
+def run_with_bars(args: argparse.Namespace, experiment: int, conditions: list, out: Path, **kw):
+    """`run_experiment` under progress bars: all sessions and the one running, the
+    per-session reports printed above them."""
+    settings = session_settings(args, conditions[0].model)
+    with bars(quiet=args.quiet) as progress:
+        seconds = args.steps / settings.robot_config().control.planner_rate_hz
+        sessions = SessionBars(progress, len(conditions), seconds)
+        return run_experiment(
+            experiment,
+            conditions,
+            settings,
+            out,
+            progress=sessions.message,
+            loop_progress=sessions.session,
+            **kw,
+        )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -131,7 +160,7 @@ def run(args: argparse.Namespace) -> int:
         f"experiment {args.number}: {len(conditions)} sessions of {args.steps} planner steps "
         f"-> {out}"
     )
-    summary = run_experiment(args.number, conditions, session_settings(args, args.models[0]), out)
+    summary = run_with_bars(args, args.number, conditions, out)
     print(summary_text(summary))
     print(
         f"attempts: {out / 'attempts.csv'}; summary: {out / 'summary.json'}; figures: "

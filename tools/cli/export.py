@@ -13,9 +13,7 @@ from torobo.tools.cli.train import PLOT_FILE, plot_log
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "export", help="copy a trained model without its training state", description=__doc__
-    )
+    p = sub.add_parser("export", description=__doc__)
     p.add_argument("run", help="run directory or checkpoint (.safetensors)")
     p.add_argument("--out", required=True, help="directory to write model.safetensors into")
     p.set_defaults(func=run)

@@ -11,9 +11,7 @@ from torobo.hal.errors import ConfigError
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "probe", help="read the master controllers without moving anything (docs/hardware.md)"
-    )
+    p = sub.add_parser("probe", description=__doc__)
     p.add_argument("config", help="robot YAML with `backend.type: master_controller`")
     p.add_argument("--packets", type=int, default=5, help="empty packets per controller")
     p.add_argument("--timeout", type=float, default=0.5, help="wait per answer [s]")

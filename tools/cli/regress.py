@@ -1,14 +1,17 @@
 """`torobo regress [MODEL] DATA --out FILE.npz`: online error regression along a recorded
-sequence, predicting each next step; saves predictions and diagnostics."""
+sequence, predicting each next step. Saves, named as the planner's recordings name them:
+`observed` and `prediction` (steps, joints) [rad] with `joint_names` (row t of the prediction
+is for step t + 1), `prediction_error` (the window's mean after regression) and `step_error`
+[nats], `kl_layer1`, `kl_layer2`, ... [nats], and `units` (JSON: each array's unit)."""
 
 from __future__ import annotations
 
 import argparse
+import json
 import time
 from pathlib import Path
 
 import numpy as np
-import torch
 
 from torobo.configs import DEFAULT_MODEL
 from torobo.pvrnn import dataset
@@ -21,38 +24,43 @@ from torobo.pvrnn.regression import RegressionSettings, regress_sequence
 def register(sub: argparse._SubParsersAction) -> None:
     d = RegressionSettings()
     p = sub.add_parser(
-        "regress", help="online error regression along a recorded sequence", description=__doc__
+        "regress", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     p.add_argument(
         "paths",
         nargs="+",
         metavar="[MODEL] DATA",
-        help="checkpoint (.safetensors) or run directory (default: the bundled paper model 1), "
-        "then teaching data .npz or .csv recording",
+        help="checkpoint (.safetensors) or run directory (if only DATA is given: the bundled "
+        "paper model 1), then teaching data .npz or .csv recording",
     )
     p.add_argument("--out", required=True, help="output .npz")
-    p.add_argument("--sequence", type=int, default=0, help="which sequence of DATA (default 0)")
-    p.add_argument("--steps", type=int, default=None, help="only the first STEPS steps")
+    p.add_argument("--sequence", type=int, default=0, help="which sequence of DATA")
+    p.add_argument("--steps", type=int, default=None, help="only the first STEPS planner steps")
     p.add_argument(
-        "--window", type=int, default=d.window, help=f"past window [steps] (default {d.window})"
+        "--window", type=int, default=d.window, help="past window [planner steps]"
     )
     p.add_argument(
         "--iterations",
         type=int,
         default=d.iterations,
-        help=f"Adam updates per step (default {d.iterations})",
+        help="Adam updates per planner step",
     )
-    p.add_argument("--lr", type=float, default=d.lr, help=f"Adam learning rate (default {d.lr})")
+    p.add_argument("--lr", type=float, default=d.lr, help="Adam learning rate")
     p.add_argument(
-        "--w", default=None, help="meta-prior w per layer, comma separated (default: trained)"
+        "--w", default=None, help="meta-prior w per layer, comma separated; default: trained"
     )
-    p.add_argument("--seed", type=int, default=0, help="seed of the noise (default 0)")
-    p.add_argument("--engine", choices=list(ENGINES), default=d.engine, help="default: fast")
+    p.add_argument("--seed", type=int, default=0, help="seed of the noise")
+    p.add_argument("--engine", choices=list(ENGINES), default=d.engine)
     p.add_argument("--dtype", choices=list(DTYPES), default=d.dtype)
     p.set_defaults(func=run)
 
 
+UNITS = {"observed": "rad", "prediction": "rad", "prediction_error": "nats", "step_error": "nats"}
+
+
 def run(args: argparse.Namespace) -> int:
+    import torch  # deferred: only where the regression runs
+
     torch.set_num_threads(1)
     if len(args.paths) > 2:
         raise DataError(f"give [MODEL] DATA, got {len(args.paths)} paths: {args.paths}")
@@ -79,9 +87,19 @@ def run(args: argparse.Namespace) -> int:
     out = regress_sequence(model, angles, settings)
     seconds = time.perf_counter() - t0
     rms = float(np.sqrt(np.mean((out["prediction"][:-1] - angles[1:]) ** 2)))
+    kl = {f"kl_layer{i + 1}": out["kl"][:, i] for i in range(out["kl"].shape[1])}
+    arrays = {
+        "observed": angles,
+        "prediction": out["prediction"],
+        "joint_names": np.array(model.cfg.joint_names),
+        "prediction_error": out["error"],
+        "step_error": out["step_error"],
+        **kl,
+    }
+    units = {**UNITS, **dict.fromkeys(kl, "nats")}
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     with open(args.out, "wb") as f:
-        np.savez_compressed(f, observed=angles, **out)
+        np.savez_compressed(f, **arrays, units=np.array(json.dumps(units)))
     print(
         f"{len(angles)} steps in {seconds:.1f} s ({1e3 * seconds / len(angles):.1f} ms/step); "
         "one-step prediction "

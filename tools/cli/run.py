@@ -9,13 +9,11 @@ import math
 import sys
 from pathlib import Path
 
-from torobo.build import MODES, build_loop, default_mode
-from torobo.config import load_robot_config, override
+from torobo.build import MODES
 from torobo.configs import DEFAULT_ROBOT
 from torobo.controllers.planners.registry import PLANNERS, make_planner
-from torobo.controllers.runtime.statistics import LoopStats
+from torobo.controllers.recording.levels import LEVELS
 from torobo.hal.errors import ConfigError
-from torobo.hal.factory import make_robot
 from torobo.tools.cli.inputs import parse_settings
 
 EXIT = {"completed": 0, "fault": 1, "interrupted": 130}
@@ -24,15 +22,12 @@ EXIT = {"completed": 0, "fault": 1, "interrupted": 130}
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "run",
-        help="run the control loop with a planner and record it",
         description="Run the control loop on the robot of CONFIG (its backend) with a planner; "
         "record every tick into a run folder. Ctrl-C holds the posture, then stops. Exit code "
         "0 when the run completed, 1 on a fault, 130 when stopped. Give CONFIG before "
         "--planner (which takes the words after it).",
     )
-    p.add_argument(
-        "config", nargs="?", default=str(DEFAULT_ROBOT), help="robot YAML (default: bundled)"
-    )
+    p.add_argument("config", nargs="?", default=str(DEFAULT_ROBOT), help="robot YAML")
     p.add_argument(
         "--planner",
         nargs="+",
@@ -40,11 +35,18 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar=("NAME", "ARG"),
         help="planner and its arguments: " + "; ".join(e.usage for e in PLANNERS.values()),
     )
-    p.add_argument("--duration", type=float, default=10.0, help="run length [s] (default 10)")
-    p.add_argument("--seed", type=int, default=None, help="simulation noise seed (MuJoCo)")
-    p.add_argument("--mode", choices=MODES, default=None, help="loop mode (default: from config)")
     p.add_argument(
-        "--out", default=None, help="run folder (default: runs/<robot>-<date>-<time>-<planner>)"
+        "--sequence",
+        type=int,
+        default=None,
+        help="replay: which sequence of a teaching-data or generated .npz (default 0)",
+    )
+    p.add_argument("--duration", type=float, default=10.0, help="run length [s of robot time]")
+    p.add_argument("--seed", type=int, default=None, help="simulation noise seed (MuJoCo)")
+    p.add_argument("--mode", choices=MODES, default=None, help="loop mode; default: from config")
+    add_record_argument(p, "full")
+    p.add_argument(
+        "--out", default=None, help="run folder; default: runs/<robot>-<date>-<time>-<planner>"
     )
     p.add_argument(
         "--set",
@@ -53,11 +55,44 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="KEY=VALUE",
         help="override a robot YAML setting, e.g. --set controller.k_p=0.004 (repeatable)",
     )
+    add_rerun_argument(p)
     p.add_argument("--quiet", action="store_true", help="no progress display")
     p.set_defaults(func=run)
 
 
+def add_record_argument(p: argparse.ArgumentParser, default: str) -> None:
+    """`--record full|compact`, shared by the commands that record runs."""
+    p.add_argument(
+        "--record",
+        choices=LEVELS,
+        default=default,
+        help="full: every signal of every control tick, float64; compact: every signal at "
+        "100 Hz in float32, planner steps in full, and at the control rate only what the "
+        "measures need (the planner joints' excess torque, its ground truth, the "
+        "experimenter's forces)",
+    )
+
+
+def add_rerun_argument(p: argparse.ArgumentParser) -> None:
+    """`--rerun [FILE.rrd]`, shared by the commands that can stream to rerun."""
+    p.add_argument(
+        "--rerun",
+        nargs="?",
+        const="spawn",
+        default=None,
+        metavar="FILE.rrd",
+        help="stream the run live to the rerun viewer (started on this machine; needs "
+        "`pip install torobo-hri[view]`), or save it to FILE.rrd",
+    )
+
+
 def run(args: argparse.Namespace) -> int:
+    from torobo.build import build_loop, default_mode  # deferred: the whole stack
+    from torobo.config import load_robot_config, override
+    from torobo.hal.factory import make_robot
+    from torobo.tools.cli.progress import LoopBar, bars
+    from torobo.tools.interaction.metrics import recording
+
     config = load_robot_config(args.config)
     settings = parse_settings(args.set)
     if args.seed is not None:
@@ -67,17 +102,28 @@ def run(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.duration) and args.duration > 0):
         raise ConfigError(f"--duration {args.duration}: give a positive number of seconds")
     name, planner_args = args.planner[0], args.planner[1:]
+    if args.sequence is not None:
+        if name != "replay":
+            raise ConfigError(f"--sequence {args.sequence}: only for --planner replay FILE.npz")
+        planner_args = [*planner_args, str(args.sequence)]
     planner = make_planner(config, name, planner_args)
     folder = Path(args.out) if args.out else _default_folder(config.name, name)
     mode = args.mode or default_mode(config)
     with make_robot(config) as robot:
         robot.connect()
+        hooks = []
+        if args.rerun:
+            from torobo.tools.view.live import live_hooks
+
+            hooks = live_hooks(args.rerun, f"torobo run {name}", config, robot, planner)
         loop = build_loop(
             config,
             robot,
             planner,
             folder=folder,
             mode=mode,
+            hooks=hooks,
+            recording=recording(args.record, tuple(config.planner_joints)),
             metadata={"planner": {"name": name, "args": planner_args}, "command": sys.argv},
         )
         print(
@@ -85,10 +131,11 @@ def run(args: argparse.Namespace) -> int:
             f"{args.duration:g} s; Ctrl-C stops safely",
             flush=True,
         )
-        progress = None if args.quiet else _Progress(args.duration)
-        result = loop.run(args.duration, progress=progress)
-    if progress is not None and progress.shown:
-        print(file=sys.stderr)
+        with bars(quiet=args.quiet) as progress:
+            bar = LoopBar(progress, "run", args.duration)
+            result = loop.run(args.duration, progress=bar)
+            if result.status == "completed":
+                bar.finish()
     print(result.summary())
     return EXIT[result.status]
 
@@ -96,23 +143,3 @@ def run(args: argparse.Namespace) -> int:
 def _default_folder(robot: str, planner: str) -> Path:
     stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
     return Path("runs") / f"{robot}-{stamp}-{planner}"
-
-
-class _Progress:
-    """One status line on stderr, rewritten in place."""
-
-    def __init__(self, duration: float) -> None:
-        self.duration = duration
-        self.shown = False
-
-    def __call__(self, s: LoopStats) -> None:
-        self.shown = True
-        median = s.tick_s.get("median_s", float("nan")) * 1e6
-        print(
-            f"\r  t {s.sim_time_s:7.2f} / {self.duration:g} s  {s.realtime_factor:5.1f}x real "
-            f"time  tick {median:5.0f} us  overruns {s.overruns}  planner misses "
-            f"{s.planner_misses}",
-            end="",
-            file=sys.stderr,
-            flush=True,
-        )

@@ -13,11 +13,6 @@ import argparse
 import sys
 from pathlib import Path
 
-import numba
-import torch
-from threadpoolctl import threadpool_limits
-
-from torobo.pvrnn import dataset
 from torobo.pvrnn.config import PvrnnConfig, parse_layers
 from torobo.pvrnn.errors import ModelConfigError
 from torobo.pvrnn.run import LOG_FILE, TrainingRun, read_log
@@ -29,7 +24,6 @@ PLOT_FILE = "training.png"
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "train",
-        help="train a PV-RNN on teaching data (BPTT, Adam)",
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
@@ -38,22 +32,22 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--layers",
         default="60:6:3,30:3:9",
-        help="d:z:tau per layer, bottom (layer 1) first (default: the paper's 60:6:3,30:3:9)",
+        help="d:z:tau per layer, bottom (layer 1) first; the default is the paper's",
     )
     p.add_argument(
-        "--w", default="0.01", help="meta-prior w: one value or one per layer (default 0.01)"
+        "--w", default="0.01", help="meta-prior w: one value or one per layer"
     )
     p.add_argument(
         "--beta",
         default="1.0",
-        help="meta-prior beta at t = 1: one value or one per layer (default 1)",
+        help="meta-prior beta at t = 1: one value or one per layer",
     )
-    p.add_argument("--n-soft", type=int, default=10, help="softmax units per joint (default 10)")
+    p.add_argument("--n-soft", type=int, default=10, help="softmax units per joint")
     p.add_argument(
-        "--soft-sigma", type=float, default=0.05, help="softmax encoding width (default 0.05)"
+        "--soft-sigma", type=float, default=0.05, help="softmax encoding width [1]"
     )
     p.add_argument(
-        "--epochs", type=int, default=50000, help="train until this epoch (default 50000)"
+        "--epochs", type=int, default=50000, help="train until this epoch"
     )
     p.add_argument(
         "--minutes",
@@ -61,33 +55,37 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=None,
         help="stop after this wall time [min], saving the model",
     )
-    p.add_argument("--lr", type=float, default=1e-3, help="Adam learning rate (default 0.001)")
+    p.add_argument("--lr", type=float, default=1e-3, help="Adam learning rate")
     p.add_argument(
-        "--seed", type=int, default=0, help="seed of the weights and the noise (default 0)"
+        "--seed", type=int, default=0, help="seed of the weights and the noise"
     )
-    p.add_argument("--dtype", choices=["float32", "float64"], default="float32")
+    p.add_argument("--dtype", choices=["float32", "float64"], default="float32", help="")
     p.add_argument(
         "--engine",
         choices=list(ENGINES),
         default="fast",
-        help="fast: compiled kernels (default); reference: torch autograd (same numbers, slower)",
+        help="fast: compiled kernels; reference: torch autograd (same numbers, slower)",
     )
     p.add_argument(
         "--threads",
         type=int,
         default=1,
-        help="threads of the fast engine, sequences in parallel (default 1; results do not "
-        "depend on it; 2 on two cores trains about 1.5x faster)",
+        help="threads of the fast engine, sequences in parallel (results do not depend on "
+        "it; 2 on two cores trains about 1.5x faster)",
     )
     p.add_argument(
         "--checkpoint-every",
         type=int,
         default=1000,
-        help="epochs between checkpoints (default 1000)",
+        help="epochs between checkpoints",
     )
     p.add_argument(
-        "--print-every", type=int, default=10, help="epochs between progress lines (default 10)"
+        "--print-every",
+        type=int,
+        default=1000,
+        help="epochs between log lines above the progress bar (the bar shows every epoch)",
     )
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument(
         "--resume", action="store_true", help="continue the run in --out (settings from its card)"
     )
@@ -95,6 +93,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    import numba  # deferred, as torch: only where training runs
+    import torch
+    from threadpoolctl import threadpool_limits
+
     torch.set_num_threads(1)
     if args.threads < 1:
         raise ModelConfigError(f"--threads must be at least 1, got {args.threads}")
@@ -116,6 +118,9 @@ def _floats(text: str, option: str) -> list[float]:
 
 
 def _train(args: argparse.Namespace) -> int:
+    from torobo.pvrnn import dataset
+    from torobo.tools.cli.progress import bars
+
     for option in ("epochs", "checkpoint_every", "print_every"):
         if getattr(args, option) < 1:
             raise ModelConfigError(
@@ -135,25 +140,31 @@ def _train(args: argparse.Namespace) -> int:
         settings = TrainSettings(lr=args.lr, seed=args.seed, dtype=args.dtype, engine=args.engine)
         run = TrainingRun.start(args.out, data, args.data, cfg, settings)
 
-    def progress(log: EpochLog, elapsed_s: float) -> None:
-        kl = " ".join(f"{k:.3e}" for k in log.kl)
-        print(
-            f"epoch {log.epoch}/{args.epochs}  loss {log.loss:.4e}  pred.err "
-            f"{log.pred_error:.4e}  kl {kl}  {log.seconds:.3f} s/epoch  elapsed {elapsed_s:.0f} s",
-            file=sys.stderr,
-            flush=True,
-        )
+    with bars(quiet=args.quiet) as bar:
+        task = bar.add_task("epoch", total=args.epochs, completed=run.trainer.epoch, info="")
 
-    try:
-        timed_out = run.train(
-            args.epochs,
-            checkpoint_every=args.checkpoint_every,
-            minutes=args.minutes,
-            progress=progress,
-            progress_every=args.print_every,
-        )
-    finally:
-        plot_log(run.out / LOG_FILE, run.out / PLOT_FILE)
+        def progress(log: EpochLog, elapsed_s: float) -> None:
+            kl = " ".join(f"{k:.3e}" for k in log.kl)
+            text = (
+                f"loss {log.loss:.4e}  prediction error {log.pred_error:.4e} nats  KL {kl} "
+                f"nats  {log.seconds:.3f} s/epoch"
+            )
+            bar.update(task, completed=log.epoch, info=text)
+            if log.epoch % args.print_every == 0:
+                bar.console.print(
+                    f"epoch {log.epoch}/{args.epochs}  {text}  elapsed {elapsed_s:.0f} s"
+                )
+
+        try:
+            timed_out = run.train(
+                args.epochs,
+                checkpoint_every=args.checkpoint_every,
+                minutes=args.minutes,
+                progress=progress,
+                progress_every=1,
+            )
+        finally:
+            plot_log(run.out / LOG_FILE, run.out / PLOT_FILE)
     if timed_out:
         print(
             f"time limit of {args.minutes:g} min reached at epoch {run.trainer.epoch}",

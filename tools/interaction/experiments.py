@@ -89,12 +89,14 @@ def run_experiment(
     out: str | Path,
     progress: Callable[[str], None] = print,
     extra_hooks: Callable[[int, object, object], list] | None = None,
+    loop_progress: Callable[[int], Callable | None] | None = None,
 ) -> dict:
     """Run every session, measure the attempts and write attempts.csv (after every session,
     so that an interrupted experiment keeps what it measured), then summary.json (means,
     standard deviations, tests) and the figures into `out`. A model's sessions all use the
     seed base.seed + its index. `extra_hooks(index, robot, experimenter)` may add loop hooks
-    to session `index`. Every model is checked before the first session runs."""
+    to session `index`; `loop_progress(index)` may give its loop's progress callback. Every
+    model is checked before the first session runs."""
     out = Path(out)
     config = base.robot_config()
     for model in dict.fromkeys(c.model for c in conditions):
@@ -107,7 +109,12 @@ def run_experiment(
         settings = replace(base, model=c.model, w=c.w, condition=c.condition, seed=seed)
         progress(f"[{i + 1}/{len(conditions)}] {c.key} (seed {settings.seed}) ...")
         hooks = (lambda r, e, i=i: extra_hooks(i, r, e)) if extra_hooks else None
-        result = run_session(settings, out / "sessions" / c.key, extra_hooks=hooks)
+        result = run_session(
+            settings,
+            out / "sessions" / c.key,
+            progress=loop_progress(i) if loop_progress else None,
+            extra_hooks=hooks,
+        )
         if result.run.status != "completed":
             progress(f"  session ended early: {result.run.status}: {result.run.reason}")
         done = [

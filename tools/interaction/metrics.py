@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 from scipy.signal import butter, sosfiltfilt
 
+from torobo.controllers.recording.levels import Recording
 from torobo.controllers.recording.recorder import Run, load_run
 from torobo.pvrnn.analysis import ClassifierSettings, classify
 from torobo.pvrnn.spec import TeachingSpec
@@ -22,6 +23,9 @@ TORQUE_CUTOFF_HZ = 5.0
 averaged: the estimate's sensor noise (the interaction's fast estimator: about 0.7 N m on the
 shoulders) would otherwise add a floor of about 1 N m to the 2-norm's mean; the torques a
 person exerts while guiding lie below 2 Hz."""
+CONTROL_RATE = ("tau_ext", "tau_ext_true")
+"""The joint signals the measures read at the control rate, of the planner joints; with the
+experimenter's forces (all columns), what a compact recording keeps at that rate."""
 ONSETS = ("excess_torque", "prediction_error", "kl_layer1", "prediction")
 """The events of a transition, in the paper's order (`torobo.tools.interaction.events`)."""
 
@@ -85,6 +89,14 @@ class AttemptMeasures:
         return row
 
 
+def recording(level: str, planner_joints: tuple[str, ...]) -> Recording:
+    """The recording of `level` (`full` or `compact`); compact keeps at the control rate what
+    `measure` and the figures read there, so that they compute the same from it as from a
+    full recording."""
+    keep = {**dict.fromkeys(CONTROL_RATE, planner_joints), "experimenter.force": None}
+    return Recording(level, control_rate=keep if level == "compact" else {})
+
+
 def measure(
     folder: str | Path,
     attempts: list[Attempt],
@@ -94,11 +106,12 @@ def measure(
 ) -> list[AttemptMeasures]:
     """Measure every attempt of the session recorded in `folder`."""
     run = load_run(folder)
-    planner_idx = [run.meta["joint_names"].index(j) for j in run.meta["planner_joints"]]
+    planner = run.meta["planner_joints"]
     every = int(run.meta["planner_every_ticks"])
     tau = excess_torque(run)
-    truth = _optional(run, "tau_ext_true")
-    tau_true = np.linalg.norm(truth[:, planner_idx], axis=1) if truth is not None else None
+    tau_true = None
+    if run.has("tau_ext_true"):
+        tau_true = np.linalg.norm(run.signal("tau_ext_true", labels=planner), axis=1)
     force = np.linalg.norm(run.signal("experimenter.force").reshape(-1, 2, 3), axis=2).mean(1)
     theta = run.signal("theta", "planner")
     prediction = run.signal("theta_bar", "planner")
@@ -162,12 +175,7 @@ def measure(
 def excess_torque(run: Run) -> np.ndarray:
     """|tau_exc| over the planner joints [N m] of every tick: the 2-norm of the estimate,
     low-passed at `TORQUE_CUTOFF_HZ` with zero phase."""
-    planner_idx = [run.meta["joint_names"].index(j) for j in run.meta["planner_joints"]]
     rate = 1.0 / float(run.meta["control_period_s"])
     smooth = butter(2, TORQUE_CUTOFF_HZ, fs=rate, output="sos")
-    estimate = run.signal("tau_ext")[:, planner_idx]
+    estimate = run.signal("tau_ext", labels=run.meta["planner_joints"])
     return np.linalg.norm(sosfiltfilt(smooth, estimate, axis=0), axis=1)
-
-
-def _optional(run: Run, name: str) -> np.ndarray | None:
-    return run.signal(name) if name in run.meta["tables"]["ticks"]["signals"] else None

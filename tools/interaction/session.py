@@ -20,6 +20,7 @@ from torobo.pvrnn.regression import RegressionSettings
 from torobo.pvrnn.spec import TeachingSpec
 from torobo.tools.interaction.errors import InteractionError
 from torobo.tools.interaction.induction import Attempt, Inducer
+from torobo.tools.interaction.metrics import recording
 from torobo.tools.interaction.schedule import Schedule
 
 EXPERIMENTERS = ("person", "constant")
@@ -50,6 +51,9 @@ class SessionSettings:
             below this [N].
         robot: robot YAML; overrides: dotted settings applied on top (the interaction's
             settings, configs/robots/interaction.yaml, first).
+        record: `compact` (default: what the measures and figures need at the control rate,
+            every signal at 100 Hz in float32) or `full` (`torobo.tools.interaction.metrics.
+            recording`).
     """
 
     model: str
@@ -68,6 +72,7 @@ class SessionSettings:
     experimenter: str = "person"
     robot: str = str(DEFAULT_ROBOT)
     overrides: dict = field(default_factory=dict)
+    record: str = "compact"
 
     def robot_config(self) -> RobotConfig:
         config = load_robot_config(self.robot)
@@ -150,6 +155,7 @@ def run_session(
             folder=folder,
             mode="lockstep",
             hooks=hooks,
+            recording=recording(settings.record, tuple(config.planner_joints)),
             metadata={"planner": "pvrnn", "session": settings.as_dict()},
         )
         duration = settings.schedule.steps / config.control.planner_rate_hz

@@ -217,8 +217,13 @@ def _holm(p: list[float]) -> list[float]:
     return [float(x) for x in adjusted]
 
 
-def summary_text(summary: dict) -> str:
-    """The summary as a plain table for the terminal."""
+MIN_TESTED = 10
+"""Fewer attempts per condition than this and the tests are marked illustrative."""
+
+
+def summary_text(summary: dict, tests: bool = True) -> str:
+    """The summary as a plain table for the terminal, with n per condition; `tests`: also
+    the tests, marked illustrative where a condition has fewer than `MIN_TESTED` attempts."""
     factor = summary["factor"]
     rows = list(summary["conditions"].values())
     shown = [m for m in (rows[0] if rows else {}) if m in BASE_MEASURES or m.startswith("kl_")]
@@ -228,6 +233,11 @@ def summary_text(summary: dict) -> str:
     for level, row in summary["conditions"].items():
         cells = " ".join(f"{row[m]['mean']:>12.4g} +- {row[m]['sd']:<8.3g}" for m in shown)
         lines.append(f"{level:>10} {row['succeeded']:>4}/{row['attempts']:<5} {cells}")
+    if not tests or not summary["tests"]:
+        return "\n".join(lines)
+    n = min(row["attempts"] for row in summary["conditions"].values())
+    if n < MIN_TESTED:
+        lines.append(f"tests (illustrative only: n = {n} attempts in the smallest condition)")
     for m, t in summary["tests"].items():
         parts = []
         for name, v in t.items():

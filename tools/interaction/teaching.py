@@ -25,6 +25,12 @@ from torobo.tools.interaction.induction import ExperimenterSignals
 LEAD_IN_S = 1.0  # robot time [s] before the first taught cycle (the grip is taken up)
 
 
+def teaching_seconds(cycles: int, step_s: float, spec: TeachingSpec) -> float:
+    """Robot time [s] of teaching `cycles` cycles: the lead-in, the cycles and the return to
+    rest, and a second to let go."""
+    return LEAD_IN_S + (cycles * spec.cycle_length + 1) * step_s + 1.0
+
+
 @dataclass(frozen=True)
 class Taught:
     """What a teaching session gave.
@@ -50,11 +56,12 @@ def teach(
     robot: str | Path,
     seed: int = 0,
     overrides: dict | None = None,
+    progress=None,
 ) -> Taught:
     """Teach `patterns` (one pattern name of `spec` per cycle) to the robot of the YAML
     `robot` (MuJoCo) with the interaction's settings, k_r = 0 and `overrides` on top, its
     sensor noise seeded with `seed`, the experimenter's `hands` scripted; record into
-    `recording`.
+    `recording`; `progress(stats)` is the loop's progress callback.
 
     Raises:
         DataError: unknown patterns, a robot that is not simulated, or a spec taught at another
@@ -108,7 +115,7 @@ def teach(
             hooks=[ExperimenterSignals(experimenter)],
             metadata={"planner": "none (kinaesthetic teaching)", "taught": patterns},
         )
-        result = loop.run(LEAD_IN_S + len(script) * step_s + 1.0)
+        result = loop.run(teaching_seconds(len(patterns), step_s, spec), progress=progress)
     finally:
         sim.close()
     if result.status != "completed":

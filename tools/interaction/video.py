@@ -3,6 +3,7 @@ hands (orange spheres while gripping) and the forces they apply (red arrows)."""
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 import numpy as np
@@ -46,13 +47,25 @@ class VideoRecorder:
         self.last_tick = None if stop is None else stop * planner_every
         self.frames: list[np.ndarray] = []
         robot.render(*size)  # fail now, before the run, where there is no OpenGL
+        t0 = time.perf_counter()
+        robot.render(*size)
+        self.frame_s = time.perf_counter() - t0  # wall time of one frame [s], measured
+        self.render_s = 0.0  # wall time spent rendering the run's frames [s]
+        self._planner_every = planner_every
 
     def __call__(self, tick: Tick) -> None:
         if tick.index < self.first_tick or tick.index % self.every:
             return
         if self.last_tick is not None and tick.index > self.last_tick:
             return
+        t0 = time.perf_counter()
         self.frames.append(self.robot.render(*self.size, markers=self._markers()))
+        self.render_s += time.perf_counter() - t0
+
+    def frames_in(self, steps: int) -> int:
+        """How many frames a run of `steps` planner steps gives."""
+        last = steps * self._planner_every if self.last_tick is None else self.last_tick
+        return len(range(self.first_tick, last, self.every))
 
     def _markers(self) -> list[Marker]:
         e = self.experimenter

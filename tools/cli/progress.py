@@ -1,0 +1,106 @@
+"""Progress bars on stderr (rich): how far a long command is, what it measures on the way, and
+how long it still takes. In a terminal the bars redraw in place; elsewhere (a log file, a
+pipe) rich shows them once, when they finish, so logs get no flood of lines."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from rich.console import Console
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    SpinnerColumn,
+    TaskID,
+    TextColumn,
+    TimeElapsedColumn,
+    TimeRemainingColumn,
+)
+
+if TYPE_CHECKING:
+    from torobo.controllers.runtime.statistics import LoopStats
+
+STDERR = Console(stderr=True)
+
+
+def bars(quiet: bool = False, counts: bool = True) -> Progress:
+    """A set of bars: description, bar, done/total (`counts`), a free `info` field, elapsed
+    and remaining time. Use as a context manager; `quiet` shows nothing."""
+    columns = [SpinnerColumn(), TextColumn("{task.description}"), BarColumn()]
+    if counts:
+        columns.append(MofNCompleteColumn())
+    columns += [
+        TextColumn("{task.fields[info]}"),
+        TimeElapsedColumn(),
+        TextColumn("ETA"),
+        TimeRemainingColumn(),
+    ]
+    return Progress(*columns, console=STDERR, disable=quiet)
+
+
+class LoopBar:
+    """A control loop's `progress(stats)` callback drawn as a bar of robot time [s], with the
+    real-time factor, the median tick and the overrun and planner-miss counts.
+
+    Args:
+        progress: the bars to draw in; description: the bar's label; duration: the run's
+            robot time [s].
+    """
+
+    def __init__(
+        self,
+        progress: Progress,
+        description: str,
+        duration: float,
+        overall: tuple[TaskID, float] | None = None,
+    ) -> None:
+        self.progress = progress
+        self.task: TaskID = progress.add_task(description, total=duration, info="")
+        self.overall = overall  # (task, robot time [s] done before this run): a set of runs
+
+    def __call__(self, s: LoopStats) -> None:
+        median = s.tick_s.get("median_s", float("nan")) * 1e6
+        info = (
+            f"s robot time, {s.realtime_factor:4.1f}x real time, tick {median:4.0f} us, "
+            f"overruns {s.overruns}, planner misses {s.planner_misses}"
+        )
+        self.progress.update(self.task, completed=s.sim_time_s, info=info)
+        if self.overall is not None:
+            task, before = self.overall
+            self.progress.update(task, completed=before + s.sim_time_s)
+
+    def finish(self) -> None:
+        task = self.progress.tasks[self.task]
+        self.progress.update(self.task, completed=task.total)
+
+
+class SessionBars:
+    """An experiment's bars: all its sessions (robot time) and the one running.
+
+    Args:
+        progress: the bars to draw in; sessions: how many; seconds: robot time of one [s].
+    """
+
+    def __init__(self, progress: Progress, sessions: int, seconds: float) -> None:
+        self.progress, self.sessions, self.seconds = progress, sessions, seconds
+        self.overall = progress.add_task(
+            f"{sessions} sessions", total=sessions * seconds, info="s robot time"
+        )
+        self._bar: LoopBar | None = None
+
+    def message(self, text: str) -> None:
+        """A line above the bars (the experiment's per-session report)."""
+        self.progress.console.print(text)
+
+    def session(self, index: int) -> LoopBar:
+        """The loop progress of session `index` (0, 1, ...); the previous bar is removed."""
+        if self._bar is not None:
+            self.progress.remove_task(self._bar.task)
+        self._bar = LoopBar(
+            self.progress,
+            f"session {index + 1}/{self.sessions}",
+            self.seconds,
+            (self.overall, index * self.seconds),
+        )
+        return self._bar
