@@ -75,8 +75,8 @@ PLANNERS: dict[str, PlannerEntry] = {
     ),
     "pvrnn": PlannerEntry(
         _pvrnn,
-        "pvrnn [CHECKPOINT [W]]: PV-RNN with online error regression (default: the bundled "
-        "model 1; W: the meta-prior w^i of every layer, default the trained one)",
+        "pvrnn [CHECKPOINT [W]]: PV-RNN with online error regression (without CHECKPOINT the "
+        "bundled model 1; W: the meta-prior w^i of every layer, else the trained one)",
     ),
 }
 

@@ -19,7 +19,7 @@ from pathlib import Path
 from torobo.configs import DEFAULT_MODEL
 from torobo.hal.errors import RenderingUnavailableError
 from torobo.tools.cli.experiment import add_session_arguments, run_with_bars
-from torobo.tools.cli.run import add_rerun_argument
+from torobo.tools.cli.inputs import add_rerun_argument
 from torobo.tools.interaction.errors import InteractionError
 from torobo.tools.interaction.experiments import Condition, stamped
 from torobo.tools.interaction.statistics import summary_text
@@ -60,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
     def hooks(index, robot, experimenter):
         extra = []
         if args.rerun:
-            from torobo.tools.view.live import live_hooks
+            from torobo.tools.view.stream import live_hooks
 
             key = conditions[index].key
             extra += live_hooks(args.rerun, f"torobo demo {key}", robot.config, robot, None)

@@ -15,9 +15,8 @@ import argparse
 from pathlib import Path
 
 from torobo.configs import DEFAULT_ROBOT, PAPER_MODELS
-from torobo.tools.cli.inputs import parse_settings
+from torobo.tools.cli.inputs import add_record_argument, parse_settings
 from torobo.tools.cli.progress import SessionBars, bars
-from torobo.tools.cli.run import add_record_argument
 from torobo.tools.interaction.experiments import grid, model_names, run_experiment, stamped
 from torobo.tools.interaction.schedule import Schedule
 from torobo.tools.interaction.session import EXPERIMENTERS, SessionSettings

@@ -1,11 +1,13 @@
 """What the command line's options name, read into objects: `--set KEY=VALUE` settings, and
-teaching specs in YAML or JSON."""
+teaching specs in YAML or JSON; and the options several commands share."""
 
 from __future__ import annotations
 
+import argparse
 import json
 from pathlib import Path
 
+from torobo.controllers.recording.levels import LEVELS
 from torobo.files import FileFormatError, parse_yaml
 from torobo.hal.errors import ConfigError
 from torobo.pvrnn.spec import TeachingSpec, paper_spec
@@ -33,3 +35,29 @@ def _setting(text: str) -> tuple[str, object]:
     if not sep or not key:
         raise ConfigError(f"--set {text}: write KEY=VALUE, e.g. controller.k_p=0.004")
     return key.strip(), parse_yaml(value, f"--set {key.strip()}", ConfigError)
+
+
+def add_record_argument(p: argparse.ArgumentParser, default: str) -> None:
+    """`--record full|compact`, shared by the commands that record runs."""
+    p.add_argument(
+        "--record",
+        choices=LEVELS,
+        default=default,
+        help="full: every signal of every control tick, float64; compact: every signal at "
+        "100 Hz in float32, planner steps in full, and at the control rate only what the "
+        "measures need (the planner joints' excess torque, its ground truth, the "
+        "experimenter's forces)",
+    )
+
+
+def add_rerun_argument(p: argparse.ArgumentParser, what: str = "the run live") -> None:
+    """`--rerun [FILE.rrd]`, shared by the commands that can stream to rerun."""
+    p.add_argument(
+        "--rerun",
+        nargs="?",
+        const="spawn",
+        default=None,
+        metavar="FILE.rrd",
+        help=f"stream {what} to the rerun viewer (started on this machine, listening on 127.0.0.1 "
+        "only; needs `pip install torobo-hri[view]`), or save it to FILE.rrd",
+    )

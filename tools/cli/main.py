@@ -133,14 +133,20 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=version())
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    for name, (module, summary) in SUBCOMMANDS.items():
+    add_parser = sub.add_parser
+
+    def listed(name: str, **kwargs) -> argparse.ArgumentParser:
+        """`add_parser` with the command's one-line help from SUBCOMMANDS."""
+        summary = SUBCOMMANDS[name][1]
+        kwargs.setdefault("description", summary)
+        return add_parser(name, help=summary, **kwargs)
+
+    sub.add_parser = listed
+    for name, (module, _) in SUBCOMMANDS.items():
         if command is None or name == command:
             importlib.import_module(module).register(sub)
-            chosen = sub.choices[name]
-            chosen.description = chosen.description or summary
-            sub._choices_actions[-1].help = summary
         else:  # listed only; its module is not imported
-            sub.add_parser(name, help=summary, add_help=False)
+            listed(name, add_help=False)
     _format_all(parser)
     return parser
 

@@ -63,8 +63,18 @@ def register(sub: argparse._SubParsersAction) -> None:
         "pattern, the cycles until the one-step prediction followed (JSON to --out)",
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the noise")
-    p.add_argument("--engine", choices=list(ENGINES), default=d.engine)
-    p.add_argument("--dtype", choices=list(DTYPES), default=d.dtype)
+    p.add_argument(
+        "--engine",
+        choices=list(ENGINES),
+        default=d.engine,
+        help="fast: compiled kernels; reference: torch autograd (same numbers, slower)",
+    )
+    p.add_argument(
+        "--dtype",
+        choices=list(DTYPES),
+        default=d.dtype,
+        help="floating-point type of the regression",
+    )
     p.set_defaults(func=run)
 
 

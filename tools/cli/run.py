@@ -12,9 +12,8 @@ from pathlib import Path
 from torobo.build import MODES
 from torobo.configs import DEFAULT_ROBOT
 from torobo.controllers.planners.registry import PLANNERS, make_planner
-from torobo.controllers.recording.levels import LEVELS
 from torobo.hal.errors import ConfigError
-from torobo.tools.cli.inputs import parse_settings
+from torobo.tools.cli.inputs import add_record_argument, add_rerun_argument, parse_settings
 
 EXIT = {"completed": 0, "fault": 1, "interrupted": 130}
 
@@ -39,7 +38,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--sequence",
         type=int,
         default=None,
-        help="replay: which sequence of a teaching-data or generated .npz (default 0)",
+        help="replay: which sequence of a teaching-data or generated .npz; default: 0",
     )
     p.add_argument("--duration", type=float, default=10.0, help="run length [s of robot time]")
     p.add_argument("--seed", type=int, default=None, help="simulation noise seed (MuJoCo)")
@@ -58,32 +57,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_rerun_argument(p)
     p.add_argument("--quiet", action="store_true", help="no progress display")
     p.set_defaults(func=run)
-
-
-def add_record_argument(p: argparse.ArgumentParser, default: str) -> None:
-    """`--record full|compact`, shared by the commands that record runs."""
-    p.add_argument(
-        "--record",
-        choices=LEVELS,
-        default=default,
-        help="full: every signal of every control tick, float64; compact: every signal at "
-        "100 Hz in float32, planner steps in full, and at the control rate only what the "
-        "measures need (the planner joints' excess torque, its ground truth, the "
-        "experimenter's forces)",
-    )
-
-
-def add_rerun_argument(p: argparse.ArgumentParser) -> None:
-    """`--rerun [FILE.rrd]`, shared by the commands that can stream to rerun."""
-    p.add_argument(
-        "--rerun",
-        nargs="?",
-        const="spawn",
-        default=None,
-        metavar="FILE.rrd",
-        help="stream the run live to the rerun viewer (started on this machine; needs "
-        "`pip install torobo-hri[view]`), or save it to FILE.rrd",
-    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -113,7 +86,7 @@ def run(args: argparse.Namespace) -> int:
         robot.connect()
         hooks = []
         if args.rerun:
-            from torobo.tools.view.live import live_hooks
+            from torobo.tools.view.stream import live_hooks
 
             hooks = live_hooks(args.rerun, f"torobo run {name}", config, robot, planner)
         loop = build_loop(

@@ -32,23 +32,17 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--layers",
         default="60:6:3,30:3:9",
-        help="d:z:tau per layer, bottom (layer 1) first; the default is the paper's",
+        help="d:z:tau per layer, bottom (layer 1) first (the paper's network)",
     )
-    p.add_argument(
-        "--w", default="0.01", help="meta-prior w: one value or one per layer"
-    )
+    p.add_argument("--w", default="0.01", help="meta-prior w: one value or one per layer")
     p.add_argument(
         "--beta",
         default="1.0",
         help="meta-prior beta at t = 1: one value or one per layer",
     )
     p.add_argument("--n-soft", type=int, default=10, help="softmax units per joint")
-    p.add_argument(
-        "--soft-sigma", type=float, default=0.05, help="softmax encoding width [1]"
-    )
-    p.add_argument(
-        "--epochs", type=int, default=50000, help="train until this epoch"
-    )
+    p.add_argument("--soft-sigma", type=float, default=0.05, help="softmax encoding width [1]")
+    p.add_argument("--epochs", type=int, default=50000, help="train until this epoch")
     p.add_argument(
         "--minutes",
         type=float,
@@ -56,10 +50,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="stop after this wall time [min], saving the model",
     )
     p.add_argument("--lr", type=float, default=1e-3, help="Adam learning rate")
+    p.add_argument("--seed", type=int, default=0, help="seed of the weights and the noise")
     p.add_argument(
-        "--seed", type=int, default=0, help="seed of the weights and the noise"
+        "--dtype",
+        choices=["float32", "float64"],
+        default="float32",
+        help="floating-point type of the weights and the computation",
     )
-    p.add_argument("--dtype", choices=["float32", "float64"], default="float32", help="")
     p.add_argument(
         "--engine",
         choices=list(ENGINES),

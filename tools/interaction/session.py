@@ -120,19 +120,7 @@ def run_session(
     folder = Path(folder)
     config = settings.robot_config()
     model, spec = load_session_model(settings.model, config)
-    w = tuple(settings.w for _ in model.cfg.layers)
-    planner = PvrnnPlanner(
-        model,
-        RegressionSettings(
-            window=settings.window,
-            iterations=settings.iterations,
-            lr=settings.lr,
-            seed=settings.seed,
-            w=w,
-            proposal=settings.proposal,
-        ),
-        joint_names=config.planner_joints,
-    )
+    planner = session_planner(settings, model, config)
     robot = MujocoRobot(config)
     robot.connect()
     try:
@@ -174,6 +162,23 @@ def run_session(
         )
     )
     return SessionResult(settings, result, inducer.attempts, folder, spec)
+
+
+def session_planner(
+    settings: SessionSettings, model: PvrnnModel, config: RobotConfig
+) -> PvrnnPlanner:
+    """The PV-RNN planner of a session: its error regression's settings, w^i on every
+    layer."""
+    w = tuple(settings.w for _ in model.cfg.layers)
+    regression = RegressionSettings(
+        window=settings.window,
+        iterations=settings.iterations,
+        lr=settings.lr,
+        seed=settings.seed,
+        w=w,
+        proposal=settings.proposal,
+    )
+    return PvrnnPlanner(model, regression, joint_names=config.planner_joints)
 
 
 def load_session_model(path: str, config: RobotConfig) -> tuple[PvrnnModel, TeachingSpec]:

@@ -341,6 +341,16 @@ class MujocoRobot(Robot):
         """Perturbations not yet ended (including those starting later)."""
         return self._perturbations.active
 
+    def open_viewer(self, key_callback=None):
+        """Open MuJoCo's interactive viewer now (as `backend.mujoco.viewer: true` does at
+        connect), `key_callback(keycode)` getting its keys; returns its handle, or None where
+        there is no display. A perturbation dragged in it acts through `xfrc_applied` and is
+        part of `external_torque`."""
+        self._require_connected("open_viewer")
+        if self._viewer is None:
+            self._viewer = open_viewer(self._model, self._data, key_callback)
+        return self._viewer
+
     @property
     def external_torque(self) -> np.ndarray:
         """Ground truth: the joint-space external torque [N m] that acted during the last

@@ -141,9 +141,10 @@ def has_display() -> bool:
     return True
 
 
-def open_viewer(model: mujoco.MjModel, data: mujoco.MjData):
-    """Open MuJoCo's passive viewer on the simulation, or log a warning and return None when
-    there is no display (the simulation runs on without it)."""
+def open_viewer(model: mujoco.MjModel, data: mujoco.MjData, key_callback=None):
+    """Open MuJoCo's passive viewer on the simulation (`key_callback(keycode)` gets the keys
+    pressed in it), or log a warning and return None when there is no display (the simulation
+    runs on without it)."""
     if not has_display():
         log.warning(
             "backend.mujoco.viewer is true but there is no display (DISPLAY/WAYLAND_DISPLAY "
@@ -153,7 +154,9 @@ def open_viewer(model: mujoco.MjModel, data: mujoco.MjData):
     import mujoco.viewer  # deferred: pulls in GLFW
 
     try:
-        return mujoco.viewer.launch_passive(model, data, show_left_ui=False, show_right_ui=False)
+        return mujoco.viewer.launch_passive(
+            model, data, key_callback=key_callback, show_left_ui=False, show_right_ui=False
+        )
     except Exception as exc:  # a display that does not accept a GL window
         log.warning(
             "could not open the MuJoCo viewer (%s: %s): running without it", type(exc).__name__, exc
