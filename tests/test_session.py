@@ -1,10 +1,15 @@
 """Interaction sessions through the real loop: reproducible for a seed, forces bounded, an
 induced trained transition that takes hold at the paper's w^i and takes more torque at a
-larger one, models refused that do not fit the robot, and the interaction's control stable
-against the stiffest partner of the back-drive sweep."""
+larger one, models refused that do not fit the robot, the interaction's control stable
+against the stiffest partner of the back-drive sweep, and a compact recording that gives the
+same measures and figures as a full one in a fraction of its size."""
 
 from __future__ import annotations
 
+import json
+from dataclasses import replace
+
+import imageio.v3 as iio
 import numpy as np
 import pytest
 
@@ -22,7 +27,8 @@ def session(tmp_path_factory):
     """A short session on the bundled model 1 at the paper's w^i = 0.01: attempts at steps 60
     and 160."""
     folder = tmp_path_factory.mktemp("session") / "run"
-    return run_session(SessionSettings(model=str(DEFAULT_MODEL), w=0.01, schedule=SHORT), folder)
+    settings = SessionSettings(model=str(DEFAULT_MODEL), w=0.01, schedule=SHORT, record="full")
+    return run_session(settings, folder)
 
 
 def test_session_induces_a_trained_transition(session):
@@ -70,11 +76,53 @@ def test_session_is_reproducible_for_a_seed(session, tmp_path):
     assert [x.as_dict() for x in again.attempts] == [x.as_dict() for x in session.attempts]
 
 
+def test_compact_recording_gives_the_same_measures_and_figures(session, tmp_path):
+    """The same session recorded `compact`: every measure of every attempt and both figures
+    are identical to the full recording's, its ticks table keeps the control rate, its
+    decimated table every signal at 100 Hz in float32, and it takes under an eighth of the
+    space."""
+    from torobo.tools.interaction.figures import comparison, time_development
+    from torobo.tools.interaction.metrics import measure
+    from torobo.tools.interaction.session import session_key
+
+    key = session_key("model1", 0.01, session.settings.condition)
+    folders = {"full": tmp_path / "full" / key, "compact": tmp_path / "compact" / key}
+    folders["full"].parent.mkdir()
+    folders["full"].symlink_to(session.folder)
+    compact = run_session(replace(session.settings, record="compact"), folders["compact"])
+    rows, images = {}, {}
+    for level, folder in folders.items():
+        found = measure(folder, compact.attempts, compact.spec, SHORT.duration)
+        rows[level] = [
+            {"model": "model1", "w": 0.01, "condition": session.settings.condition, **m.as_row()}
+            for m in found
+        ]
+        comparison(1, rows[level], tmp_path / f"{level}_comparison.png")
+        time_development(folder.parent, rows[level], tmp_path / f"{level}_time.png", SHORT.duration)
+        images[level] = [iio.imread(tmp_path / f"{level}_{n}.png") for n in ("comparison", "time")]
+    assert [a.as_dict() for a in compact.attempts] == [a.as_dict() for a in session.attempts]
+    assert json.dumps(rows["compact"]) == json.dumps(rows["full"])  # NaN equal to NaN
+    for a, b in zip(images["compact"], images["full"], strict=True):
+        np.testing.assert_array_equal(a, b)
+    full, small = load_run(session.folder), load_run(compact.folder)
+    assert small.meta["recording"] == "compact"
+    assert len(small.ticks) == len(full.ticks)
+    every = round(0.01 / full.meta["control_period_s"])
+    assert len(small.tables["decimated"]) == -(-len(full.ticks) // every)
+    assert small.tables["decimated"].dtype["q." + full.meta["joint_names"][0]] == np.float32
+    np.testing.assert_array_equal(
+        small.signal("q", "decimated"), full.signal("q")[::every].astype(np.float32)
+    )
+    sizes = {
+        level: sum(f.stat().st_size for f in run.folder.iterdir())
+        for level, run in (("full", full), ("compact", small))
+    }
+    assert sizes["compact"] < sizes["full"] / 8, sizes
+
+
 def test_session_refuses_a_model_taught_at_another_rate(session, tmp_path):
     """A model whose patterns were taught at another planner period is refused before the
     run, saying both periods."""
-    from dataclasses import replace
-
     slow = replace(session.settings, overrides={"control.planner_rate_hz": 5.0})
     with pytest.raises(InteractionError, match=r"taught at 0.1 s per step.*every 0.2 s"):
         run_session(slow, tmp_path / "slow")
@@ -83,8 +131,6 @@ def test_session_refuses_a_model_taught_at_another_rate(session, tmp_path):
 def test_a_transition_takes_more_torque_at_a_larger_meta_prior(session, tmp_path):
     """The same first attempt (same model, seed and schedule) at w^i = 0.1: the robot's
     intention holds on longer and the transition takes more excess torque than at 0.01."""
-    from dataclasses import replace
-
     from torobo.tools.interaction.metrics import measure
 
     strong = run_session(replace(session.settings, w=0.1), tmp_path / "strong")

@@ -18,8 +18,9 @@ from torobo.controllers.errors import RecordingError
 from torobo.controllers.recording.recorder import Signal
 
 LEVELS = ("full", "compact")
-ALWAYS = ("tick", "period", "time", "phase", "planner_step")
-"""Signals a compact run keeps at the control rate whatever it is asked: they index the rows."""
+ALWAYS = ("time",)
+"""Signals a compact run keeps at the control rate whatever it is asked: the rows' time (the
+tick number is the row; the other index signals are in the decimated table)."""
 
 
 @dataclass(frozen=True)
