@@ -8,16 +8,15 @@ import pytest
 from scipy import stats
 
 from torobo.tools.interaction.metrics import ONSETS
-from torobo.tools.interaction.statistics import _holm, summarize
+from torobo.tools.interaction.statistics import _holm, summarize, summary_text
 
 
-def test_summary_statistics():
-    """Experiment 1's Kruskal-Wallis and Holm-corrected pairwise Mann-Whitney tests and
-    Experiment 2's tests are those of scipy on the same samples."""
+def _rows(per_level: int = 10) -> list[dict]:
+    """Attempts of three w^i levels whose measures grow with w."""
     rng = np.random.default_rng(0)
     rows = []
     for w, shift in ((0.01, 0.0), (0.05, 1.0), (0.1, 2.0)):
-        for k in range(10):
+        for k in range(per_level):
             rows.append(
                 {
                     "model": "m",
@@ -44,6 +43,13 @@ def test_summary_statistics():
                     **{f"onset_{e}": k for e in ONSETS},
                 }
             )
+    return rows
+
+
+def test_summary_statistics():
+    """Experiment 1's Kruskal-Wallis and Holm-corrected pairwise Mann-Whitney tests and
+    Experiment 2's tests are those of scipy on the same samples."""
+    rows = _rows()
     s = summarize(1, rows)
     x = [[r["excess_torque"] for r in rows if r["w"] == w] for w in (0.01, 0.05, 0.1)]
     assert s["tests"]["excess_torque"]["kruskal_wallis"]["p"] == pytest.approx(
@@ -115,3 +121,24 @@ def test_summary_orders_follow_and_event_lags():
         "attempts": 18,
         "before_excess_torque": 0,
     }
+
+
+def test_comparison_marks_n_and_the_pairwise_tests(tmp_path):
+    """The experiment figure's brackets carry the summary's Holm-corrected pairwise p-values
+    as stars (n.s. at p >= 0.05), and the printed table marks the tests illustrative below
+    ten attempts per condition."""
+    from torobo.tools.interaction.figures import _pairs, _stars, comparison
+
+    rows = _rows()
+    s = summarize(1, rows)
+    pairs = _pairs(1, [0.01, 0.05, 0.1], s["tests"]["excess_torque"])
+    holm = s["tests"]["excess_torque"]["mann_whitney_holm"]
+    assert [p for _, _, p in pairs] == list(holm.values())
+    assert [(a, b) for a, b, _ in pairs] == [(1, 2), (1, 3), (2, 3)]
+    assert [_stars(p) for p in (0.2, 0.04, 0.009, 1e-4)] == ["n.s.", "*", "**", "***"]
+    comparison(1, rows, tmp_path / "experiment1.png", s["tests"])
+    assert (tmp_path / "experiment1.png").stat().st_size > 10_000
+    assert "illustrative" not in summary_text(s)
+    few = summarize(1, _rows(per_level=3))
+    assert "tests (illustrative only: n = 3 attempts" in summary_text(few)
+    assert "kruskal" not in summary_text(few, tests=False)

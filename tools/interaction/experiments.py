@@ -128,7 +128,7 @@ def run_experiment(
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     from torobo.tools.interaction.figures import comparison, time_development  # matplotlib
 
-    comparison(experiment, rows, out / f"experiment{experiment}.png")
+    comparison(experiment, rows, out / f"experiment{experiment}.png", summary["tests"])
     time_development(out / "sessions", rows, out / "time_development.png", base.schedule.duration)
     return summary
 

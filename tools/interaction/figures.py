@@ -16,20 +16,24 @@ from matplotlib.patches import Patch
 from torobo.controllers.recording.recorder import load_run
 from torobo.tools.interaction.metrics import excess_torque
 from torobo.tools.interaction.session import session_key
-from torobo.tools.interaction.statistics import label_of, measures
+from torobo.tools.interaction.statistics import MIN_TESTED, label_of, measures
 
 
-def comparison(experiment: int, rows: list[dict], path: Path) -> None:
+def comparison(experiment: int, rows: list[dict], path: Path, tests: dict | None = None) -> None:
     """Box plots of each measure per condition (w^i for Experiment 1, trained / untrained
-    for Experiment 2), every attempt a dot: filled if it succeeded, open if not."""
+    for Experiment 2), every attempt a dot: filled if it succeeded, open if not; n under each
+    condition, and brackets with the pairwise tests of `tests` (the summary's: Mann-Whitney U,
+    Holm-corrected in Experiment 1) as stars or n.s., marked illustrative below `MIN_TESTED`
+    attempts per condition."""
     made = [r for r in rows if r["transition"]]
     factor = "w" if experiment == 1 else "condition"
     levels = sorted({r[factor] for r in made}, key=lambda v: (isinstance(v, str), v))
     shown = measures(made) if made else []
     if not shown:
         return
-    fig, axes = plt.subplots(1, len(shown), figsize=(3.2 * len(shown), 3.4), squeeze=False)
+    fig, axes = plt.subplots(1, len(shown), figsize=(3.2 * len(shown), 3.8), squeeze=False)
     rng = np.random.default_rng(0)
+    counts = [sum(1 for r in made if r[factor] == lv) for lv in levels]
     for ax, m in zip(axes[0], shown, strict=True):
         data = [[r[m] for r in made if r[factor] == lv] for lv in levels]
         ax.boxplot(data, showfliers=False)
@@ -40,16 +44,53 @@ def comparison(experiment: int, rows: list[dict], path: Path) -> None:
             y = np.array([r[m] for r in g])
             ax.scatter(x[ok], y[ok], s=12, color="C0", zorder=3)
             ax.scatter(x[~ok], y[~ok], s=14, facecolors="none", edgecolors="C3", zorder=3)
-        ax.set_xticks(range(1, len(levels) + 1), [_level(lv, factor) for lv in levels])
+        ticks = [f"{_level(lv, factor)}\nn={n}" for lv, n in zip(levels, counts, strict=True)]
+        ax.set_xticks(range(1, len(levels) + 1), ticks)
+        ax.set_xlabel("meta-prior $w^i$" if factor == "w" else "transition", fontsize=9)
         ax.set_title(label_of(m), fontsize=10)
+        _brackets(ax, _pairs(experiment, levels, (tests or {}).get(m, {})))
+    small = min(counts) < MIN_TESTED
     fig.suptitle(
         f"Experiment {experiment}: time averages over each attempt "
-        "(filled: transition succeeded, open: failed)",
-        fontsize=10,
+        "(filled: transition succeeded, open: failed); Mann-Whitney U"
+        + (", Holm-corrected" if experiment == 1 else "")
+        + ": * p<0.05, ** p<0.01, *** p<0.001"
+        + (f" (illustrative only: n < {MIN_TESTED})" if small else ""),
+        fontsize=9,
     )
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
+
+
+def _pairs(experiment: int, levels: list, tests: dict) -> list[tuple[int, int, float]]:
+    """(left, right, p) of the pairwise tests of one measure, positions from 1."""
+    if experiment == 2:
+        p = tests.get("mann_whitney_u", {}).get("p")
+        ok = p is not None and {"trained", "untrained"} <= set(levels)
+        return [(levels.index("trained") + 1, levels.index("untrained") + 1, p)] if ok else []
+    out = []
+    for key, p in tests.get("mann_whitney_holm", {}).items():
+        a, b = (float(x.split("=")[1]) for x in key.split(" vs "))
+        out.append((levels.index(a) + 1, levels.index(b) + 1, p))
+    return out
+
+
+def _stars(p: float) -> str:
+    return next((s for s, bound in (("***", 1e-3), ("**", 1e-2), ("*", 0.05)) if p < bound), "n.s.")
+
+
+def _brackets(ax: plt.Axes, pairs: list[tuple[int, int, float]]) -> None:
+    """A bracket over each pair with its stars, stacked above the data."""
+    if not pairs:
+        return
+    lo, hi = ax.get_ylim()
+    step = 0.08 * (hi - lo)
+    for k, (a, b, p) in enumerate(sorted(pairs, key=lambda x: x[1] - x[0])):
+        y = hi + k * step
+        ax.plot([a, a, b, b], [y - 0.3 * step, y, y, y - 0.3 * step], color="0.3", lw=0.8)
+        ax.text((a + b) / 2, y, _stars(p), ha="center", va="bottom", fontsize=7)
+    ax.set_ylim(lo, hi + (len(pairs) + 0.5) * step)
 
 
 def _level(value, factor: str) -> str:
