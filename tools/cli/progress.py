@@ -1,6 +1,6 @@
 """Progress bars on stderr (rich): how far a long command is, what it measures on the way, and
-how long it still takes. In a terminal the bars redraw in place; elsewhere (a log file, a
-pipe) rich shows them once, when they finish, so logs get no flood of lines."""
+how long it still takes. Only in a terminal, where they redraw in place: a log file or a pipe
+gets the commands' own lines, and no flood of progress lines."""
 
 from __future__ import annotations
 
@@ -27,7 +27,7 @@ STDERR = Console(stderr=True)
 def bars(quiet: bool = False, counts: bool = True) -> Progress:
     """A set of bars: description, bar, done/total (`counts`), a free `info` field, elapsed
     and remaining time. Use as a context manager; `quiet` shows nothing."""
-    columns = [SpinnerColumn(), TextColumn("{task.description}"), BarColumn()]
+    columns = [SpinnerColumn(), TextColumn("{task.description}"), BarColumn(bar_width=20)]
     if counts:
         columns.append(MofNCompleteColumn())
     columns += [
@@ -36,7 +36,7 @@ def bars(quiet: bool = False, counts: bool = True) -> Progress:
         TextColumn("ETA"),
         TimeRemainingColumn(),
     ]
-    return Progress(*columns, console=STDERR, disable=quiet)
+    return Progress(*columns, console=STDERR, disable=quiet or not STDERR.is_terminal)
 
 
 class LoopBar:
@@ -61,10 +61,11 @@ class LoopBar:
 
     def __call__(self, s: LoopStats) -> None:
         median = s.tick_s.get("median_s", float("nan")) * 1e6
-        info = (
-            f"s robot time, {s.realtime_factor:4.1f}x real time, tick {median:4.0f} us, "
-            f"overruns {s.overruns}, planner misses {s.planner_misses}"
-        )
+        info = f"s, {s.realtime_factor:4.1f}x real time, tick {median:4.0f} us"
+        if s.overruns:
+            info += f", {s.overruns} overruns"
+        if s.planner_misses:
+            info += f", {s.planner_misses} planner misses"
         self.progress.update(self.task, completed=s.sim_time_s, info=info)
         if self.overall is not None:
             task, before = self.overall
@@ -85,13 +86,13 @@ class SessionBars:
     def __init__(self, progress: Progress, sessions: int, seconds: float) -> None:
         self.progress, self.sessions, self.seconds = progress, sessions, seconds
         self.overall = progress.add_task(
-            f"{sessions} sessions", total=sessions * seconds, info="s robot time"
+            f"{sessions} sessions", total=sessions * seconds, info="s of robot time"
         )
         self._bar: LoopBar | None = None
 
     def message(self, text: str) -> None:
-        """A line above the bars (the experiment's per-session report)."""
-        self.progress.console.print(text)
+        """A line on stdout, above the bars (the experiment's per-session report)."""
+        print(text, flush=True)  # rich shows stdout above its live bars
 
     def session(self, index: int) -> LoopBar:
         """The loop progress of session `index` (0, 1, ...); the previous bar is removed."""

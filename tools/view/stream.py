@@ -205,7 +205,7 @@ def _log_latent(rec, run: Run) -> None:
         rec.send_columns(
             f"pvrnn/{name}/now",
             indexes=[rr.TimeColumn("time", duration=t)],
-            columns=rr.Points3D.columns(positions=xyz).partition(),
+            columns=rr.Points3D.columns(positions=xyz).partition(np.ones(len(xyz), dtype=int)),
         )
 
 
