@@ -20,6 +20,7 @@ from torobo.config import load_robot_config
 from torobo.configs import ROBOTS_DIR
 from torobo.controllers.recording.recorder import Run, load_run
 from torobo.controllers.recording.ticks import Tick
+from torobo.errors import ToroboError
 from torobo.tools.view.series import planner_layers, series
 
 PORT = 9876
@@ -34,7 +35,7 @@ HANDS = ("left_arm/hand", "right_arm/hand")
 """The hand sites of the model (the experimenter holds them)."""
 
 
-class ViewError(RuntimeError):
+class ViewError(ToroboError, RuntimeError):
     """rerun is not installed, or its viewer does not start."""
 
 

@@ -1,0 +1,89 @@
+"""`torobo view`: the figure of a real PV-RNN run, from a full and from a compact recording;
+the rerun recording of a run saved to a file (no viewer, no socket), its forward kinematics
+against MuJoCo's, and the PCA of the latent state; a folder that is no run is refused."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+from torobo.config import load_robot_config
+from torobo.configs import DEFAULT_ROBOT
+from torobo.controllers.recording.recorder import load_run
+from torobo.tools.cli import main
+from torobo.tools.view.series import series
+from torobo.tools.view.stream import kinematics_of, latent_pca
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    """A 3 s run of the bundled PV-RNN on the simulated robot, recorded full and compact."""
+    base = tmp_path_factory.mktemp("view")
+    out = {}
+    for level in ("full", "compact"):
+        folder = base / level
+        args = ["run", "--planner", "pvrnn", "--duration", "3", "--record", level]
+        assert main([*args, "--out", str(folder), "--quiet"]) == 0
+        out[level] = folder
+    return out
+
+
+def test_view_draws_a_run_from_either_recording(runs, capsys):
+    for level, folder in runs.items():
+        assert main(["view", str(folder)]) == 0
+        assert (folder / "view.png").stat().st_size > 30_000, level
+    assert f"-> {runs['full'] / 'view.png'}" in capsys.readouterr().out
+
+
+def test_compact_series_are_the_full_ones_decimated(runs):
+    """A compact run's signals come from its decimated table: every 10th tick, float32."""
+    full, compact = load_run(runs["full"]), load_run(runs["compact"])
+    t_full, q_full = series(full, "q")
+    t, q = series(compact, "q")
+    np.testing.assert_array_equal(t, t_full[::10].astype(np.float32))
+    np.testing.assert_array_equal(q, q_full[::10].astype(np.float32))
+    tau = series(compact, "tau_ext", compact.meta["planner_joints"])
+    assert len(tau[0]) == len(t_full)  # kept at the control rate
+
+
+def test_view_refuses_a_folder_that_is_no_run(tmp_path, capsys):
+    assert main(["view", str(tmp_path)]) == 2
+    assert f"error: {tmp_path}: not a run folder (no run.json)" in capsys.readouterr().err
+
+
+def test_rerun_recording_is_saved_to_a_file(runs, tmp_path, capsys):
+    pytest.importorskip("rerun")
+    path = tmp_path / "run.rrd"
+    assert main(["view", str(runs["full"]), "--rerun", str(path)]) == 0
+    assert path.read_bytes()[:4] == b"RRF2"  # rerun's file format
+    assert path.stat().st_size > 100_000
+
+
+def test_kinematics_match_mujoco(runs):
+    """The 3D view places the planner joints and hands where MuJoCo does for the same
+    angles."""
+    run = load_run(runs["full"])
+    kin = kinematics_of(run)
+    config = load_robot_config(DEFAULT_ROBOT)
+    model = mujoco.MjModel.from_xml_path(str(config.model_path))
+    data = mujoco.MjData(model)
+    q = run.signal("q")[-1]
+    for name, value in zip(run.meta["joint_names"], q, strict=True):
+        data.joint(name).qpos = value
+    mujoco.mj_forward(model, data)
+    joints, chains = kin.place(q)
+    for name, at in zip(run.meta["planner_joints"], joints, strict=True):
+        np.testing.assert_allclose(at, data.joint(name).xanchor, atol=1e-12)
+    for chain, hand in zip(chains, ("left_arm/hand", "right_arm/hand"), strict=True):
+        np.testing.assert_allclose(chain[-1], data.site(hand).xpos, atol=1e-12)
+
+
+def test_latent_pca_keeps_the_largest_variance_first():
+    rng = np.random.default_rng(0)
+    d = rng.normal(size=(500, 3)) * [5.0, 2.0, 0.5] @ np.linalg.qr(rng.normal(size=(3, 3)))[0]
+    d = np.hstack([d, np.zeros((500, 7))])
+    xyz = latent_pca(d)
+    assert xyz.shape == (500, 3)
+    np.testing.assert_allclose(xyz.std(axis=0), [5.0, 2.0, 0.5], rtol=0.1)
+    assert latent_pca(d[:, :2]).shape == (500, 3)  # fewer units than 3: padded
