@@ -5,7 +5,7 @@ robot code).
 The names below load their module on first use (PEP 562), so that importing a light module
 of the package (the teaching spec, the analysis) does not load torch."""
 
-import importlib
+from torobo.lazy import exports
 
 _MODULES = {
     "analysis": ("ClassifierSettings", "analyze", "analyze_sequences", "classify"),
@@ -29,13 +29,7 @@ _MODULES = {
     "spec": ("TeachingSpec", "paper_spec"),
     "training": ("EpochLog", "Trainer", "TrainSettings"),
 }
-_HOME = {name: module for module, names in _MODULES.items() for name in names}
-
-
-def __getattr__(name: str) -> object:
-    if name not in _HOME:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    return getattr(importlib.import_module(f"{__name__}.{_HOME[name]}"), name)
+__getattr__ = exports(__name__, _MODULES)
 
 __all__ = [
     "AnalysisError",

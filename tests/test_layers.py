@@ -24,17 +24,18 @@ TEST_HELPERS = tuple(
 
 # What each layer may import of ours (the root package's modules are layers of their own:
 # errors, schema and files at the bottom, config, build and schema_doc composing the layers above).
-BASE = {"torobo.errors", "torobo.schema", "torobo.files"}
+BASE = {"torobo.errors", "torobo.schema", "torobo.files", "torobo.lazy"}
 LIBRARY = {*BASE, "torobo.configs", "torobo.hal", "torobo.estimators", "torobo.controllers"}
 ALLOWED = {
     "torobo": {"torobo.errors"},
     "torobo.errors": set(),
     "torobo.schema": set(),
     "torobo.files": {"torobo.errors"},
+    "torobo.lazy": set(),
     "torobo.configs": set(),
     "torobo.hal": BASE,
     "torobo.estimators": BASE,
-    "torobo.pvrnn": {"torobo.errors", "torobo.files"},
+    "torobo.pvrnn": {"torobo.errors", "torobo.files", "torobo.lazy"},
     "torobo.controllers": {
         *BASE,
         "torobo.configs",
@@ -124,13 +125,13 @@ def test_arrows_point_down(module):
 
 def test_pvrnn_imports_no_robot_code():
     """Every pvrnn module imports only the standard library, numpy, torch, safetensors, numba
-    (the compiled fast path), pvrnn itself, the error root and the bounded file readers
-    (arrows point down)."""
+    (the compiled fast path), pvrnn itself, the error root, the bounded file readers and the
+    lazy package face (arrows point down)."""
     allowed = set(sys.stdlib_module_names) | {"numpy", "torch", "safetensors", "numba"}
     for module, path in MODULES.items():
         if _within(module, "torobo.pvrnn"):
             for name in _imports(path):
-                ours = _within(name, "torobo.pvrnn") or name in ("torobo.errors", "torobo.files")
+                ours = _within(name, "torobo.pvrnn") or name in ("torobo.errors", "torobo.files", "torobo.lazy")
                 assert ours or name.split(".")[0] in allowed, f"{module} imports {name}"
 
 
