@@ -131,7 +131,8 @@ def test_pvrnn_imports_no_robot_code():
     for module, path in MODULES.items():
         if _within(module, "torobo.pvrnn"):
             for name in _imports(path):
-                ours = _within(name, "torobo.pvrnn") or name in ("torobo.errors", "torobo.files", "torobo.lazy")
+                base = ("torobo.errors", "torobo.files", "torobo.lazy")
+                ours = _within(name, "torobo.pvrnn") or name in base
                 assert ours or name.split(".")[0] in allowed, f"{module} imports {name}"
 
 
