@@ -135,6 +135,20 @@ class Strip:
         self.viewer.set_figures(figures)
 
 
+def _aim(viewer, model: mujoco.MjModel, data: mujoco.MjData, camera: str = "front_right") -> None:
+    """Point the viewer's free camera as the model's `camera` looks (the demo video's view),
+    at a point 2.25 m ahead (the hands); the person can still turn it with the mouse."""
+    cid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera)
+    if cid < 0:
+        return
+    ahead = -data.cam_xmat[cid].reshape(3, 3)[:, 2]  # a camera looks along its -z
+    with viewer.lock():
+        viewer.cam.lookat[:] = data.cam_xpos[cid] + 2.25 * ahead
+        viewer.cam.distance = 2.25
+        viewer.cam.azimuth = float(np.degrees(np.arctan2(ahead[1], ahead[0])))
+        viewer.cam.elevation = float(np.degrees(np.arcsin(ahead[2])))
+
+
 def _figure(title: str, values: Sequence[float]) -> mujoco.MjvFigure:
     fig = mujoco.MjvFigure()
     mujoco.mjv_defaultFigure(fig)
@@ -184,6 +198,8 @@ def interact(
     robot.connect()
     try:
         handle = robot.open_viewer(keys.key) if viewer else None
+        if handle is not None:
+            _aim(handle, robot.model, robot.data)
         idx = [config.joint_names.index(j) for j in config.planner_joints]
         strip = Strip(keys, idx, handle)
         loop = build_loop(
