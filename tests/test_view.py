@@ -87,3 +87,14 @@ def test_latent_pca_keeps_the_largest_variance_first():
     assert xyz.shape == (500, 3)
     np.testing.assert_allclose(xyz.std(axis=0), [5.0, 2.0, 0.5], rtol=0.1)
     assert latent_pca(d[:, :2]).shape == (500, 3)  # fewer units than 3: padded
+
+
+def test_run_streams_live_to_a_rerun_file(tmp_path):
+    """`torobo run --rerun FILE.rrd` streams the running loop (robot in 3D, excess torque,
+    the planner's diagnostics) into the file."""
+    pytest.importorskip("rerun")
+    path = tmp_path / "live.rrd"
+    args = ["run", "--planner", "hold", "--duration", "1", "--out", str(tmp_path / "run")]
+    assert main([*args, "--rerun", str(path), "--quiet"]) == 0
+    assert path.read_bytes()[:4] == b"RRF2"
+    assert path.stat().st_size > 15_000  # 30 frames of the robot and its torques, compressed

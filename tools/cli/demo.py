@@ -63,7 +63,12 @@ def run(args: argparse.Namespace) -> int:
             from torobo.tools.view.stream import live_hooks
 
             key = conditions[index].key
-            extra += live_hooks(args.rerun, f"torobo demo {key}", robot.config, robot, None)
+            target = args.rerun
+            if target != "spawn":  # a file per session: FILE-<session>.rrd
+                target = str(Path(target).with_name(f"{Path(target).stem}-{key}.rrd"))
+            extra += live_hooks(
+                target, f"torobo demo {key}", robot.config, robot, experimenter=experimenter
+            )
         if index or args.no_video:
             return extra
         recorder = VideoRecorder(

@@ -109,6 +109,8 @@ def run(args: argparse.Namespace) -> int:
             result = loop.run(args.duration, progress=bar)
             if result.status == "completed":
                 bar.finish()
+    for hook in hooks:  # the live streams: all sent before the command ends
+        hook.rec.flush()
     print(result.summary())
     return EXIT[result.status]
 

@@ -33,6 +33,7 @@ ARROW_M_PER_N = 0.01
 """Length of a force arrow [m] per newton."""
 HANDS = ("left_arm/hand", "right_arm/hand")
 """The hand sites of the model (the experimenter holds them)."""
+_SPAWNED: list[int] = []  # the port of the viewer this process started, once it has
 
 
 class ViewError(ToroboError, RuntimeError):
@@ -62,7 +63,9 @@ def open_stream(target: str, name: str) -> Stream:
         rec.save(target)
         return Stream(rec, target)
     try:
-        rr.Viewer.spawn(port=PORT, extra_args=("--bind", "127.0.0.1"))
+        if not _SPAWNED:  # one viewer for all the streams of a command (the demo's sessions)
+            rr.Viewer.spawn(port=PORT, extra_args=("--bind", "127.0.0.1"))
+            _SPAWNED.append(PORT)
     except Exception as exc:  # no display, no graphics adapter, port taken, ...
         raise ViewError(
             f"the rerun viewer did not start ({exc}); save to a file instead: --rerun FILE.rrd"
