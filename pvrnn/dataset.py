@@ -192,6 +192,21 @@ def generate(
     )
 
 
+
+def stored_spec(arrays) -> TeachingSpec | None:
+    """The teaching spec an .npz stores (its `spec` array, JSON), or None.
+
+    Raises:
+        DataError: a spec that is not JSON or not a valid spec.
+    """
+    if "spec" not in arrays:
+        return None
+    try:
+        return TeachingSpec.from_dict(json.loads(str(arrays["spec"])))
+    except json.JSONDecodeError as exc:
+        raise DataError(f"its spec is not JSON ({exc})") from None
+
+
 def load(path: str | Path) -> TeachingData:
     """Teaching data from a .npz written by `TeachingData.save` or a .csv recording."""
     path = Path(path)
@@ -235,12 +250,7 @@ def _load_npz(path: Path) -> TeachingData:
                 f"array {key!r} holds {f[key].dtype} of shape {f[key].shape}; expected "
                 f"{ndim} dimensions of {'text' if kinds == 'U' else 'numbers'}"
             )
-    spec = None
-    if "spec" in f:
-        try:
-            spec = TeachingSpec.from_dict(json.loads(str(f["spec"])))
-        except json.JSONDecodeError as exc:
-            raise DataError(f"its spec is not JSON ({exc})") from None
+    spec = stored_spec(f)
     return TeachingData(
         angles=f["angles"],
         lengths=f["lengths"],

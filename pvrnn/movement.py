@@ -4,7 +4,6 @@
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -68,11 +67,9 @@ def load_movement(path: str | Path) -> Movement:
     for key in ("angles", "joint_names"):
         if key not in arrays:
             raise DataError(f"{path}: missing array {key!r}")
-    spec = None
-    if "spec" in arrays:
-        try:
-            spec = TeachingSpec.from_dict(json.loads(str(arrays["spec"])))
-        except json.JSONDecodeError as exc:
-            raise DataError(f"{path}: its spec is not JSON ({exc})") from None
+    try:
+        spec = dataset.stored_spec(arrays)
+    except DataError as exc:
+        raise DataError(f"{path}: {exc}") from None
     sequences = list(np.asarray(arrays["angles"], dtype=float))
     return Movement(sequences, tuple(str(s) for s in arrays["joint_names"]), spec, None)

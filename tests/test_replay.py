@@ -77,3 +77,63 @@ def test_replay_bad_files_are_refused(tmp_path, content, message):
         path = tmp_path / "none.npy"
     with pytest.raises(PlannerError, match=message):
         ReplayPlanner.from_file(path, PLANNER)
+
+
+@pytest.fixture(scope="module")
+def movements(tmp_path_factory):
+    """Teaching data of `torobo dataset` (2 sequences) and a prior generation of `torobo
+    generate` (2 runs) of the bundled model, small."""
+    from torobo.tools.cli import main
+
+    base = tmp_path_factory.mktemp("movements")
+    data, generated = base / "data.npz", base / "generated.npz"
+    assert main(["dataset", "--out", str(data), "--sequences", "2", "--cycles", "3"]) == 0
+    args = ["generate", "--out", str(generated), "--steps", "80", "--runs", "2", "--quiet"]
+    assert main(args) == 0
+    return {"teaching": data, "generated": generated}
+
+
+@pytest.mark.parametrize("kind", ["teaching", "generated"])
+def test_run_replays_a_sequence_of_an_npz(movements, kind, tmp_path):
+    """`torobo run --planner replay FILE.npz --sequence 1` plays sequence 1 of teaching data
+    or of a generation, row k at planner step k, in the robot's planner-joint order."""
+    from torobo.controllers.recording.recorder import load_run
+    from torobo.pvrnn.movement import load_movement
+    from torobo.tools.cli import main
+
+    out = tmp_path / "run"
+    args = ["run", "--planner", "replay", str(movements[kind]), "--sequence", "1"]
+    assert main([*args, "--duration", "6", "--out", str(out), "--quiet"]) == 0
+    played = load_run(out).signal("theta_bar", "planner")
+    expected = load_movement(movements[kind]).sequence(1, tuple(PLANNER))[: len(played)]
+    np.testing.assert_allclose(played, expected, atol=1e-12)
+    if kind == "generated":  # the runs' noise differs from the start (teaching data's
+        first = load_movement(movements[kind]).sequence(0, tuple(PLANNER))[: len(played)]
+        assert not np.allclose(played, first)  # sequences may open with the same cycles)
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--sequence", "5"], "sequence 5: the movement has sequences 0 to 1"),
+        (["--sequence", "-1"], "sequence -1: the movement has sequences 0 to 1"),
+    ],
+)
+def test_run_refuses_a_sequence_the_npz_lacks(movements, tmp_path, capsys, args, message):
+    from torobo.tools.cli import main
+
+    base = ["run", "--planner", "replay", str(movements["teaching"]), "--out", str(tmp_path)]
+    assert main([*base, *args]) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_run_refuses_a_sequence_without_an_npz_replay(tmp_path, capsys):
+    from torobo.tools.cli import main
+
+    traj = tmp_path / "t.npy"
+    np.save(traj, np.zeros((3, 4)))
+    assert main(["run", "--planner", "hold", "--sequence", "1", "--out", str(tmp_path / "a")]) == 2
+    assert "--sequence 1: only for --planner replay FILE.npz" in capsys.readouterr().err
+    args = ["run", "--planner", "replay", str(traj), "--sequence", "1", "--out", str(tmp_path)]
+    assert main(args) == 2
+    assert "--sequence 1: only an .npz file has sequences" in capsys.readouterr().err

@@ -14,8 +14,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from torobo.configs import DEFAULT_ROBOT, PAPER_MODELS
-from torobo.tools.cli.inputs import add_record_argument, parse_settings
+from torobo.configs import PAPER_MODELS
+from torobo.tools.cli.inputs import add_record_argument, add_robot_arguments, parse_settings
 from torobo.tools.cli.progress import SessionBars, bars
 from torobo.tools.interaction.experiments import grid, model_names, run_experiment, stamped
 from torobo.tools.interaction.schedule import Schedule
@@ -93,14 +93,7 @@ def add_session_arguments(p: argparse.ArgumentParser) -> None:
     )
     for flag, default, what in experimenter:
         p.add_argument(flag, type=float, default=default, help=what)
-    p.add_argument("--robot", default=str(DEFAULT_ROBOT), help="robot YAML")
-    p.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override a robot YAML setting (repeatable), e.g. controller.k_p=0.004",
-    )
+    add_robot_arguments(p)
     add_record_argument(p, d.record)
     p.add_argument("--quiet", action="store_true", help="no progress display")
 

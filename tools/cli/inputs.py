@@ -7,6 +7,7 @@ import argparse
 import json
 from pathlib import Path
 
+from torobo.configs import DEFAULT_ROBOT
 from torobo.controllers.recording.levels import LEVELS
 from torobo.files import FileFormatError, parse_yaml
 from torobo.hal.errors import ConfigError
@@ -60,4 +61,17 @@ def add_rerun_argument(p: argparse.ArgumentParser, what: str = "the run live") -
         metavar="FILE.rrd",
         help=f"stream {what} to the rerun viewer (started on this machine, listening on 127.0.0.1 "
         "only; needs `pip install torobo-hri[view]`), or save it to FILE.rrd",
+    )
+
+
+def add_robot_arguments(p: argparse.ArgumentParser) -> None:
+    """`--robot YAML` and `--set KEY=VALUE`, shared by the commands of the interaction."""
+    p.add_argument("--robot", default=str(DEFAULT_ROBOT), help="robot YAML")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a robot YAML setting (repeatable, on top of the interaction's), e.g. "
+        "controller.k_p=0.004",
     )

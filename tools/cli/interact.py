@@ -13,8 +13,13 @@ import argparse
 import datetime
 from pathlib import Path
 
-from torobo.configs import DEFAULT_MODEL, DEFAULT_ROBOT
-from torobo.tools.cli.inputs import add_record_argument, add_rerun_argument, parse_settings
+from torobo.configs import DEFAULT_MODEL
+from torobo.tools.cli.inputs import (
+    add_record_argument,
+    add_rerun_argument,
+    add_robot_arguments,
+    parse_settings,
+)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -25,14 +30,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--w", type=float, default=0.01, help="meta-prior w^i at the start")
     p.add_argument("--duration", type=float, default=600.0, help="longest run [s of robot time]")
     p.add_argument("--seed", type=int, default=0, help="seed of the sensor noise and regression")
-    p.add_argument("--robot", default=str(DEFAULT_ROBOT), help="robot YAML")
-    p.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override a robot YAML setting (repeatable), on top of the interaction's",
-    )
+    add_robot_arguments(p)
     add_record_argument(p, "compact")
     add_rerun_argument(p)
     p.add_argument("--out", default=None, help="run folder; default: runs/interact-<date>-<time>")
