@@ -5,7 +5,7 @@ each) in which the simulated experimenter attempts a trained transition every 20
 step 200.
 Experiment 2: w^i = 0.01, each model x trained / untrained transitions. Writes per-attempt
 `attempts.csv`, `summary.json` (means, standard deviations, tests with p-values), the figures
-and every session's recording into OUT (`--record compact` by default: about a tenth of the
+and every session's recording into OUT (`--record compact` by default: about an eighth of the
 full size, the same measures and figures). Lockstep: the results depend on the seed only.
 """
 
