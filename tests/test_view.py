@@ -36,6 +36,12 @@ def test_view_draws_a_run_from_either_recording(runs, capsys):
     assert f"-> {runs['full'] / 'view.png'}" in capsys.readouterr().out
 
 
+def test_view_3d_draws_the_arms_and_the_latent_state(runs):
+    """`--3d`: the rerun view's 3D content as a still figure (the arms, d by PCA)."""
+    assert main(["view", str(runs["compact"]), "--3d"]) == 0
+    assert (runs["compact"] / "view_3d.png").stat().st_size > 30_000
+
+
 def test_compact_series_are_the_full_ones_decimated(runs):
     """A compact run's signals come from its decimated table: every 10th tick, float32."""
     full, compact = load_run(runs["full"]), load_run(runs["compact"])

@@ -19,6 +19,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("view", description=__doc__)
     p.add_argument("run", help="run folder (holds run.json)")
     p.add_argument("--out", default=None, help="figure file; default: RUN/view.png")
+    p.add_argument(
+        "--3d",
+        dest="space",
+        action="store_true",
+        help="also draw the rerun view's 3D content as a still figure into RUN/view_3d.png: the "
+        "arms at six instants with the hand forces, the PV-RNN's d per layer by PCA",
+    )
     add_rerun_argument(p, "the run")
     p.set_defaults(func=run)
 
@@ -34,8 +41,10 @@ def run(args: argparse.Namespace) -> int:
         log_run(stream, folder)
         print(f"{folder} -> {stream.where}")
         return 0
-    from torobo.tools.view.figure import run_figure
+    from torobo.tools.view.figure import run_figure, space_figure
 
     out = run_figure(folder, args.out or folder / "view.png")
     print(f"{folder} -> {out}")
+    if args.space:
+        print(f"{folder} -> {space_figure(folder, folder / 'view_3d.png')}")
     return 0

@@ -145,3 +145,69 @@ def _attempts(run: Run, ax: list[plt.Axes]) -> list[Patch]:
 def _planner_name(run: Run) -> str:
     planner = run.meta.get("planner", "?")
     return planner.get("name", "?") if isinstance(planner, dict) else str(planner)
+
+
+def space_figure(folder: str | Path, path: str | Path, frames: int = 6) -> Path:
+    """What the rerun view shows in 3D, as one still figure: the arms (planner joints to the
+    hands, from the recorded angles) at `frames` instants of the run with the experimenter's
+    hand forces as arrows, and per layer the PV-RNN's d projected by PCA to 3 dimensions
+    (the paper's appendix), coloured by time, the guided stretches drawn thick."""
+    from torobo.tools.view.stream import ARROW_M_PER_N, kinematics_of, latent_pca
+
+    run = load_run(folder)
+    layers = planner_layers(run, "d_layer")
+    fig = plt.figure(figsize=(4.6 * (1 + len(layers)), 4.6))
+    ax = fig.add_subplot(1, 1 + len(layers), 1, projection="3d")
+    q = series(run, "q")
+    if q is not None:
+        kin = kinematics_of(run)
+        force, hand = series(run, "experimenter.force"), series(run, "experimenter.hand")
+        times = np.linspace(q[0][0], q[0][-1], frames)
+        colors = plt.cm.viridis(np.linspace(0, 1, frames))
+        for t, color in zip(times, colors, strict=True):
+            i = min(np.searchsorted(q[0], t), len(q[0]) - 1)
+            chains = kin.place(q[1][i])[1]
+            for chain in chains:
+                ax.plot(*chain.T, "-o", color=color, ms=3, lw=1.5)
+            if force is not None and hand is not None:
+                k = min(np.searchsorted(force[0], t), len(force[0]) - 1)
+                f = force[1][k].reshape(2, 3) * ARROW_M_PER_N
+                h = hand[1][k].reshape(2, 3)
+                ax.quiver(*h.T, *f.T, color="C3", lw=1.2)
+        ax.set_title(
+            f"arms at {frames} instants (dark: early); red: hand forces [1 cm/N]", fontsize=8
+        )
+        ax.set_box_aspect(np.ptp(np.vstack([c for c in chains]), axis=0) + 0.05)
+        ax.set_xlabel("x [m]")
+        ax.set_ylabel("y [m]")
+        ax.set_zlabel("z [m]")
+    t = run.signal("time", "planner") if layers else None
+    guided = _guided(run, len(t)) if t is not None else None
+    for n, name in enumerate(layers, start=2):
+        xyz = latent_pca(run.signal(name, "planner"))
+        a = fig.add_subplot(1, 1 + len(layers), n, projection="3d")
+        a.scatter(*xyz.T, c=t, cmap="viridis", s=2)
+        if guided is not None and guided.any():
+            a.scatter(*xyz[guided].T, color="k", marker="x", s=8, lw=0.6, label="guided")
+            a.legend(fontsize=7, loc="upper right")
+        a.set_title(f"PV-RNN d, layer {name[7:]}: PCA to 3 dimensions (colour: time)", fontsize=8)
+        a.set_xlabel("PC 1")
+        a.set_ylabel("PC 2")
+        a.set_zlabel("PC 3")
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _guided(run: Run, steps: int) -> np.ndarray | None:
+    """Per planner step, whether an interaction session's experimenter was guiding."""
+    path = run.folder / "session.json"
+    if not path.is_file():
+        return None
+    out = np.zeros(steps, dtype=bool)
+    for a in json.loads(path.read_text())["attempts"]:
+        if a["guide_start"] is not None and a["release"] is not None:
+            out[a["guide_start"] : a["release"]] = True
+    return out
