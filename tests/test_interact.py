@@ -159,3 +159,12 @@ def test_the_viewers_own_perturbation_is_felt_under_xvfb(tmp_path):
     image = np.asarray(__import__("PIL.Image", fromlist=["Image"]).open(shot))
     assert image.std() > 5  # a drawn scene, not a blank screen
     assert Path(shot).stat().st_size > 10_000
+
+
+def test_interact_refuses_to_start_without_a_display(monkeypatch, capsys):
+    from torobo.tools.cli import main
+
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    assert main(["interact"]) == 2
+    assert "torobo interact needs a display for MuJoCo's viewer" in capsys.readouterr().err

@@ -138,7 +138,10 @@ def _train(args: argparse.Namespace) -> int:
         run = TrainingRun.start(args.out, data, args.data, cfg, settings)
 
     with bars(quiet=args.quiet) as bar:
-        task = bar.add_task("epoch", total=args.epochs, completed=run.trainer.epoch, info="")
+        limit = f" (stops at {args.minutes:g} min)" if args.minutes else ""
+        task = bar.add_task(
+            f"epoch{limit}", total=args.epochs, completed=run.trainer.epoch, info=""
+        )
 
         def progress(log: EpochLog, elapsed_s: float) -> None:
             kl = " ".join(f"{k:.3e}" for k in log.kl)
