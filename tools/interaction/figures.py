@@ -145,7 +145,7 @@ def time_development(sessions: Path, rows: list[dict], path: Path, duration: int
         ax[3].plot(k, pe[lo:hi], color="C2")
         ax[3].set_ylabel("prediction error [nats]")
         ax[4].plot(k, tau[lo:hi], color="k")
-        ax[4].set_ylabel("|excess torque|, 4 joints [N m]")
+        ax[4].set_ylabel(f"excess torque, 2-norm\nof {len(names)} joints [N m]")
         ax[4].set_xlabel("planner step (0.1 s)")
         ax[0].set_title(title, fontsize=10)
         release = r["release"] if r["release"] is not None else r["start"] + duration

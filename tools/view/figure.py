@@ -100,7 +100,7 @@ def _torque(run: Run, a: plt.Axes, joints: list[str]) -> None:
             alpha=0.8,
             label="true (simulation)",
         )
-    a.set_ylabel(f"|excess torque|,\n{len(joints)} joints [N m]", fontsize=8)
+    a.set_ylabel(f"excess torque, 2-norm\nof {len(joints)} joints [N m]", fontsize=8)
     a.legend(fontsize=7, loc="upper right")
 
 
