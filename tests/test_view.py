@@ -104,3 +104,22 @@ def test_run_streams_live_to_a_rerun_file(tmp_path):
     assert main([*args, "--rerun", str(path), "--quiet"]) == 0
     assert path.read_bytes()[:4] == b"RRF2"
     assert path.stat().st_size > 15_000  # 30 frames of the robot and its torques, compressed
+
+
+def test_live_latent_axes_are_fitted_once_then_kept(tmp_path):
+    """The live stream fits the PCA axes of d on the first LATENT_FIT_STEPS planner steps and
+    keeps them (a point's place does not move as the run goes on)."""
+    pytest.importorskip("rerun")
+    from torobo.tools.view.stream import LATENT_FIT_STEPS, LiveStream, open_stream
+
+    live = LiveStream(open_stream(str(tmp_path / "l.rrd"), "test"), None, 0.001, [])
+    rng = np.random.default_rng(0)
+    for _ in range(LATENT_FIT_STEPS - 1):
+        live._log_latent("d_layer1", rng.normal(size=60))
+    assert "d_layer1" not in live._axes
+    live._log_latent("d_layer1", rng.normal(size=60))
+    axes = live._axes["d_layer1"][1]
+    np.testing.assert_allclose(axes @ axes.T, np.eye(3), atol=1e-12)
+    for _ in range(20):
+        live._log_latent("d_layer1", 5 + rng.normal(size=60))
+    assert live._axes["d_layer1"][1] is axes

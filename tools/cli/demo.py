@@ -66,9 +66,7 @@ def run(args: argparse.Namespace) -> int:
             target = args.rerun
             if target != "spawn":  # a file per session: FILE-<session>.rrd
                 target = str(Path(target).with_name(f"{Path(target).stem}-{key}.rrd"))
-            extra += live_hooks(
-                target, f"torobo demo {key}", robot.config, robot, experimenter=experimenter
-            )
+            extra += live_hooks(target, f"torobo demo {key}", robot.config, experimenter)
         if index or args.no_video:
             return extra
         recorder = VideoRecorder(

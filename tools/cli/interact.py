@@ -63,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
         from torobo.tools.view.stream import live_hooks
 
         def hooks(robot):
-            return live_hooks(args.rerun, "torobo interact", robot.config, robot)
+            return live_hooks(args.rerun, "torobo interact", robot.config)
 
     print(f"interact: {args.model} at w^i = {args.w:g}; recording into {folder}", flush=True)
     result = interact(settings, args.duration, folder, extra_hooks=hooks)

@@ -88,7 +88,7 @@ def run(args: argparse.Namespace) -> int:
         if args.rerun:
             from torobo.tools.view.stream import live_hooks
 
-            hooks = live_hooks(args.rerun, f"torobo run {name}", config, robot, planner)
+            hooks = live_hooks(args.rerun, f"torobo run {name}", config)
         loop = build_loop(
             config,
             robot,

@@ -29,6 +29,8 @@ FRAME_HZ = 30.0
 """Rate of the 3D frames [Hz of robot time]."""
 SIGNAL_HZ = 100.0
 """Rate of the time series of tick signals [Hz of robot time] (a compact recording's rate)."""
+LATENT_FIT_STEPS = 50
+"""Planner steps whose d fixes the live stream's PCA axes (5 s at 10 Hz)."""
 ARROW_M_PER_N = 0.01
 """Length of a force arrow [m] per newton."""
 HANDS = ("left_arm/hand", "right_arm/hand")
@@ -216,7 +218,8 @@ def _log_latent(rec, run: Run) -> None:
 class LiveStream:
     """A loop hook streaming a running loop: the robot in 3D every 1/FRAME_HZ of robot time
     (with the experimenter's forces where one acts), the excess torque of the planner joints
-    and, at every planner step, the planner's diagnostics."""
+    and, at every planner step, the planner's scalar diagnostics and the PV-RNN's d of each
+    layer by PCA (the axes fitted on its first `LATENT_FIT_STEPS` steps, then kept)."""
 
     signals: Sequence = ()
 
@@ -226,28 +229,26 @@ class LiveStream:
         kin: Kinematics,
         period: float,
         planner_idx: list[int],
-        planner=None,
         experimenter=None,
     ) -> None:
-        self.rec, self.kin, self.planner, self.experimenter = (
-            stream.rec,
-            kin,
-            planner,
-            experimenter,
-        )
+        self.rec, self.kin, self.experimenter = stream.rec, kin, experimenter
         self.every = max(1, round(1.0 / FRAME_HZ / period))
         self.planner_idx = planner_idx
+        self._latent: dict[str, list[np.ndarray]] = {}
+        self._axes: dict[str, tuple[np.ndarray, np.ndarray]] = {}
 
     def __call__(self, tick: Tick) -> None:
         import rerun as rr
 
         rec = self.rec
-        if tick.planner_step is not None and self.planner is not None:
+        if tick.planner_step is not None:
             rec.set_time("time", duration=float(tick.state.time))
-            for key, value in self.planner.diagnostics().items():
+            for key, value in tick.planner_step.diagnostics.items():
                 value = np.atleast_1d(np.asarray(value, dtype=float))
                 if value.size == 1:
                     rec.log(f"signals/planner/{key}", rr.Scalars(value))
+                elif key.startswith("d_layer"):
+                    self._log_latent(key, value)
         if tick.index % self.every:
             return
         rec.set_time("time", duration=float(tick.state.time))
@@ -260,10 +261,27 @@ class LiveStream:
             h = values["experimenter.hand"].reshape(2, 3)
         log_robot(rec, self.kin, tick.state.position, f, h)
 
+    def _log_latent(self, name: str, d: np.ndarray) -> None:
+        import rerun as rr
 
-def live_hooks(target: str, name: str, config, robot, planner=None, experimenter=None) -> list:
-    """The hooks that stream a loop on `robot` (its `config`) to `target` (see `open_stream`)."""
+        seen = self._latent.setdefault(name, [])
+        seen.append(d)
+        if name not in self._axes:
+            if len(seen) < LATENT_FIT_STEPS:
+                return
+            rows = np.array(seen)
+            mean = rows.mean(axis=0)
+            self._axes[name] = (mean, np.linalg.svd(rows - mean, full_matrices=False)[2][:3])
+        mean, axes = self._axes[name]
+        path = (np.array(seen) - mean) @ axes.T
+        self.rec.log(f"pvrnn/{name}/path", rr.LineStrips3D([path], radii=0.01))
+        self.rec.log(f"pvrnn/{name}/now", rr.Points3D(path[-1:], radii=0.05))
+
+
+def live_hooks(target: str, name: str, config, experimenter=None) -> list:
+    """The hooks that stream a loop of the robot of `config` to `target` (see
+    `open_stream`), with the forces of `experimenter` where one acts."""
     stream = open_stream(target, name)
     kin = Kinematics(config.model_path, config.joint_names, config.planner_joints)
     idx = [config.joint_names.index(j) for j in config.planner_joints]
-    return [LiveStream(stream, kin, 1.0 / config.control.rate_hz, idx, planner, experimenter)]
+    return [LiveStream(stream, kin, 1.0 / config.control.rate_hz, idx, experimenter)]
