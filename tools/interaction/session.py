@@ -20,6 +20,7 @@ from torobo.pvrnn.regression import RegressionSettings
 from torobo.pvrnn.spec import TeachingSpec
 from torobo.tools.interaction.errors import InteractionError
 from torobo.tools.interaction.induction import Attempt, Inducer
+from torobo.tools.interaction.metrics import recording
 from torobo.tools.interaction.schedule import Schedule
 
 EXPERIMENTERS = ("person", "constant")
@@ -53,6 +54,9 @@ class SessionSettings:
             went back to their pattern.
         robot: robot YAML; overrides: dotted settings applied on top (the interaction's
             settings, configs/robots/interaction.yaml, first).
+        record: `compact` (default: what the measures and figures need at the control rate,
+            every signal at 100 Hz in float32) or `full` (`torobo.tools.interaction.metrics.
+            recording`).
     """
 
     model: str
@@ -71,6 +75,7 @@ class SessionSettings:
     experimenter: str = "person"
     robot: str = str(DEFAULT_ROBOT)
     overrides: dict = field(default_factory=dict)
+    record: str = "compact"
 
     def robot_config(self) -> RobotConfig:
         config = load_robot_config(self.robot)
@@ -118,19 +123,7 @@ def run_session(
     folder = Path(folder)
     config = settings.robot_config()
     model, spec = load_session_model(settings.model, config)
-    w = tuple(settings.w for _ in model.cfg.layers)
-    planner = PvrnnPlanner(
-        model,
-        RegressionSettings(
-            window=settings.window,
-            iterations=settings.iterations,
-            lr=settings.lr,
-            seed=settings.seed,
-            w=w,
-            proposal=settings.proposal,
-        ),
-        joint_names=config.planner_joints,
-    )
+    planner = session_planner(settings, model, config)
     robot = MujocoRobot(config)
     robot.connect()
     try:
@@ -153,6 +146,7 @@ def run_session(
             folder=folder,
             mode="lockstep",
             hooks=hooks,
+            recording=recording(settings.record, tuple(config.planner_joints)),
             metadata={"planner": "pvrnn", "session": settings.as_dict()},
         )
         duration = settings.schedule.steps / config.control.planner_rate_hz
@@ -171,6 +165,23 @@ def run_session(
         )
     )
     return SessionResult(settings, result, inducer.attempts, folder, spec)
+
+
+def session_planner(
+    settings: SessionSettings, model: PvrnnModel, config: RobotConfig
+) -> PvrnnPlanner:
+    """The PV-RNN planner of a session: its error regression's settings, w^i on every
+    layer."""
+    w = tuple(settings.w for _ in model.cfg.layers)
+    regression = RegressionSettings(
+        window=settings.window,
+        iterations=settings.iterations,
+        lr=settings.lr,
+        seed=settings.seed,
+        w=w,
+        proposal=settings.proposal,
+    )
+    return PvrnnPlanner(model, regression, joint_names=config.planner_joints)
 
 
 def load_session_model(path: str, config: RobotConfig) -> tuple[PvrnnModel, TeachingSpec]:
