@@ -24,17 +24,18 @@ TEST_HELPERS = tuple(
 
 # What each layer may import of ours (the root package's modules are layers of their own:
 # errors, schema and files at the bottom, config, build and schema_doc composing the layers above).
-BASE = {"torobo.errors", "torobo.schema", "torobo.files"}
+BASE = {"torobo.errors", "torobo.schema", "torobo.files", "torobo.lazy"}
 LIBRARY = {*BASE, "torobo.configs", "torobo.hal", "torobo.estimators", "torobo.controllers"}
 ALLOWED = {
     "torobo": {"torobo.errors"},
     "torobo.errors": set(),
     "torobo.schema": set(),
     "torobo.files": {"torobo.errors"},
+    "torobo.lazy": set(),
     "torobo.configs": set(),
     "torobo.hal": BASE,
     "torobo.estimators": BASE,
-    "torobo.pvrnn": {"torobo.errors", "torobo.files"},
+    "torobo.pvrnn": {"torobo.errors", "torobo.files", "torobo.lazy"},
     "torobo.controllers": {
         *BASE,
         "torobo.configs",
@@ -56,7 +57,7 @@ ALLOWED = {
 # Inside a package: each part may import the parts listed before it, not those after.
 ORDER = {
     "torobo.controllers": ["errors", "law", "planners", "recording", "runtime"],
-    "torobo.tools": ["interaction", "bench", "cli"],
+    "torobo.tools": ["interaction", "view", "bench", "cli"],
 }
 HAL_BACKENDS = ("torobo.hal.can", "torobo.hal.master_controller", "torobo.hal.mujoco")
 
@@ -125,13 +126,14 @@ def test_arrows_point_down(module):
 def test_pvrnn_imports_no_robot_code():
     """Every pvrnn module imports only the standard library, numpy, torch, safetensors, numba
     (the compiled fast path), threadpoolctl (BLAS on the fast path's threads), pvrnn itself,
-    the error root and the bounded file readers (arrows point down)."""
+    the error root, the bounded file readers and the lazy package face (arrows point down)."""
     allowed = set(sys.stdlib_module_names) | {"numpy", "torch", "safetensors", "numba"}
     allowed.add("threadpoolctl")
     for module, path in MODULES.items():
         if _within(module, "torobo.pvrnn"):
             for name in _imports(path):
-                ours = _within(name, "torobo.pvrnn") or name in ("torobo.errors", "torobo.files")
+                base = ("torobo.errors", "torobo.files", "torobo.lazy")
+                ours = _within(name, "torobo.pvrnn") or name in base
                 assert ours or name.split(".")[0] in allowed, f"{module} imports {name}"
 
 
@@ -147,7 +149,7 @@ def test_only_the_planner_registry_knows_the_pvrnn():
 @pytest.mark.parametrize("package", sorted(ORDER))
 def test_parts_of_a_package_point_down(package):
     """Inside controllers/ (errors, law, planners, recording, runtime) and tools/
-    (interaction, bench, cli) a part imports only the parts before it."""
+    (interaction, view, bench, cli) a part imports only the parts before it."""
     parts = ORDER[package]
     for module, path in MODULES.items():
         part = module.removeprefix(package + ".").split(".")[0]
