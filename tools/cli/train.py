@@ -67,8 +67,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--threads",
         type=int,
         default=1,
-        help="threads: 2 runs the batch's two halves at once (default 1; results do not depend "
-        "on it)",
+        help="threads: 2 runs the batch's two halves at once (results do not depend on it)",
     )
     p.add_argument(
         "--checkpoint-every",
