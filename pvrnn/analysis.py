@@ -187,26 +187,44 @@ def counts_from_states(state_sequences: np.ndarray, spec: TeachingSpec) -> np.nd
 
 def transition_table(counts: np.ndarray, spec: TeachingSpec) -> dict:
     """The estimated probability of every PFSM edge between different states beside its target
-    (percent), the mean absolute error over those edges [percentage points], and the count of
-    transitions the PFSM does not have."""
+    (percent) with its standard error, the mean absolute error over those edges [percentage
+    points] with its standard error, and the count of transitions the PFSM does not have.
+
+    The standard errors are those of the counts' multinomial per source state (the maximum-
+    likelihood estimate of a Markov chain's transition probabilities): an edge's is
+    sqrt(p (1 - p) / n) with n the visits of its source; the MAE's follows by the delta
+    method, two edges of one source covarying by -p_a p_b / n."""
     states = spec.pfsm.state_names
     totals = counts.sum(axis=1)
     rows = []
     for s, t, target in spec.pfsm.edges():
         i, j = states.index(s), states.index(t)
-        est = 100.0 * counts[i, j] / totals[i] if totals[i] else float("nan")
+        p = counts[i, j] / totals[i] if totals[i] else float("nan")
         rows.append(
             {
                 "edge": f"{s}->{t}",
                 "count": int(counts[i, j]),
                 "from_total": int(totals[i]),
-                "estimate_pct": est,
+                "estimate_pct": 100.0 * p,
+                "se_pp": 100.0 * math.sqrt(p * (1 - p) / totals[i]) if totals[i] else float("nan"),
                 "target_pct": 100.0 * target,
             }
         )
-    errors = [
-        abs(r["estimate_pct"] - r["target_pct"]) for r in rows if np.isfinite(r["estimate_pct"])
+    known = [
+        (states.index(s), r) for (s, _, _), r in zip(spec.pfsm.edges(), rows, strict=True)
+        if np.isfinite(r["estimate_pct"])
     ]
+    errors = [abs(r["estimate_pct"] - r["target_pct"]) for _, r in known]
+    variance = 0.0  # of the sum of |estimate - target| over the edges, as a fraction
+    for i, a in known:
+        for j, b in known:
+            if i != j:
+                continue  # edges of different sources are independent
+            pa, pb, n = a["estimate_pct"] / 100, b["estimate_pct"] / 100, totals[i]
+            cov = pa * (1 - pa) / n if a is b else -pa * pb / n
+            side = np.sign(a["estimate_pct"] - a["target_pct"])
+            variance += side * np.sign(b["estimate_pct"] - b["target_pct"]) * cov
+    mae_se = 100.0 * math.sqrt(max(variance, 0.0)) / len(known) if known else float("nan")
     allowed = {
         (states.index(s), states.index(t))
         for s in states
@@ -222,6 +240,7 @@ def transition_table(counts: np.ndarray, spec: TeachingSpec) -> dict:
     return {
         "edges": rows,
         "mae_pp": float(np.mean(errors)) if errors else float("nan"),
+        "mae_se_pp": mae_se,
         "edges_without_data": [r["edge"] for r in rows if not np.isfinite(r["estimate_pct"])],
         "untrained_transitions": untrained,
         "counts": {"states": list(states), "matrix": counts.tolist()},

@@ -125,6 +125,37 @@ class TrainingRun:
         _truncate_log(out / LOG_FILE, trainer.epoch)
         return cls(out, trainer, data_path, float(card.get("wall_seconds", 0.0)))
 
+    @classmethod
+    def open(
+        cls,
+        out: str | Path,
+        data: TeachingData,
+        data_path: str | Path,
+        cfg: PvrnnConfig,
+        settings: TrainSettings,
+    ) -> TrainingRun:
+        """The run in `out` continued where it holds a model (`resume`), else a new one
+        (`start`): a sweep's training task, which may be interrupted and run again.
+
+        Raises:
+            CheckpointError: `out` holds a run of another network or other settings (lr,
+                seed, dtype) than `cfg` and `settings`.
+        """
+        if not (Path(out) / MODEL_FILE).exists():
+            return cls.start(out, data, data_path, cfg, settings)
+        run = cls.resume(out, data, data_path, settings.engine)
+        held, s = run.trainer, run.trainer.settings
+        if held.cfg.to_dict() != cfg.to_dict() or (s.lr, s.seed, s.dtype) != (
+            settings.lr,
+            settings.seed,
+            settings.dtype,
+        ):
+            raise CheckpointError(
+                f"{out} holds another run (lr {s.lr:g}, seed {s.seed}, {s.dtype}, layers "
+                f"{held.cfg.to_dict()['layers']}); give this one another folder"
+            )
+        return run
+
     def train(
         self,
         epochs: int,

@@ -117,7 +117,9 @@ def table(result: dict) -> str:
     edges = result["transitions"]["edges"]
     head = "        " + "".join(f"{e['edge']:>10}" for e in edges) + "       MAE"
     est = "estimate" + "".join(f"{e['estimate_pct']:9.1f}%" for e in edges)
-    est += f"  {result['transitions']['mae_pp']:5.2f} pp"
+    t = result["transitions"]
+    est += f"  {t['mae_pp']:5.2f} +- {t['mae_se_pp']:.2f} pp"
+    se = "std.err." + "".join(f"{e['se_pp']:9.1f} " for e in edges)
     tgt = "target  " + "".join(f"{e['target_pct']:9.1f}%" for e in edges)
     info = (
         f"{result['cycles']} cycles classified, {result['unclassified_steps']} of "
@@ -126,5 +128,5 @@ def table(result: dict) -> str:
     )
     if "label_accuracy" in result:
         info += f", {100 * result['label_accuracy']:.2f}% of labelled cycles correct"
-    return "\n".join([info, head, est, tgt])
+    return "\n".join([info, head, est, se, tgt])
 

@@ -13,15 +13,11 @@ import argparse
 import sys
 from pathlib import Path
 
-import numba
-import torch
-from threadpoolctl import threadpool_limits
-
 from torobo.pvrnn import dataset
-from torobo.pvrnn.config import PvrnnConfig, parse_layers
 from torobo.pvrnn.errors import ModelConfigError
 from torobo.pvrnn.run import LOG_FILE, TrainingRun, read_log
 from torobo.pvrnn.training import ENGINES, EpochLog, TrainSettings
+from torobo.tools.sweep.training import model_config, training_threads
 
 PLOT_FILE = "training.png"
 
@@ -95,24 +91,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    torch.set_num_threads(1)
-    if args.threads < 1:
-        raise ModelConfigError(f"--threads must be at least 1, got {args.threads}")
-    numba.set_num_threads(min(args.threads, numba.config.NUMBA_NUM_THREADS))
-    # BLAS (the weight gradients, ~15% of an epoch) on one thread: its threads spin after
-    # each call and would take the cores from numba's (measured: 0.20 s per epoch with both
-    # at two threads, 0.086 s with BLAS at one)
-    with threadpool_limits(1):
+    with training_threads(args.threads):
         return _train(args)
-
-
-def _floats(text: str, option: str) -> list[float]:
-    try:
-        return [float(x) for x in text.split(",")]
-    except ValueError:
-        raise ModelConfigError(
-            f"{option} {text}: give one number, or one per layer separated by commas"
-        ) from None
 
 
 def _train(args: argparse.Namespace) -> int:
@@ -125,13 +105,7 @@ def _train(args: argparse.Namespace) -> int:
     if args.resume:
         run = TrainingRun.resume(args.out, data, args.data, args.engine)
     else:
-        cfg = PvrnnConfig(
-            layers=parse_layers(args.layers, _floats(args.w, "--w"), _floats(args.beta, "--beta")),
-            joint_names=data.joint_names,
-            joint_ranges=tuple(map(tuple, data.joint_ranges.tolist())),
-            n_soft=args.n_soft,
-            soft_sigma=args.soft_sigma,
-        )
+        cfg = model_config(data, args.layers, args.w, args.beta, args.n_soft, args.soft_sigma)
         settings = TrainSettings(lr=args.lr, seed=args.seed, dtype=args.dtype, engine=args.engine)
         run = TrainingRun.start(args.out, data, args.data, cfg, settings)
 

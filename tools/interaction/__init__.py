@@ -1,9 +1,10 @@
 """The paper's kinaesthetic interaction in simulation, as a library (no command line here):
 the experimenter's schedule and conduct, sessions, kinaesthetic teaching, the experiments,
-their metrics, statistics and figures, and a session's video."""
+their metrics, statistics and figures, and a session's video; `torobo.tools.sweep` runs
+the experiments' sessions."""
 
 from torobo.tools.interaction.errors import InteractionError
-from torobo.tools.interaction.experiments import Condition, grid, model_names, run_experiment
+from torobo.tools.interaction.experiments import Condition, grid, model_names
 from torobo.tools.interaction.induction import Attempt, ExperimenterSignals, Inducer
 from torobo.tools.interaction.metrics import AttemptMeasures, measure
 from torobo.tools.interaction.schedule import Schedule, TransitionChooser, transitions
@@ -32,7 +33,6 @@ __all__ = [
     "load_session_model",
     "measure",
     "model_names",
-    "run_experiment",
     "run_session",
     "summarize",
     "summary_text",

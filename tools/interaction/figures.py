@@ -15,16 +15,15 @@ from matplotlib.patches import Patch
 
 from torobo.controllers.recording.recorder import load_run
 from torobo.tools.interaction.metrics import excess_torque
-from torobo.tools.interaction.session import session_key
-from torobo.tools.interaction.statistics import label_of, measures
+from torobo.tools.interaction.statistics import label_of, level_label, levels_of, measures
 
 
-def comparison(experiment: int, rows: list[dict], path: Path) -> None:
-    """Box plots of each measure per condition (w^i for Experiment 1, trained / untrained
-    for Experiment 2), every attempt a dot: filled if it succeeded, open if not."""
+def comparison(rows: list[dict], factor: str, path: Path, title: str) -> None:
+    """Box plots of each measure per level of `factor` (w^i for Experiment 1, trained /
+    untrained for Experiment 2, any parameter of a sweep), every attempt a dot: filled if it
+    succeeded, open if not."""
     made = [r for r in rows if r["transition"]]
-    factor = "w" if experiment == 1 else "condition"
-    levels = sorted({r[factor] for r in made}, key=lambda v: (isinstance(v, str), v))
+    levels = levels_of(made, factor)
     shown = measures(made) if made else []
     if not shown:
         return
@@ -40,11 +39,10 @@ def comparison(experiment: int, rows: list[dict], path: Path) -> None:
             y = np.array([r[m] for r in g])
             ax.scatter(x[ok], y[ok], s=12, color="C0", zorder=3)
             ax.scatter(x[~ok], y[~ok], s=14, facecolors="none", edgecolors="C3", zorder=3)
-        ax.set_xticks(range(1, len(levels) + 1), [_level(lv, factor) for lv in levels])
+        ax.set_xticks(range(1, len(levels) + 1), [level_label(lv, factor) for lv in levels])
         ax.set_title(label_of(m), fontsize=10)
     fig.suptitle(
-        f"Experiment {experiment}: time averages over each attempt "
-        "(filled: transition succeeded, open: failed)",
+        f"{title}: time averages over each attempt (filled: transition succeeded, open: failed)",
         fontsize=10,
     )
     fig.tight_layout()
@@ -52,18 +50,17 @@ def comparison(experiment: int, rows: list[dict], path: Path) -> None:
     plt.close(fig)
 
 
-def _level(value, factor: str) -> str:
-    return f"w={value:g}" if factor == "w" else str(value)
-
-
-def time_development(sessions: Path, rows: list[dict], path: Path, duration: int) -> None:
-    """One induced transition per condition (the first that succeeded, else the first made),
+def time_development(
+    sessions: Path, rows: list[dict], factor: str, path: Path, duration: int
+) -> None:
+    """One induced transition per level of `factor` (the first that succeeded, else the
+    first made),
     like the paper's figure: observed and predicted angles of the planner joints (one row per
     arm), KL per layer, prediction error and excess torque against planner steps, on axes
     shared across the conditions. Shaded: the attempt's transition period and the error
     regression's past window at the release; dashed lines: the onsets of the excess torque,
     prediction error and KL, and the prediction's shift (`torobo.tools.interaction.events`)."""
-    picks = _representatives(rows)
+    picks = _representatives(rows, factor)
     if not picks:
         return
     fig, axes = plt.subplots(
@@ -138,16 +135,17 @@ ONSET_COLORS = {
 }
 
 
-def _representatives(rows: list[dict]) -> list[tuple[str, str, dict]]:
+def _representatives(rows: list[dict], factor: str) -> list[tuple[str, str, dict]]:
     out = []
-    for cond in sorted({(r["w"], r["condition"]) for r in rows}):
-        g = [r for r in rows if (r["w"], r["condition"]) == cond and r["transition"]]
+    for level in levels_of(rows, factor):
+        g = [r for r in rows if r[factor] == level and r["transition"]]
         if not g:
             continue
         pick = next((r for r in g if r["success"]), g[0])
-        folder = session_key(pick["model"], pick["w"], pick["condition"])
         state = "succeeded" if pick["success"] else "failed"
         arrow = f"{pick['source']} -> {pick['target']}"
         title = f"{arrow} ({pick['condition']}, w={pick['w']:g}, {state})"
-        out.append((title, folder, pick))
+        if factor not in ("w", "condition"):
+            title = f"{level_label(level, factor)}: {title}"
+        out.append((title, pick["session"], pick))
     return out

@@ -24,6 +24,8 @@ from torobo.tools.interaction.schedule import Schedule
 
 EXPERIMENTERS = ("person", "constant")
 """The simulated experimenters: person-like effort, or today's constant impedance."""
+RECORD_LEVELS = ("full",)
+"""What a session records: `full`, every signal of every tick and planner step."""
 
 
 @dataclass
@@ -50,6 +52,7 @@ class SessionSettings:
             below this [N].
         robot: robot YAML; overrides: dotted settings applied on top (the interaction's
             settings, configs/robots/interaction.yaml, first).
+        record: what the session records (`RECORD_LEVELS`).
     """
 
     model: str
@@ -68,6 +71,7 @@ class SessionSettings:
     experimenter: str = "person"
     robot: str = str(DEFAULT_ROBOT)
     overrides: dict = field(default_factory=dict)
+    record: str = "full"
 
     def robot_config(self) -> RobotConfig:
         config = load_robot_config(self.robot)
@@ -112,6 +116,10 @@ def run_session(
     """Run one session and record it in `folder` (ticks.npy, planner.npy, run.json, and
     session.json with the settings and the attempts). `extra_hooks(robot, experimenter)`
     may add loop hooks that watch the simulation (e.g. a video recorder)."""
+    if settings.record not in RECORD_LEVELS:
+        raise InteractionError(
+            f"record `{settings.record}`: use one of {', '.join(RECORD_LEVELS)}"
+        )
     folder = Path(folder)
     config = settings.robot_config()
     model, spec = load_session_model(settings.model, config)

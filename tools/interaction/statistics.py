@@ -48,19 +48,32 @@ def direction(measure: str) -> int:
     return DIRECTION.get(measure, -1)
 
 
-def summarize(experiment: int, rows: list[dict]) -> dict:
-    """Per-condition mean and standard deviation of every measure over the attempts made, the
-    success counts, each model's means, and the tests: Experiment 1, Kruskal-Wallis across w,
-    pairwise two-sided Mann-Whitney U with Holm's correction, Spearman's rank correlation with
-    w, and Friedman's test on the models' means (models as blocks); Experiment 2, two-sided
-    Mann-Whitney U trained vs untrained and Fisher's exact test on the successes.
+FACTORS = {1: "w", 2: "condition"}
+"""The factor each of the paper's experiments varies."""
+
+
+def levels_of(rows: list[dict], factor: str) -> list:
+    """The values of `factor` in `rows`, sorted (numbers before texts)."""
+    return sorted({r[factor] for r in rows}, key=lambda v: (isinstance(v, str), v))
+
+
+def summarize(rows: list[dict], factor: str) -> dict:
+    """Per level of `factor` (any parameter of the attempts' table: `w`, `condition`,
+    `stiffness`, `experimenter`, ...), the mean and standard deviation of every measure over
+    the attempts made, the success counts, each model's means, and the tests: for
+    `condition` (Experiment 2), two-sided Mann-Whitney U trained vs untrained (and
+    untrained greater) and Fisher's exact test on the successes; for a numeric factor
+    (Experiment 1's w^i), Kruskal-Wallis across the levels, pairwise two-sided Mann-Whitney
+    U with Holm's correction, Spearman's rank correlation with the factor, and Friedman's
+    test on the models' means (models as blocks); for another factor, Kruskal-Wallis and
+    the pairwise tests.
 
     The pooled tests treat the attempts as independent samples, though attempts of one
     session follow one another and share a model; the per-model means and Friedman's test
     show whether an effect holds model by model."""
     made = [r for r in rows if r["transition"]]
-    factor = "w" if experiment == 1 else "condition"
-    levels = sorted({r[factor] for r in made}, key=lambda v: (isinstance(v, str), v))
+    levels = levels_of(made, factor)
+    numeric = all(isinstance(v, int | float) and not isinstance(v, bool) for v in levels)
     names = [*measures(made), *EXTRA_MEASURES] if made else []
     groups = {lv: [r for r in made if r[factor] == lv] for lv in levels}
     models = sorted({r["model"] for r in made})
@@ -84,26 +97,7 @@ def summarize(experiment: int, rows: list[dict]) -> dict:
         samples = [np.array([r[m] for r in groups[lv]]) for lv in levels]
         if any(len(s) < 2 for s in samples) or len(samples) < 2:
             continue
-        if experiment == 1:
-            h = stats.kruskal(*samples)
-            rho = stats.spearmanr([r["w"] for r in made], [r[m] for r in made])
-            pairs = [(a, b) for i, a in enumerate(levels) for b in levels[i + 1 :]]
-            raw = [stats.mannwhitneyu(*(samples[levels.index(x)] for x in p)).pvalue for p in pairs]
-            tests[m] = {
-                "kruskal_wallis": {"H": float(h.statistic), "p": float(h.pvalue)},
-                "spearman_vs_w": {"rho": float(rho.statistic), "p": float(rho.pvalue)},
-                "mann_whitney_holm": {
-                    f"w={a:g} vs w={b:g}": p for (a, b), p in zip(pairs, _holm(raw), strict=True)
-                },
-            }
-            blocks = [[per_model[md].get(str(lv), {}).get(m) for lv in levels] for md in models]
-            if len(levels) >= 3 and len(models) >= 2 and all(None not in b for b in blocks):
-                f = stats.friedmanchisquare(*np.array(blocks).T)
-                tests[m]["friedman_over_model_means"] = {
-                    "chi2": float(f.statistic),
-                    "p": float(f.pvalue),
-                }
-        else:
+        if factor == "condition":
             trained = samples[levels.index("trained")]
             untrained = samples[levels.index("untrained")]
             u = stats.mannwhitneyu(trained, untrained)
@@ -115,7 +109,29 @@ def summarize(experiment: int, rows: list[dict]) -> dict:
                     "p": float(greater.pvalue),
                 },
             }
-    if experiment == 2 and {"trained", "untrained"} <= set(levels):
+            continue
+        h = stats.kruskal(*samples)
+        pairs = [(a, b) for i, a in enumerate(levels) for b in levels[i + 1 :]]
+        raw = [stats.mannwhitneyu(*(samples[levels.index(x)] for x in p)).pvalue for p in pairs]
+        tests[m] = {
+            "kruskal_wallis": {"H": float(h.statistic), "p": float(h.pvalue)},
+            "mann_whitney_holm": {
+                f"{level_label(a, factor)} vs {level_label(b, factor)}": p
+                for (a, b), p in zip(pairs, _holm(raw), strict=True)
+            },
+        }
+        if not numeric:
+            continue
+        rho = stats.spearmanr([r[factor] for r in made], [r[m] for r in made])
+        tests[m]["spearman_vs_" + factor] = {"rho": float(rho.statistic), "p": float(rho.pvalue)}
+        blocks = [[per_model[md].get(str(lv), {}).get(m) for lv in levels] for md in models]
+        if len(levels) >= 3 and len(models) >= 2 and all(None not in b for b in blocks):
+            f = stats.friedmanchisquare(*np.array(blocks).T)
+            tests[m]["friedman_over_model_means"] = {
+                "chi2": float(f.statistic),
+                "p": float(f.pvalue),
+            }
+    if factor == "condition" and {"trained", "untrained"} <= set(levels):
         t, u = table["trained"], table["untrained"]
         odds = stats.fisher_exact(
             [
@@ -127,34 +143,37 @@ def summarize(experiment: int, rows: list[dict]) -> dict:
             "fisher_exact": {"odds_ratio": float(odds.statistic), "p": float(odds.pvalue)}
         }
     return {
-        "experiment": experiment,
         "factor": factor,
-        "sessions": len({(r["model"], r["w"], r["condition"]) for r in rows}),
+        "sessions": len({r["session"] for r in rows}),
         "attempts": len(rows),
         "skipped": [
-            {
-                "model": r["model"],
-                "w": r["w"],
-                "condition": r["condition"],
-                "start": r["start"],
-                "note": r["note"],
-            }
+            {"session": r["session"], "start": r["start"], "note": r["note"]}
             for r in rows
             if not r["transition"]
         ],
         "conditions": table,
         "per_model_means": per_model,
         "tests": tests,
-        "order": _order(experiment, levels, per_model, names) if made else {},
+        "order": (
+            _order(factor, levels, per_model, names)
+            if made and (numeric or factor == "condition")
+            else {}
+        ),
         "follow": {str(lv): _follow(g) for lv, g in groups.items()},
         "event_lags": _event_lags(made),
     }
 
 
-def _order(experiment: int, levels: list, per_model: dict, names: list[str]) -> dict:
-    """Whether each model's means order the levels as the paper found (Experiment 1: w^i
-    increasing; Experiment 2: trained, then untrained), per measure and in every model."""
-    if experiment == 2:
+def level_label(value: object, factor: str) -> str:
+    """A level as the tables and figures name it: `w=0.01`, `trained`."""
+    return f"{factor}={value:g}" if isinstance(value, int | float) else str(value)
+
+
+def _order(factor: str, levels: list, per_model: dict, names: list[str]) -> dict:
+    """Whether each model's means order the levels as the paper found (a numeric factor:
+    increasing, as w^i; `condition`: trained, then untrained), per measure and in every
+    model."""
+    if factor == "condition":
         levels = ["trained", "untrained"]
     out = {}
     for m in names:

@@ -1,0 +1,78 @@
+"""Where a sweep's tasks run on Ray: a local Ray started for the sweep, on this machine's
+loopback only, or an existing cluster joined at `--address`.
+
+The local Ray binds and connects every one of its sockets to 127.0.0.1: its node address is
+127.0.0.1 (`RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0` makes Ray keep it, as it does on a laptop,
+instead of replacing it with the machine's network address; its servers then listen on
+127.0.0.1 alone), the dashboard is off and so is usage reporting (`RAY_USAGE_STATS_ENABLED=0`).
+Reaching other machines takes an explicit address: see docs/sweep.md for starting a cluster.
+"""
+
+from __future__ import annotations
+
+import ipaddress
+import os
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+from torobo.tools.sweep.errors import SweepError
+
+LOOPBACK_ENV = {"RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0", "RAY_USAGE_STATS_ENABLED": "0"}
+"""Set before Ray is imported (it reads them then) and inherited by its processes."""
+
+
+def ray_module():
+    """Ray, if installed (the `sweep` extra); None otherwise."""
+    try:
+        import ray
+    except ImportError:
+        return None
+    return ray
+
+
+@contextmanager
+def ray_cluster(address: str | None, workers: int | None) -> Iterator[object]:
+    """Ray, initialised for the sweep and shut down afterwards: joined at `address`, or (None)
+    a local Ray of `workers` CPUs (default: this machine's cores) on loopback only.
+
+    Raises:
+        SweepError: Ray is not installed, the local Ray's node is not on loopback (Ray was
+            imported before these settings could apply), or the cluster cannot be reached.
+    """
+    if address is None:
+        os.environ.update(LOOPBACK_ENV)
+    ray = ray_module()
+    if ray is None:
+        raise SweepError(
+            "Ray is not installed: pip install -e '.[sweep]', or run with --serial"
+        )
+    if ray.is_initialized():
+        raise SweepError("Ray is already initialised in this process; run the sweep in a new one")
+    try:
+        if address is None:
+            ray.init(
+                num_cpus=workers or os.cpu_count(),
+                _node_ip_address="127.0.0.1",
+                include_dashboard=False,
+                log_to_driver=False,
+                configure_logging=False,
+            )
+        else:
+            ray.init(address=address, log_to_driver=False, configure_logging=False)
+    except (ConnectionError, RuntimeError, ValueError) as exc:
+        raise SweepError(f"Ray at {address or 'this machine'}: {exc}") from None
+    try:
+        node = ray.util.get_node_ip_address()
+        if address is None and not ipaddress.ip_address(node).is_loopback:
+            raise SweepError(
+                f"the local Ray's node address is {node}, not loopback: Ray was imported "
+                "before the sweep could keep it on this machine; run the sweep in a new process"
+            )
+        yield ray
+    finally:
+        ray.shutdown()
+
+
+def workers(ray) -> int:
+    """The CPUs of the cluster Ray is connected to."""
+    return int(ray.cluster_resources().get("CPU", 0))

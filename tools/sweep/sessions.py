@@ -1,0 +1,89 @@
+"""Interaction sessions as sweep tasks: a session's settings as flat parameters (the columns
+of the attempts table), its task and key, and running it: the session recorded in
+`OUT/sessions/<name>`, its attempts measured into rows."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from collections.abc import Callable
+from dataclasses import fields
+from pathlib import Path
+
+from torobo.configs import INTERACTION
+from torobo.pvrnn.checkpoint import resolve
+from torobo.tools.interaction.metrics import measure
+from torobo.tools.interaction.schedule import Schedule
+from torobo.tools.interaction.session import SessionSettings, run_session
+from torobo.tools.sweep.errors import TaskInterruptedError
+from torobo.tools.sweep.tasks import Task, file_digest, task_key
+
+SCHEDULE = tuple(f.name for f in fields(Schedule))
+PATHS = ("model_path", "robot")
+"""Parameters that name files: their contents enter the key, not their paths."""
+
+
+def session_params(settings: SessionSettings, model_name: str) -> dict:
+    """A session's settings as flat, JSON-ready parameters: the model's table name, w^i, the
+    condition and the seed first, then the schedule, the error regression, the
+    experimenter, the files and the overrides (as JSON text)."""
+    d = settings.as_dict()
+    schedule, overrides = d.pop("schedule"), d.pop("overrides")
+    model_path, robot = d.pop("model"), d.pop("robot")
+    head = {k: d.pop(k) for k in ("w", "condition", "seed")}
+    return {
+        "model": model_name,
+        **head,
+        **schedule,
+        **d,
+        "model_path": str(model_path),
+        "robot": str(robot),
+        "overrides": json.dumps(overrides, sort_keys=True),
+    }
+
+
+def settings_of(params: dict) -> SessionSettings:
+    """The `SessionSettings` of flat parameters (`session_params`)."""
+    p = dict(params)
+    schedule = Schedule(**{k: p.pop(k) for k in SCHEDULE})
+    p.pop("model")
+    return SessionSettings(
+        model=p.pop("model_path"),
+        schedule=schedule,
+        overrides=json.loads(p.pop("overrides")),
+        **p,
+    )
+
+
+def session_task(settings: SessionSettings, model_name: str, name: str) -> Task:
+    """The task of one session, recorded in `sessions/<name>`; its key covers the settings
+    and the contents of the model, the robot YAML and the interaction's overlay."""
+    params = session_params(settings, model_name)
+    inputs = {
+        "model": file_digest(resolve(settings.model)),
+        "robot": file_digest(settings.robot),
+        "interaction": file_digest(INTERACTION),
+    }
+    keyed = {k: v for k, v in params.items() if k not in PATHS}
+    return Task("session", name, params, task_key("session", keyed, inputs))
+
+
+def run_session_task(task: Task, out: Path, extra_hooks: Callable | None = None) -> list[dict]:
+    """Run the session of `task` (any recording of an earlier try is replaced) and measure
+    its attempts: one row per attempt, the task's parameters first, then its key, its
+    folder (`session`), the session's status and the attempt's measures.
+
+    Raises:
+        TaskInterruptedError: a signal stopped the session (not a result).
+    """
+    settings = settings_of(task.params)
+    folder = out / "sessions" / task.name
+    if folder.exists():
+        shutil.rmtree(folder)
+    result = run_session(settings, folder, extra_hooks=extra_hooks)
+    if result.run.status == "interrupted":
+        raise TaskInterruptedError(f"{task.name}: {result.run.reason}")
+    head = {**task.params, "key": task.key, "session": task.name, "status": result.run.status}
+    attempts = measure(folder, result.attempts, result.spec, settings.schedule.duration)
+    return [{**head, **m.as_row()} for m in attempts]
+
