@@ -56,7 +56,7 @@ ALLOWED = {
 # Inside a package: each part may import the parts listed before it, not those after.
 ORDER = {
     "torobo.controllers": ["errors", "law", "planners", "recording", "runtime"],
-    "torobo.tools": ["interaction", "bench", "cli"],
+    "torobo.tools": ["interaction", "sweep", "bench", "cli"],
 }
 HAL_BACKENDS = ("torobo.hal.can", "torobo.hal.master_controller", "torobo.hal.mujoco")
 
@@ -146,7 +146,7 @@ def test_only_the_planner_registry_knows_the_pvrnn():
 @pytest.mark.parametrize("package", sorted(ORDER))
 def test_parts_of_a_package_point_down(package):
     """Inside controllers/ (errors, law, planners, recording, runtime) and tools/
-    (interaction, bench, cli) a part imports only the parts before it."""
+    (interaction, sweep, bench, cli) a part imports only the parts before it."""
     parts = ORDER[package]
     for module, path in MODULES.items():
         part = module.removeprefix(package + ".").split(".")[0]

@@ -21,6 +21,7 @@ def test_summary_statistics():
             rows.append(
                 {
                     "model": "m",
+                    "session": f"m_w{w:g}",
                     "w": w,
                     "condition": "trained",
                     "transition": "AB",
@@ -44,7 +45,7 @@ def test_summary_statistics():
                     **{f"onset_{e}": k for e in ONSETS},
                 }
             )
-    s = summarize(1, rows)
+    s = summarize(rows, "w")
     x = [[r["excess_torque"] for r in rows if r["w"] == w] for w in (0.01, 0.05, 0.1)]
     assert s["tests"]["excess_torque"]["kruskal_wallis"]["p"] == pytest.approx(
         stats.kruskal(*x).pvalue
@@ -57,7 +58,7 @@ def test_summary_statistics():
     assert s["conditions"]["0.01"]["succeeded"] == 6
     for r in rows:
         r["condition"] = "trained" if r["w"] == 0.01 else "untrained"
-    s2 = summarize(2, [r for r in rows if r["w"] != 0.05])
+    s2 = summarize([r for r in rows if r["w"] != 0.05], "condition")
     assert "fisher_exact" in s2["tests"]["success"]
 
 
@@ -78,6 +79,7 @@ def test_summary_orders_follow_and_event_lags():
                 rows.append(
                     {
                         "model": model,
+                        "session": f"{model}_w{w:g}",
                         "w": w,
                         "condition": "trained",
                         "transition": "AB",
@@ -98,7 +100,7 @@ def test_summary_orders_follow_and_event_lags():
                         "onset_prediction": None if k == 3 else 20,
                     }
                 )
-    s = summarize(1, rows)
+    s = summarize(rows, "w")
     assert s["order"]["excess_torque"] == {
         "direction": 1,
         "per_model": {"m1": True, "m2": True},

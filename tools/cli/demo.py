@@ -19,9 +19,10 @@ from torobo.configs import DEFAULT_MODEL
 from torobo.hal.errors import RenderingUnavailableError
 from torobo.tools.cli.experiment import add_session_arguments, session_settings
 from torobo.tools.interaction.errors import InteractionError
-from torobo.tools.interaction.experiments import Condition, run_experiment, stamped
+from torobo.tools.interaction.experiments import Condition, stamped
 from torobo.tools.interaction.statistics import summary_text
 from torobo.tools.interaction.video import VideoRecorder
+from torobo.tools.sweep.experiments import run_experiment
 
 DEMO = {"steps": 420, "first": 60, "every": 120}
 
@@ -57,8 +58,10 @@ def run(args: argparse.Namespace) -> int:
     )
     recorders: list[VideoRecorder] = []
 
-    def film(index, robot, experimenter):
-        if index or args.no_video:
+    base = session_settings(args, args.model)
+
+    def film(task, robot, experimenter):
+        if task.name != conditions[0].key or args.no_video:
             return []
         recorder = VideoRecorder(
             robot,
@@ -71,12 +74,18 @@ def run(args: argparse.Namespace) -> int:
         return [recorder]
 
     try:
-        summary = run_experiment(
-            1, conditions, session_settings(args, args.model), out, extra_hooks=film
+        summary, _ = run_experiment(
+            1,
+            conditions,
+            base,
+            out,
+            extra_hooks=film,
+            fatal=(RenderingUnavailableError,),
+            serial=True,
         )
     except RenderingUnavailableError as exc:
         print(f"no video: {exc}\nrunning again without it")
-        summary = run_experiment(1, conditions, session_settings(args, args.model), out)
+        summary, _ = run_experiment(1, conditions, base, out, serial=True)
         recorders.clear()
     print(summary_text(summary))
     if recorders and recorders[0].frames:

@@ -3,8 +3,10 @@
 Experiment 1: each model x w^i in {0.01, 0.05, 0.1}: a session of 2200 planner steps in which
 the simulated experimenter attempts a trained transition every 200 steps from step 200.
 Experiment 2: w^i = 0.01, each model x trained / untrained transitions. Writes per-attempt
-`attempts.csv`, `summary.json` (means, standard deviations, tests with p-values), the figures
-and every session's recording into OUT. Lockstep: the results depend on the seed only.
+`attempts.csv` (and .parquet), `summary.json` (means, standard deviations, tests with
+p-values), the figures and every session's recording into OUT. Lockstep: the results depend on
+the seed only. The sessions run as a sweep (`torobo sweep`): on a local Ray by default, one by
+one with --serial, the same attempts either way; a rerun with the same --out resumes.
 """
 
 from __future__ import annotations
@@ -14,10 +16,12 @@ from pathlib import Path
 
 from torobo.configs import DEFAULT_ROBOT, PAPER_MODELS
 from torobo.tools.cli.inputs import parse_settings
-from torobo.tools.interaction.experiments import grid, model_names, run_experiment, stamped
+from torobo.tools.cli.sweep import add_where_arguments, where
+from torobo.tools.interaction.experiments import grid, model_names, stamped
 from torobo.tools.interaction.schedule import Schedule
 from torobo.tools.interaction.session import EXPERIMENTERS, SessionSettings
 from torobo.tools.interaction.statistics import summary_text
+from torobo.tools.sweep.experiments import run_experiment
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -45,6 +49,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--out", default=None, help="output folder (default out/experiment<N>-<date>-<time>)"
     )
+    add_where_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -131,10 +136,13 @@ def run(args: argparse.Namespace) -> int:
         f"experiment {args.number}: {len(conditions)} sessions of {args.steps} planner steps "
         f"-> {out}"
     )
-    summary = run_experiment(args.number, conditions, session_settings(args, args.models[0]), out)
+    base = session_settings(args, args.models[0])
+    summary, report = run_experiment(args.number, conditions, base, out, **where(args))
     print(summary_text(summary))
+    for f in report.failed:
+        print(f"failed: {f['name']}: {f['error']}")
     print(
         f"attempts: {out / 'attempts.csv'}; summary: {out / 'summary.json'}; figures: "
         f"{out / f'experiment{args.number}.png'}, {out / 'time_development.png'}"
     )
-    return 0
+    return 1 if report.failed else 0

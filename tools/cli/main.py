@@ -47,6 +47,7 @@ SUBCOMMANDS = [
     "torobo.tools.cli.probe",
     "torobo.tools.cli.export",
     "torobo.tools.cli.experiment",
+    "torobo.tools.cli.sweep",
     "torobo.tools.cli.demo",
     "torobo.tools.cli.teach",
 ]

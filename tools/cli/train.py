@@ -105,7 +105,9 @@ def _train(args: argparse.Namespace) -> int:
     if args.resume:
         run = TrainingRun.resume(args.out, data, args.data, args.engine)
     else:
-        cfg = model_config(data, args.layers, args.w, args.beta, args.n_soft, args.soft_sigma)
+        cfg = model_config(
+            data, args.layers, args.w, args.beta, args.n_soft, args.soft_sigma, prefix="--"
+        )
         settings = TrainSettings(lr=args.lr, seed=args.seed, dtype=args.dtype, engine=args.engine)
         run = TrainingRun.start(args.out, data, args.data, cfg, settings)
 

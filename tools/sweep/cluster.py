@@ -10,6 +10,7 @@ Reaching other machines takes an explicit address: see docs/sweep.md for startin
 
 from __future__ import annotations
 
+import importlib.util
 import ipaddress
 import os
 from collections.abc import Iterator
@@ -21,13 +22,10 @@ LOOPBACK_ENV = {"RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0", "RAY_USAGE_STATS_ENABL
 """Set before Ray is imported (it reads them then) and inherited by its processes."""
 
 
-def ray_module():
-    """Ray, if installed (the `sweep` extra); None otherwise."""
-    try:
-        import ray
-    except ImportError:
-        return None
-    return ray
+def ray_installed() -> bool:
+    """Whether Ray is installed (the `sweep` extra); it is not imported here, as it must be
+    imported after `LOOPBACK_ENV` is set."""
+    return importlib.util.find_spec("ray") is not None
 
 
 @contextmanager
@@ -39,13 +37,11 @@ def ray_cluster(address: str | None, workers: int | None) -> Iterator[object]:
         SweepError: Ray is not installed, the local Ray's node is not on loopback (Ray was
             imported before these settings could apply), or the cluster cannot be reached.
     """
+    if not ray_installed():
+        raise SweepError("Ray is not installed: pip install -e '.[sweep]', or run with --serial")
     if address is None:
         os.environ.update(LOOPBACK_ENV)
-    ray = ray_module()
-    if ray is None:
-        raise SweepError(
-            "Ray is not installed: pip install -e '.[sweep]', or run with --serial"
-        )
+    import ray
     if ray.is_initialized():
         raise SweepError("Ray is already initialised in this process; run the sweep in a new one")
     try:
@@ -72,7 +68,3 @@ def ray_cluster(address: str | None, workers: int | None) -> Iterator[object]:
     finally:
         ray.shutdown()
 
-
-def workers(ray) -> int:
-    """The CPUs of the cluster Ray is connected to."""
-    return int(ray.cluster_resources().get("CPU", 0))

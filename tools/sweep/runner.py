@@ -27,7 +27,7 @@ from rich.progress import (
 )
 
 from torobo.files import clip
-from torobo.tools.sweep.cluster import ray_cluster, ray_module
+from torobo.tools.sweep.cluster import ray_cluster, ray_installed
 from torobo.tools.sweep.errors import SweepError, TaskInterruptedError
 from torobo.tools.sweep.results import Results
 from torobo.tools.sweep.sessions import run_session_task
@@ -148,7 +148,7 @@ def backend(
     Raises:
         SweepError: an address or hooks without Ray to honour them.
     """
-    if not serial and address is None and ray_module() is None:
+    if not serial and address is None and not ray_installed():
         say("Ray is not installed (pip install -e '.[sweep]'): running the tasks one by one here")
         serial = True
     if serial:
@@ -183,6 +183,7 @@ def run_sweep(
     backend: Serial | OnRay,
     describe: Callable[[list[dict]], str] | None = None,
     console: Console | None = None,
+    fatal: tuple[type[Exception], ...] = (),
 ) -> SweepReport:
     """Run the tasks of the sweep not done yet in `out` on `backend`, journaling each as it
     finishes and rewriting the table `table`; `describe(rows)` says in a few words what a
@@ -191,6 +192,8 @@ def run_sweep(
     Raises:
         KeyboardInterrupt: the sweep was interrupted (Ctrl-C, SIGTERM in a session); the
             tasks still running are cancelled, everything finished is kept.
+        Exception: a task raised one of `fatal` (the caller's to handle, not the task's:
+            e.g. no rendering for a video); the other tasks are cancelled.
     """
     t0 = time.perf_counter()
     results = Results(out, table, tasks)
@@ -211,8 +214,11 @@ def run_sweep(
     failed = 0
     with bar:
         line = bar.add_task(
-            f"{kind}s", total=len(tasks), completed=len(tasks) - len(todo),
-            workers=backend.workers, failed=0,
+            f"{kind}s",
+            total=len(tasks),
+            completed=len(tasks) - len(todo),
+            workers=backend.workers,
+            failed=0,
         )
         for task in todo:
             backend.submit(task)
@@ -222,6 +228,9 @@ def run_sweep(
                 task, rows, error, seconds = backend.next()
                 if isinstance(error, TaskInterruptedError | KeyboardInterrupt):
                     raise KeyboardInterrupt
+                if isinstance(error, fatal):
+                    backend.cancel()
+                    raise error
                 message = None if error is None else clip(_message(error), ERROR_CHARS)
                 if message is not None and tries[task.key] < MAX_TRIES:
                     bar.console.print(f"{task.name}: failed ({clip(message, 300)}); once more")

@@ -86,4 +86,3 @@ def run_session_task(task: Task, out: Path, extra_hooks: Callable | None = None)
     head = {**task.params, "key": task.key, "session": task.name, "status": result.run.status}
     attempts = measure(folder, result.attempts, result.spec, settings.schedule.duration)
     return [{**head, **m.as_row()} for m in attempts]
-

@@ -47,6 +47,8 @@ DEFAULTS = {
 """A training task's settings and their defaults (those of `torobo train`); `data` is the
 teaching data file. `generate_steps` > 0: generate that many steps from the prior (seed
 `generate_seed`) after training and analyse their transitions."""
+
+
 def floats(text: str, option: str) -> list[float]:
     """One number, or one per layer separated by commas (`--w`, `--beta`).
 
@@ -62,12 +64,18 @@ def floats(text: str, option: str) -> list[float]:
 
 
 def model_config(
-    data: TeachingData, layers: str, w: str, beta: str, n_soft: int, soft_sigma: float
+    data: TeachingData,
+    layers: str,
+    w: str,
+    beta: str,
+    n_soft: int,
+    soft_sigma: float,
+    prefix: str = "",
 ) -> PvrnnConfig:
     """The network to train on `data`: layers as `d:z:tau,...` (bottom first), w and beta as
-    one value or one per layer."""
+    one value or one per layer; errors name them with `prefix` (`--` for the options)."""
     return PvrnnConfig(
-        layers=parse_layers(layers, floats(w, "w"), floats(beta, "beta")),
+        layers=parse_layers(layers, floats(w, f"{prefix}w"), floats(beta, f"{prefix}beta")),
         joint_names=data.joint_names,
         joint_ranges=tuple(map(tuple, data.joint_ranges.tolist())),
         n_soft=n_soft,
