@@ -1,11 +1,18 @@
 """The experiments end to end through the command line: the demo on a reduced setting, with
-and without OpenGL, and bad inputs refused before any session runs."""
+and without OpenGL, bad inputs refused before any session runs, and the attempts of an
+experiment as a sweep those of its sessions."""
 
 from __future__ import annotations
 
+import csv
 import json
+from dataclasses import replace
 
+from torobo.configs import PAPER_MODELS
 from torobo.tools.cli import main
+from torobo.tools.interaction.metrics import measure
+from torobo.tools.interaction.schedule import Schedule
+from torobo.tools.interaction.session import SessionSettings, run_session
 
 
 def test_demo_completes_on_a_reduced_setting(tmp_path, capsys):
@@ -87,3 +94,28 @@ def test_experiment_refuses_bad_inputs_before_running(tmp_path, capsys):
         assert main([*args, "--out", str(tmp_path / "x")]) == 2
         assert message in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
+
+
+def test_experiment_gives_the_attempts_of_its_sessions_seed_for_seed(tmp_path):
+    """`torobo experiment 1` as a sweep gives, in order, the attempts of its sessions run one
+    by one as the command ran them before it was a sweep: a model's sessions on the seed
+    base + the model's index, the attempts measured over the schedule's duration."""
+    models = [str(PAPER_MODELS["model1"]), str(PAPER_MODELS["model2"])]
+    out = tmp_path / "e1"
+    schedule = ["--first", "20", "--every", "31", "--duration", "30", "--steps", "50"]
+    args = ["experiment", "1", "--models", *models, "--w", "0.05", "--seed", "3", *schedule]
+    assert main([*args, "--serial", "--out", str(out)]) == 0
+    with (out / "attempts.csv").open() as fh:
+        got = list(csv.DictReader(fh))
+    base = SessionSettings(model="", w=0.05, seed=3, schedule=Schedule(20, 31, 30, 50))
+    expected = []
+    for index, (name, model) in enumerate(zip(("model1", "model2"), models, strict=True)):
+        settings = replace(base, model=model, seed=base.seed + index)
+        result = run_session(settings, tmp_path / "ref" / name)
+        for m in measure(result.folder, result.attempts, result.spec, 30):
+            expected.append({"model": name, "w": "0.05", "seed": str(3 + index), **m.as_row()})
+    assert len(got) == len(expected) == 2
+    for row, want in zip(got, expected, strict=True):
+        assert {k: row[k] for k in want} == {
+            k: "" if v is None else str(v) for k, v in want.items()
+        }

@@ -199,6 +199,7 @@ def session_tasks(grid: BaseModel, name: str | None, base: Path) -> list[Task]:
     tasks = []
     for model, model_path in names.items():
         for c in combos:
+            c = dict(c)
             schedule = Schedule(**{k: c.pop(k) for k in ("first", "every", "duration", "steps")})
             settings = SessionSettings(
                 model=model_path,

@@ -1,0 +1,198 @@
+"""Sweep files and running sweeps in this process: the grid's validation with its messages,
+its tasks and keys, retry once then report, skip and resume from the journal, the tables,
+and a small sweep of sessions end to end through `torobo sweep --serial`."""
+
+from __future__ import annotations
+
+import csv
+import json
+import shutil
+
+import pytest
+import yaml
+
+from torobo.configs import DEFAULT_MODEL, PAPER_MODELS
+from torobo.tools.cli import main
+from torobo.tools.sweep import runner
+from torobo.tools.sweep.errors import SweepError
+from torobo.tools.sweep.results import JOURNAL, Results
+from torobo.tools.sweep.runner import Serial, run_sweep
+from torobo.tools.sweep.spec import load_sweep
+from torobo.tools.sweep.tasks import Task
+
+TINY = {"first": 20, "every": 31, "duration": 30, "steps": 50}
+"""A session with one attempt, ~3 s."""
+
+
+def write(tmp_path, data: dict | str, name: str = "sweep.yaml"):
+    path = tmp_path / name
+    path.write_text(data if isinstance(data, str) else yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+@pytest.mark.parametrize(
+    ("sweep", "message"),
+    [
+        ({"sessions": {"w": [0.01]}, "trainings": {"data": "d.npz"}}, "give one of"),
+        ({"sessions": {"wi": [0.01]}}, "sessions.wi: unknown key"),
+        ({"sessions": {"w": [0.01, -1]}}, "sessions.w.1: Input should be greater than 0"),
+        ({"sessions": {"w": [0.01, 0.01]}}, "sessions.w: each value once"),
+        ({"sessions": {"w": []}}, "sessions.w: Value should have at least 1 item"),
+        ({"sessions": {"condition": "both"}}, "sessions.condition.0: Input should be 'trained'"),
+        ({"sessions": {"record": "all"}}, "sessions.record.0: Input should be 'full'"),
+        ({"sessions": {"proposal": [0.1, 2]}}, "sessions.proposal.1"),
+        ({"sessions": {"every": 30, "duration": 30}}, "attempts every 30 steps cannot last 30"),
+        ({"sessions": {"models": ["nowhere"]}}, "nowhere"),
+        ({"trainings": {"seed": [1]}}, "trainings.data: missing key"),
+        ({"trainings": {"data": "d.npz", "dtype": "float16"}}, "trainings.dtype.0"),
+        ({"sessions": {"w": 0.01}, "name": "{model}_{colour}"}, "'colour' is not a parameter"),
+        ({"sessions": {"seed": [0, 1]}, "name": "{model}"}, "two tasks would share the folder"),
+        ({"sessions": {}, "name": "a/{model}"}, "no slashes"),
+    ],
+)
+def test_bad_sweep_files_are_refused_with_their_key(tmp_path, sweep, message):
+    """Every problem of a sweep file is one line naming the file and the key."""
+    with pytest.raises(SweepError) as err:
+        load_sweep(write(tmp_path, sweep))
+    assert message in str(err.value)
+    assert "sweep.yaml" in str(err.value)
+
+
+def test_a_sweep_file_that_is_no_mapping_is_refused(tmp_path):
+    with pytest.raises(SweepError, match="expected a mapping"):
+        load_sweep(write(tmp_path, "- sessions\n"))
+    with pytest.raises(SweepError, match="key 'sessions' is given twice"):
+        load_sweep(write(tmp_path, "sessions: {}\nsessions: {}\n"))
+
+
+def test_grid_order_names_and_keys(tmp_path):
+    """Models outermost, then the parameters in their order; folders name the swept values;
+    a key covers the settings and the model's contents, not its path."""
+    copy = tmp_path / "copy"
+    shutil.copytree(DEFAULT_MODEL, copy)
+    sweep = {
+        "sessions": {
+            "models": {"a": str(DEFAULT_MODEL), "b": "copy"},
+            "w": [0.01, 0.1],
+            "seed": [0, 1],
+            **TINY,
+        }
+    }
+    table, tasks = load_sweep(write(tmp_path, sweep))
+    assert table == "attempts"
+    assert [t.name for t in tasks[:4]] == [
+        "a_w0.01_trained_seed0",
+        "a_w0.01_trained_seed1",
+        "a_w0.1_trained_seed0",
+        "a_w0.1_trained_seed1",
+    ]
+    assert tasks[4].params["model_path"] == str(copy)  # relative to the sweep file
+    assert len({t.key for t in tasks}) == 8
+    renamed = {**sweep, "sessions": {**sweep["sessions"], "models": {"a": "copy", "b": "copy"}}}
+    assert [t.key for t in load_sweep(write(tmp_path, renamed))[1]] == [t.key for t in tasks]
+    shutil.rmtree(copy)
+    shutil.copytree(PAPER_MODELS["model2"], copy)  # another model under the same path
+    changed = load_sweep(write(tmp_path, sweep))[1]
+    assert [t.key for t in changed[:4]] == [t.key for t in tasks[:4]]
+    assert all(a.key != b.key for a, b in zip(changed[4:], tasks[4:], strict=True))
+
+
+def fake_tasks(n: int) -> list[Task]:
+    return [Task("session", f"t{i}", {"i": i, "x": f"v{i}"}, f"k{i}") for i in range(n)]
+
+
+def test_a_failed_task_runs_once_more_then_is_reported(tmp_path, monkeypatch):
+    """A task that fails once is run again and kept; one that fails twice is journaled with
+    its error, listed in failed.csv, and run again by the next sweep."""
+    tries = {}
+
+    def flaky(task, out, hooks=None):
+        tries[task.name] = tries.get(task.name, 0) + 1
+        if (task.name == "t1" and tries["t1"] == 1) or task.name == "t2":
+            raise RuntimeError(f"{task.name} broke")
+        return [{**task.params, "y": 2 * task.params["i"]}], 0.1
+
+    monkeypatch.setattr(runner, "run_task", flaky)
+    tasks = fake_tasks(3)
+    report = run_sweep(tasks, tmp_path, "rows", Serial(tmp_path))
+    assert tries == {"t0": 1, "t1": 2, "t2": 2}
+    assert report.failed == [{"name": "t2", "key": "k2", "error": "RuntimeError: t2 broke"}]
+    assert [r["y"] for r in report.rows] == [0, 2]
+    failed = list(csv.DictReader((tmp_path / "failed.csv").open()))
+    assert failed == [{"name": "t2", "key": "k2", "error": "RuntimeError: t2 broke"}]
+    tries.clear()
+    monkeypatch.setattr(runner, "run_task", lambda t, o, h=None: ([dict(t.params)], 0.1))
+    again = run_sweep(tasks, tmp_path, "rows", Serial(tmp_path))
+    assert (again.skipped, again.ran, again.failed) == (2, 1, [])
+    assert not (tmp_path / "failed.csv").exists()
+
+
+def test_an_interrupted_sweep_resumes_where_it_stopped(tmp_path, monkeypatch):
+    """Ctrl-C keeps every finished task; the rerun runs only the others, and a torn last
+    journal line (a kill while writing) is ignored; the table is in the sweep's order."""
+    ran = []
+
+    def stop_at_t2(task, out, hooks=None):
+        if task.name == "t2":
+            raise KeyboardInterrupt
+        ran.append(task.name)
+        return [dict(task.params)], 0.1
+
+    monkeypatch.setattr(runner, "run_task", stop_at_t2)
+    tasks = fake_tasks(4)
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(tasks, tmp_path, "rows", Serial(tmp_path))
+    with (tmp_path / JOURNAL).open("a") as fh:
+        fh.write('{"key": "k3", "na')
+    assert [e for e in Results(tmp_path, "rows", tasks).entries] == ["k0", "k1"]
+
+    def run_all(task, out, hooks=None):
+        ran.append(task.name)
+        return [dict(task.params)], 0.1
+
+    monkeypatch.setattr(runner, "run_task", run_all)
+    report = run_sweep(tasks, tmp_path, "rows", Serial(tmp_path))
+    assert ran == ["t0", "t1", "t2", "t3"]
+    assert report.skipped == 2
+    table = list(csv.DictReader((tmp_path / "rows.csv").open()))
+    assert [r["x"] for r in table] == ["v0", "v1", "v2", "v3"]
+    pq = pytest.importorskip("pyarrow.parquet")
+    assert pq.read_table(tmp_path / "rows.parquet").to_pylist() == [t.params for t in tasks]
+
+
+def test_sweep_of_sessions_serial_end_to_end(tmp_path, capsys):
+    """`torobo sweep --serial` runs every session, writes the attempts with all their
+    parameters, the summary by the swept parameter and its figures; a rerun skips them all."""
+    sweep = write(
+        tmp_path, {"sessions": {"models": [str(DEFAULT_MODEL)], "stiffness": [200, 400], **TINY}}
+    )
+    out = tmp_path / "out"
+    assert main(["sweep", str(sweep), "--serial", "--out", str(out)]) == 0
+    rows = list(csv.DictReader((out / "attempts.csv").open()))
+    assert [r["stiffness"] for r in rows] == ["200.0", "400.0"]
+    assert {"model", "w", "seed", "steps", "window", "record", "key", "session"} <= set(rows[0])
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["factor"] == "stiffness"
+    assert set(summary["conditions"]) == {"200.0", "400.0"}
+    assert (out / "by_stiffness.png").stat().st_size > 10_000
+    assert (out / "sessions" / "model1_w0.01_trained_stiffness400" / "ticks.npy").is_file()
+    capsys.readouterr()
+    assert main(["sweep", str(sweep), "--serial", "--out", str(out), "--by", "w"]) == 0
+    assert "0 run now, 2 done before" in capsys.readouterr().out
+    assert json.loads((out / "summary.json").read_text())["factor"] == "w"
+    assert main(["sweep", str(sweep), "--serial", "--out", str(out), "--by", "colour"]) == 2
+    assert "--by colour: not a parameter of the sweep" in capsys.readouterr().err
+
+
+def test_sweep_options_refused(tmp_path, capsys):
+    """--address with --serial, and fewer than one worker, are refused before any task."""
+    sweep = write(tmp_path, {"sessions": {"models": [str(DEFAULT_MODEL)], **TINY}})
+    out = tmp_path / "out"
+    cases = [
+        (["--serial", "--address", "127.0.0.1:6379"], "cannot go with --serial"),
+        (["--workers", "0"], "--workers 0: give at least 1"),
+    ]
+    for args, message in cases:
+        assert main(["sweep", str(sweep), "--out", str(out), *args]) == 2
+        assert message in capsys.readouterr().err
+    assert not (out / JOURNAL).exists()
