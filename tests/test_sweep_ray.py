@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import csv
 import ipaddress
+import json
 import os
 import signal
 import subprocess
@@ -197,3 +198,17 @@ def test_no_address_of_this_machine_is_loopback():
     assert loopback("::1")
     assert not loopback("0.0.0.0")
     assert os.environ.get("TOROBO_LOOPBACK_ONLY") == "1"  # Ray's Python workers inherit it
+
+
+@pytest.mark.slow
+def test_bench_sweep_writes_its_json(tmp_path, capsys):
+    """`torobo bench sweep` on 4 short sessions, one run each way: both wall times, the same
+    table."""
+    out = tmp_path / "bench.json"
+    args = ["bench", "sweep", "--seeds", "1", "--steps", "50", "--repeats", "1", "--workers", "2"]
+    assert main([*args, "--out", str(out)]) == 0
+    result = json.loads(out.read_text())
+    assert result["sessions"] == 4
+    assert result["ray_workers"] == 2
+    assert result["same_table"]
+    assert result["serial_over_ray"] > 0

@@ -17,6 +17,7 @@ BENCHMARKS: dict[str, str] = {
     "can": "torobo.tools.bench.can",
     "backdrive": "torobo.tools.bench.backdrive",
     "mcc": "torobo.tools.bench.mcc",
+    "sweep": "torobo.tools.bench.sweep",
 }
 
 

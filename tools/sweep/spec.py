@@ -17,6 +17,7 @@ session) or `run` (a training), then every parameter swept over more than one va
 from __future__ import annotations
 
 import itertools
+import json
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -37,10 +38,9 @@ from torobo.errors import ToroboError
 from torobo.files import read_yaml
 from torobo.pvrnn.fast import DTYPES, ENGINES
 from torobo.tools.interaction.experiments import model_names
-from torobo.tools.interaction.schedule import Schedule
 from torobo.tools.interaction.session import EXPERIMENTERS, RECORD_LEVELS, SessionSettings
 from torobo.tools.sweep.errors import SweepError
-from torobo.tools.sweep.sessions import session_task
+from torobo.tools.sweep.sessions import session_task, settings_of
 from torobo.tools.sweep.tasks import Task
 from torobo.tools.sweep.training import DEFAULTS, training_task
 
@@ -197,19 +197,12 @@ def session_tasks(grid: BaseModel, name: str | None, base: Path) -> list[Task]:
         ]
     )
     tasks = []
+    robot, overrides = str(_within(base, grid.robot)), json.dumps(grid.overrides)
     for model, model_path in names.items():
         for c in combos:
-            c = dict(c)
-            schedule = Schedule(**{k: c.pop(k) for k in ("first", "every", "duration", "steps")})
-            settings = SessionSettings(
-                model=model_path,
-                schedule=schedule,
-                robot=str(_within(base, grid.robot)),
-                overrides=grid.overrides,
-                **c,
-            )
-            task = session_task(settings, model, "")
-            tasks.append(_named(task, template))
+            flat = {"model": model, "model_path": model_path, "robot": robot, **c}
+            settings = settings_of({**flat, "overrides": overrides})
+            tasks.append(_named(session_task(settings, model, ""), template))
     return _unique(tasks)
 
 
