@@ -92,6 +92,32 @@ def test_transition_table_mae_like_the_paper():
     assert table["mae_pp"] == pytest.approx((0.2 + 3.5 + 5.6 + 2.5 + 1.9) / 5)
 
 
+def test_transition_standard_errors_match_the_spread_of_estimates():
+    """Each edge's standard error is the binomial one of its source's visits, and the MAE's
+    (delta method, edges of one source covarying) matches the spread of the MAE over 2000
+    simulated count tables of a model whose edges miss their targets (by 5-10 pp)."""
+    spec = paper_spec()
+    c = np.zeros((4, 4), dtype=int)
+    c[0] = [937, 28, 35, 0]
+    c[1] = [0, 844, 0, 156]
+    c[2] = [0, 0, 875, 125]
+    c[3] = [31, 0, 0, 969]
+    table = analysis.transition_table(c, spec)
+    se = [r["se_pp"] for r in table["edges"]]
+    assert se[0] == pytest.approx(100 * np.sqrt(0.028 * 0.972 / 1000))
+    assert se[2] == pytest.approx(100 * np.sqrt(0.156 * 0.844 / 1000))
+    rng = np.random.default_rng(0)
+    truth = np.array([[0.9, 0.08, 0.02, 0], [0, 0.8, 0, 0.2], [0, 0, 0.8, 0.2], [0.1, 0, 0, 0.9]])
+    visits = np.array([600, 400, 500, 900])
+    maes, ses = [], []
+    for _ in range(2000):
+        counts = np.stack([rng.multinomial(n, p) for n, p in zip(visits, truth, strict=True)])
+        t = analysis.transition_table(counts, spec)
+        maes.append(t["mae_pp"])
+        ses.append(t["mae_se_pp"])
+    assert np.median(ses) == pytest.approx(np.std(maes), rel=0.1)
+
+
 def test_own_spec_round_trip():
     """With a user's spec (2 joints, a pattern given by samples) the classifier recovers the
     labels of data generated from it, and the counts equal the PFSM's."""
