@@ -129,6 +129,7 @@ def test_experiment2_order_expects_every_measure_larger_untrained():
             rows.append(
                 {
                     "model": "m1",
+                    "session": f"m1_{condition}",
                     "w": 0.01,
                     "condition": condition,
                     "transition": "AB" if condition == "trained" else "BA",
@@ -149,6 +150,6 @@ def test_experiment2_order_expects_every_measure_larger_untrained():
                     "onset_prediction": 20,
                 }
             )
-    order = summarize(2, rows)["order"]
+    order = summarize(rows, "condition")["order"]
     for measure in ("excess_torque", "prediction_error", "kl_layer1"):
         assert order[measure] == {"direction": 1, "per_model": {"m1": True}, "all_models": True}

@@ -180,7 +180,7 @@ def _order(factor: str, levels: list, per_model: dict, names: list[str]) -> dict
     for m in names:
         if m in EXTRA_MEASURES:
             continue
-        sign = direction(m, experiment)
+        sign = direction(m, 2 if factor == "condition" else 1)
         models = {}
         for model, means in per_model.items():
             values = [means.get(str(lv), {}).get(m) for lv in levels]
