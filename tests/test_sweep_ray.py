@@ -14,6 +14,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -57,7 +58,7 @@ def loopback(address: str) -> bool:
 
 class Watched:
     """`torobo sweep ARGS` in a child process, its sockets and those of every process it
-    starts sampled every 0.1 s until it ends."""
+    starts sampled over and over until it ends."""
 
     def __init__(self, args: list[str]) -> None:
         self.proc = subprocess.Popen(
@@ -87,18 +88,25 @@ class Watched:
                 continue
 
     def run(self, until=lambda: False, timeout: float = 400.0) -> tuple[int, str]:
-        """Sample until the process ends (or `until()`: then Ctrl-C it); its exit code and
-        output."""
+        """Sample (in a thread) until the process ends; Ctrl-C it as soon as `until()`. Its
+        exit code and output."""
+        sampler = threading.Thread(target=self._sample_until_done, daemon=True)
+        sampler.start()
         t0 = time.monotonic()
         interrupted = False
         while self.proc.poll() is None:
             assert time.monotonic() - t0 < timeout, "the sweep did not end in time"
-            self.sample()
             if not interrupted and until():
                 self.proc.send_signal(signal.SIGINT)
                 interrupted = True
-            time.sleep(0.1)
+            time.sleep(0.05)
+        sampler.join()
         return self.proc.returncode, self.proc.stdout.read()
+
+    def _sample_until_done(self) -> None:
+        while self.proc.poll() is None:
+            self.sample()
+            time.sleep(0.1)
 
     def check_loopback(self) -> None:
         """Every address of every socket seen is loopback, none this machine's own; and Ray's

@@ -5,6 +5,8 @@ The local Ray binds and connects every one of its sockets to 127.0.0.1: its node
 127.0.0.1 (`RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0` makes Ray keep it, as it does on a laptop,
 instead of replacing it with the machine's network address; its servers then listen on
 127.0.0.1 alone), the dashboard is off and so is usage reporting (`RAY_USAGE_STATS_ENABLED=0`).
+It is always a new Ray (`address="local"`): a cluster already running on this machine, or one
+named by `RAY_ADDRESS`, is joined only with an explicit `--address`.
 Reaching other machines takes an explicit address: see docs/sweep.md for starting a cluster.
 """
 
@@ -47,6 +49,7 @@ def ray_cluster(address: str | None, workers: int | None) -> Iterator[object]:
     try:
         if address is None:
             ray.init(
+                address="local",  # a new Ray, never one found on this machine (RAY_ADDRESS)
                 num_cpus=workers or os.cpu_count(),
                 _node_ip_address="127.0.0.1",
                 include_dashboard=False,
