@@ -54,12 +54,12 @@ def time_development(
     sessions: Path, rows: list[dict], factor: str, path: Path, duration: int
 ) -> None:
     """One induced transition per level of `factor` (the first that succeeded, else the
-    first made),
-    like the paper's figure: observed and predicted angles of the planner joints (one row per
-    arm), KL per layer, prediction error and excess torque against planner steps, on axes
-    shared across the conditions. Shaded: the attempt's transition period and the error
-    regression's past window at the release; dashed lines: the onsets of the excess torque,
-    prediction error and KL, and the prediction's shift (`torobo.tools.interaction.events`)."""
+    first made), like the paper's figure: observed and predicted angles of the planner
+    joints (one row per arm), KL per layer, prediction error and excess torque against
+    planner steps, on axes shared across the levels. Shaded: the attempt's transition
+    period and the error regression's past window at the release; dashed lines: the onsets
+    of the excess torque, prediction error and KL, and the prediction's shift
+    (`torobo.tools.interaction.events`)."""
     picks = _representatives(rows, factor)
     if not picks:
         return
