@@ -24,7 +24,6 @@ from torobo.tools.sweep.spec import load_sweep
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "sweep",
-        help="run a grid of sessions or trainings, on Ray or one by one",
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )

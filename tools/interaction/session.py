@@ -20,12 +20,11 @@ from torobo.pvrnn.regression import RegressionSettings
 from torobo.pvrnn.spec import TeachingSpec
 from torobo.tools.interaction.errors import InteractionError
 from torobo.tools.interaction.induction import Attempt, Inducer
+from torobo.tools.interaction.metrics import recording
 from torobo.tools.interaction.schedule import Schedule
 
 EXPERIMENTERS = ("person", "constant")
 """The simulated experimenters: person-like effort, or today's constant impedance."""
-RECORD_LEVELS = ("full",)
-"""What a session records: `full`, every signal of every tick and planner step."""
 
 
 @dataclass
@@ -55,7 +54,9 @@ class SessionSettings:
             went back to their pattern.
         robot: robot YAML; overrides: dotted settings applied on top (the interaction's
             settings, configs/robots/interaction.yaml, first).
-        record: what the session records (`RECORD_LEVELS`).
+        record: `compact` (default: what the measures and figures need at the control rate,
+            every signal at 100 Hz in float32) or `full` (`torobo.tools.interaction.metrics.
+            recording`).
     """
 
     model: str
@@ -74,7 +75,7 @@ class SessionSettings:
     experimenter: str = "person"
     robot: str = str(DEFAULT_ROBOT)
     overrides: dict = field(default_factory=dict)
-    record: str = "full"
+    record: str = "compact"
 
     def robot_config(self) -> RobotConfig:
         config = load_robot_config(self.robot)
@@ -119,26 +120,10 @@ def run_session(
     """Run one session and record it in `folder` (ticks.npy, planner.npy, run.json, and
     session.json with the settings and the attempts). `extra_hooks(robot, experimenter)`
     may add loop hooks that watch the simulation (e.g. a video recorder)."""
-    if settings.record not in RECORD_LEVELS:
-        raise InteractionError(
-            f"record `{settings.record}`: use one of {', '.join(RECORD_LEVELS)}"
-        )
     folder = Path(folder)
     config = settings.robot_config()
     model, spec = load_session_model(settings.model, config)
-    w = tuple(settings.w for _ in model.cfg.layers)
-    planner = PvrnnPlanner(
-        model,
-        RegressionSettings(
-            window=settings.window,
-            iterations=settings.iterations,
-            lr=settings.lr,
-            seed=settings.seed,
-            w=w,
-            proposal=settings.proposal,
-        ),
-        joint_names=config.planner_joints,
-    )
+    planner = session_planner(settings, model, config)
     robot = MujocoRobot(config)
     robot.connect()
     try:
@@ -161,6 +146,7 @@ def run_session(
             folder=folder,
             mode="lockstep",
             hooks=hooks,
+            recording=recording(settings.record, tuple(config.planner_joints)),
             metadata={"planner": "pvrnn", "session": settings.as_dict()},
         )
         duration = settings.schedule.steps / config.control.planner_rate_hz
@@ -179,6 +165,23 @@ def run_session(
         )
     )
     return SessionResult(settings, result, inducer.attempts, folder, spec)
+
+
+def session_planner(
+    settings: SessionSettings, model: PvrnnModel, config: RobotConfig
+) -> PvrnnPlanner:
+    """The PV-RNN planner of a session: its error regression's settings, w^i on every
+    layer."""
+    w = tuple(settings.w for _ in model.cfg.layers)
+    regression = RegressionSettings(
+        window=settings.window,
+        iterations=settings.iterations,
+        lr=settings.lr,
+        seed=settings.seed,
+        w=w,
+        proposal=settings.proposal,
+    )
+    return PvrnnPlanner(model, regression, joint_names=config.planner_joints)
 
 
 def load_session_model(path: str, config: RobotConfig) -> tuple[PvrnnModel, TeachingSpec]:

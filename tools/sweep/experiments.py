@@ -68,18 +68,19 @@ def run_experiment(
     out: str | Path,
     extra_hooks: Callable[[Task, object, object], list] | None = None,
     fatal: tuple[type[Exception], ...] = (),
+    quiet: bool = False,
     **where,
 ) -> tuple[dict, SweepReport]:
     """Run Experiment `experiment`'s sessions as a sweep into `out` (skipping those done by
     an earlier run there), then write its summary and figures (`finish_sessions`).
     `extra_hooks(task, robot, experimenter)` may add loop hooks to a session (in this
-    process: `serial=True`), whose errors of the types `fatal` end the sweep; `where` is
-    `backend`'s (serial, address, workers)."""
+    process: `serial=True`), whose errors of the types `fatal` end the sweep; `quiet`: no
+    progress bar; `where` is `backend`'s (serial, address, workers)."""
     tasks = experiment_tasks(conditions, base)
     check_sessions(tasks)
     out = Path(out)
     with backend(out, extra_hooks=extra_hooks, **where) as b:
-        report = run_sweep(tasks, out, "attempts", b, describe=brief, fatal=fatal)
+        report = run_sweep(tasks, out, "attempts", b, describe=brief, fatal=fatal, quiet=quiet)
     factor, title = FACTORS[experiment], f"Experiment {experiment}"
     summary = finish_sessions(out, report.rows, factor, title, f"experiment{experiment}.png")
     return {"experiment": experiment, **summary}, report
@@ -101,7 +102,7 @@ def finish_sessions(out: Path, rows: list[dict], factor: str, title: str, figure
     if rows:
         from torobo.tools.interaction.figures import comparison, time_development  # matplotlib
 
-        comparison(rows, factor, out / figure, title)
+        comparison(rows, factor, out / figure, title, summary["tests"])
         duration = max(int(r["duration"]) for r in rows)
         time_development(out / "sessions", rows, factor, out / "time_development.png", duration)
     return summary

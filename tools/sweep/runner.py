@@ -184,10 +184,11 @@ def run_sweep(
     describe: Callable[[list[dict]], str] | None = None,
     console: Console | None = None,
     fatal: tuple[type[Exception], ...] = (),
+    quiet: bool = False,
 ) -> SweepReport:
     """Run the tasks of the sweep not done yet in `out` on `backend`, journaling each as it
     finishes and rewriting the table `table`; `describe(rows)` says in a few words what a
-    finished task measured (printed above the progress bar).
+    finished task measured (printed above the progress bar; `quiet`: no bar).
 
     Raises:
         KeyboardInterrupt: the sweep was interrupted (Ctrl-C, SIGTERM in a session); the
@@ -209,6 +210,7 @@ def run_sweep(
         TimeRemainingColumn(),
         TextColumn("{task.fields[workers]} workers, {task.fields[failed]} failed"),
         console=console,
+        disable=quiet,
     )
     kind = tasks[0].kind if tasks else "task"
     failed = 0

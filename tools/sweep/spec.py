@@ -34,11 +34,12 @@ from pydantic import (
 
 from torobo.config import _format_validation_error
 from torobo.configs import PAPER_MODELS
+from torobo.controllers.recording.levels import LEVELS as RECORD_LEVELS
 from torobo.errors import ToroboError
 from torobo.files import read_yaml
 from torobo.pvrnn.fast import DTYPES, ENGINES
 from torobo.tools.interaction.experiments import model_names
-from torobo.tools.interaction.session import EXPERIMENTERS, RECORD_LEVELS, SessionSettings
+from torobo.tools.interaction.session import EXPERIMENTERS, SessionSettings
 from torobo.tools.sweep.errors import SweepError
 from torobo.tools.sweep.sessions import session_task, settings_of
 from torobo.tools.sweep.tasks import Task
