@@ -77,17 +77,18 @@ def test_unmatched_movement_is_counted_not_forced():
     assert counts[0, 0] == 1
 
 
+MODEL1_COUNTS = np.array(
+    [[937, 28, 35, 0], [0, 844, 0, 156], [0, 0, 875, 125], [31, 0, 0, 969]]
+)
+"""Transition counts reproducing the paper's model 1 estimates: 2.8 %, 3.5 %, 15.6 %, 12.5 %,
+3.1 %."""
+
+
 def test_transition_table_mae_like_the_paper():
     """Estimates are count / total per state; the MAE is the mean absolute difference over the
     five edges in percentage points (model 1 of the paper: 2.74 pp)."""
     spec = paper_spec()
-    # counts reproducing the paper's model 1 estimates: 2.8 %, 3.5 %, 15.6 %, 12.5 %, 3.1 %
-    c = np.zeros((4, 4), dtype=int)
-    c[0] = [937, 28, 35, 0]
-    c[1] = [0, 844, 0, 156]
-    c[2] = [0, 0, 875, 125]
-    c[3] = [31, 0, 0, 969]
-    table = analysis.transition_table(c, spec)
+    table = analysis.transition_table(MODEL1_COUNTS, spec)
     assert [round(r["estimate_pct"], 1) for r in table["edges"]] == [2.8, 3.5, 15.6, 12.5, 3.1]
     assert table["mae_pp"] == pytest.approx((0.2 + 3.5 + 5.6 + 2.5 + 1.9) / 5)
 
@@ -97,12 +98,7 @@ def test_transition_standard_errors_match_the_spread_of_estimates():
     (delta method, edges of one source covarying) matches the spread of the MAE over 2000
     simulated count tables of a model whose edges miss their targets (by 5-10 pp)."""
     spec = paper_spec()
-    c = np.zeros((4, 4), dtype=int)
-    c[0] = [937, 28, 35, 0]
-    c[1] = [0, 844, 0, 156]
-    c[2] = [0, 0, 875, 125]
-    c[3] = [31, 0, 0, 969]
-    table = analysis.transition_table(c, spec)
+    table = analysis.transition_table(MODEL1_COUNTS, spec)
     se = [r["se_pp"] for r in table["edges"]]
     assert se[0] == pytest.approx(100 * np.sqrt(0.028 * 0.972 / 1000))
     assert se[2] == pytest.approx(100 * np.sqrt(0.156 * 0.844 / 1000))
