@@ -94,11 +94,19 @@ def test_compact_recording_gives_the_same_measures_and_figures(session, tmp_path
     for level, folder in folders.items():
         found = measure(folder, compact.attempts, compact.spec, SHORT.duration)
         rows[level] = [
-            {"model": "model1", "w": 0.01, "condition": session.settings.condition, **m.as_row()}
+            {
+                "model": "model1",
+                "session": key,
+                "w": 0.01,
+                "condition": session.settings.condition,
+                **m.as_row(),
+            }
             for m in found
         ]
-        comparison(1, rows[level], tmp_path / f"{level}_comparison.png")
-        time_development(folder.parent, rows[level], tmp_path / f"{level}_time.png", SHORT.duration)
+        comparison(rows[level], "w", tmp_path / f"{level}_comparison.png", "Experiment 1")
+        time_development(
+            folder.parent, rows[level], "w", tmp_path / f"{level}_time.png", SHORT.duration
+        )
         images[level] = [iio.imread(tmp_path / f"{level}_{n}.png") for n in ("comparison", "time")]
     assert [a.as_dict() for a in compact.attempts] == [a.as_dict() for a in session.attempts]
     assert json.dumps(rows["compact"]) == json.dumps(rows["full"])  # NaN equal to NaN

@@ -71,6 +71,10 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
         "torobo.tools.cli.experiment",
         "run Experiment 1 or 2 of the paper in simulation",
     ),
+    "sweep": (
+        "torobo.tools.cli.sweep",
+        "run a grid of sessions or trainings, on Ray or one by one (docs/sweep.md)",
+    ),
     "demo": (
         "torobo.tools.cli.demo",
         "a short simulated interaction on the bundled defaults (the main job)",

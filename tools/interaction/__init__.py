@@ -9,7 +9,7 @@ __getattr__ = exports(
     __name__,
     {
         "errors": ("InteractionError",),
-        "experiments": ("Condition", "grid", "model_names", "run_experiment"),
+        "experiments": ("Condition", "grid", "model_names"),
         "induction": ("Attempt", "ExperimenterSignals", "Inducer"),
         "metrics": ("AttemptMeasures", "measure"),
         "schedule": ("Schedule", "TransitionChooser", "transitions"),
@@ -35,7 +35,6 @@ __all__ = [
     "load_session_model",
     "measure",
     "model_names",
-    "run_experiment",
     "run_session",
     "summarize",
     "summary_text",

@@ -15,19 +15,25 @@ from matplotlib.patches import Patch
 
 from torobo.controllers.recording.recorder import load_run
 from torobo.tools.interaction.metrics import excess_torque
-from torobo.tools.interaction.session import session_key
-from torobo.tools.interaction.statistics import MIN_TESTED, label_of, measures
+from torobo.tools.interaction.statistics import (
+    MIN_TESTED,
+    label_of,
+    level_label,
+    levels_of,
+    measures,
+)
 
 
-def comparison(experiment: int, rows: list[dict], path: Path, tests: dict | None = None) -> None:
-    """Box plots of each measure per condition (w^i for Experiment 1, trained / untrained
-    for Experiment 2), every attempt a dot: filled if it succeeded, open if not; n under each
-    condition, and brackets with the pairwise tests of `tests` (the summary's: Mann-Whitney U,
-    Holm-corrected in Experiment 1) as stars or n.s., marked illustrative below `MIN_TESTED`
-    attempts per condition."""
+def comparison(
+    rows: list[dict], factor: str, path: Path, title: str, tests: dict | None = None
+) -> None:
+    """Box plots of each measure per level of `factor` (w^i for Experiment 1, trained /
+    untrained for Experiment 2, any parameter of a sweep), every attempt a dot: filled if it
+    succeeded, open if not; n under each level, and brackets with the pairwise tests of
+    `tests` (the summary's: Mann-Whitney U, Holm-corrected but for `condition`) as stars or
+    n.s., marked illustrative below `MIN_TESTED` attempts per level."""
     made = [r for r in rows if r["transition"]]
-    factor = "w" if experiment == 1 else "condition"
-    levels = sorted({r[factor] for r in made}, key=lambda v: (isinstance(v, str), v))
+    levels = levels_of(made, factor)
     shown = measures(made) if made else []
     if not shown:
         return
@@ -44,16 +50,17 @@ def comparison(experiment: int, rows: list[dict], path: Path, tests: dict | None
             y = np.array([r[m] for r in g])
             ax.scatter(x[ok], y[ok], s=12, color="C0", zorder=3)
             ax.scatter(x[~ok], y[~ok], s=14, facecolors="none", edgecolors="C3", zorder=3)
-        ticks = [f"{_level(lv, factor)}\nn={n}" for lv, n in zip(levels, counts, strict=True)]
+        ticks = [f"{level_label(lv, factor)}\nn={n}" for lv, n in zip(levels, counts, strict=True)]
         ax.set_xticks(range(1, len(levels) + 1), ticks)
-        ax.set_xlabel("meta-prior $w^i$" if factor == "w" else "transition", fontsize=9)
+        names = {"w": "meta-prior $w^i$", "condition": "transition"}
+        ax.set_xlabel(names.get(factor, factor), fontsize=9)
         ax.set_title(label_of(m), fontsize=10)
-        _brackets(ax, _pairs(experiment, levels, (tests or {}).get(m, {})))
+        _brackets(ax, _pairs(factor, levels, (tests or {}).get(m, {})))
     small = min(counts) < MIN_TESTED
     fig.suptitle(
-        f"Experiment {experiment}: time averages over each attempt "
+        f"{title}: time averages over each attempt "
         "(filled: transition succeeded, open: failed); Mann-Whitney U"
-        + (", Holm-corrected" if experiment == 1 else "")
+        + (", Holm-corrected" if factor != "condition" else "")
         + ": * p<0.05, ** p<0.01, *** p<0.001"
         + (f" (illustrative only: n < {MIN_TESTED})" if small else ""),
         fontsize=9,
@@ -63,16 +70,17 @@ def comparison(experiment: int, rows: list[dict], path: Path, tests: dict | None
     plt.close(fig)
 
 
-def _pairs(experiment: int, levels: list, tests: dict) -> list[tuple[int, int, float]]:
+def _pairs(factor: str, levels: list, tests: dict) -> list[tuple[int, int, float]]:
     """(left, right, p) of the pairwise tests of one measure, positions from 1."""
-    if experiment == 2:
+    if factor == "condition":
         p = tests.get("mann_whitney_u", {}).get("p")
         ok = p is not None and {"trained", "untrained"} <= set(levels)
         return [(levels.index("trained") + 1, levels.index("untrained") + 1, p)] if ok else []
+    at = {level_label(lv, factor): i for i, lv in enumerate(levels, start=1)}
     out = []
     for key, p in tests.get("mann_whitney_holm", {}).items():
-        a, b = (float(x.split("=")[1]) for x in key.split(" vs "))
-        out.append((levels.index(a) + 1, levels.index(b) + 1, p))
+        a, b = key.split(" vs ")
+        out.append((at[a], at[b], p))
     return out
 
 
@@ -93,18 +101,17 @@ def _brackets(ax: plt.Axes, pairs: list[tuple[int, int, float]]) -> None:
     ax.set_ylim(lo, hi + (len(pairs) + 0.5) * step)
 
 
-def _level(value, factor: str) -> str:
-    return f"w={value:g}" if factor == "w" else str(value)
-
-
-def time_development(sessions: Path, rows: list[dict], path: Path, duration: int) -> None:
-    """One induced transition per condition (the first that succeeded, else the first made),
-    like the paper's figure: observed and predicted angles of the planner joints (one row per
-    arm), KL per layer, prediction error and excess torque against planner steps, on axes
-    shared across the conditions. Shaded: the attempt's transition period and the error
-    regression's past window at the release; dashed lines: the onsets of the excess torque,
-    prediction error and KL, and the prediction's shift (`torobo.tools.interaction.events`)."""
-    picks = _representatives(rows)
+def time_development(
+    sessions: Path, rows: list[dict], factor: str, path: Path, duration: int
+) -> None:
+    """One induced transition per level of `factor` (the first that succeeded, else the
+    first made), like the paper's figure: observed and predicted angles of the planner
+    joints (one row per arm), KL per layer, prediction error and excess torque against
+    planner steps, on axes shared across the levels. Shaded: the attempt's transition
+    period and the error regression's past window at the release; dashed lines: the onsets
+    of the excess torque, prediction error and KL, and the prediction's shift
+    (`torobo.tools.interaction.events`)."""
+    picks = _representatives(rows, factor)
     if not picks:
         return
     fig, axes = plt.subplots(
@@ -179,16 +186,17 @@ ONSET_COLORS = {
 }
 
 
-def _representatives(rows: list[dict]) -> list[tuple[str, str, dict]]:
+def _representatives(rows: list[dict], factor: str) -> list[tuple[str, str, dict]]:
     out = []
-    for cond in sorted({(r["w"], r["condition"]) for r in rows}):
-        g = [r for r in rows if (r["w"], r["condition"]) == cond and r["transition"]]
+    for level in levels_of(rows, factor):
+        g = [r for r in rows if r[factor] == level and r["transition"]]
         if not g:
             continue
         pick = next((r for r in g if r["success"]), g[0])
-        folder = session_key(pick["model"], pick["w"], pick["condition"])
         state = "succeeded" if pick["success"] else "failed"
         arrow = f"{pick['source']} -> {pick['target']}"
         title = f"{arrow} ({pick['condition']}, w={pick['w']:g}, {state})"
-        out.append((title, folder, pick))
+        if factor not in ("w", "condition"):
+            title = f"{level_label(level, factor)}: {title}"
+        out.append((title, pick["session"], pick))
     return out
