@@ -20,6 +20,7 @@ def _rows(per_level: int = 10) -> list[dict]:
             rows.append(
                 {
                     "model": "m",
+                    "session": f"m_w{w:g}",
                     "w": w,
                     "condition": "trained",
                     "transition": "AB",
@@ -50,7 +51,7 @@ def test_summary_statistics():
     """Experiment 1's Kruskal-Wallis and Holm-corrected pairwise Mann-Whitney tests and
     Experiment 2's tests are those of scipy on the same samples."""
     rows = _rows()
-    s = summarize(1, rows)
+    s = summarize(rows, "w")
     x = [[r["excess_torque"] for r in rows if r["w"] == w] for w in (0.01, 0.05, 0.1)]
     assert s["tests"]["excess_torque"]["kruskal_wallis"]["p"] == pytest.approx(
         stats.kruskal(*x).pvalue
@@ -63,7 +64,7 @@ def test_summary_statistics():
     assert s["conditions"]["0.01"]["succeeded"] == 6
     for r in rows:
         r["condition"] = "trained" if r["w"] == 0.01 else "untrained"
-    s2 = summarize(2, [r for r in rows if r["w"] != 0.05])
+    s2 = summarize([r for r in rows if r["w"] != 0.05], "condition")
     assert "fisher_exact" in s2["tests"]["success"]
 
 
@@ -84,6 +85,7 @@ def test_summary_orders_follow_and_event_lags():
                 rows.append(
                     {
                         "model": model,
+                        "session": f"{model}_w{w:g}",
                         "w": w,
                         "condition": "trained",
                         "transition": "AB",
@@ -104,7 +106,7 @@ def test_summary_orders_follow_and_event_lags():
                         "onset_prediction": None if k == 3 else 20,
                     }
                 )
-    s = summarize(1, rows)
+    s = summarize(rows, "w")
     assert s["order"]["excess_torque"] == {
         "direction": 1,
         "per_model": {"m1": True, "m2": True},
@@ -130,16 +132,16 @@ def test_comparison_marks_n_and_the_pairwise_tests(tmp_path):
     from torobo.tools.interaction.figures import _pairs, _stars, comparison
 
     rows = _rows()
-    s = summarize(1, rows)
-    pairs = _pairs(1, [0.01, 0.05, 0.1], s["tests"]["excess_torque"])
+    s = summarize(rows, "w")
+    pairs = _pairs("w", [0.01, 0.05, 0.1], s["tests"]["excess_torque"])
     holm = s["tests"]["excess_torque"]["mann_whitney_holm"]
     assert [p for _, _, p in pairs] == list(holm.values())
     assert [(a, b) for a, b, _ in pairs] == [(1, 2), (1, 3), (2, 3)]
     assert [_stars(p) for p in (0.2, 0.04, 0.009, 1e-4)] == ["n.s.", "*", "**", "***"]
-    comparison(1, rows, tmp_path / "experiment1.png", s["tests"])
+    comparison(rows, "w", tmp_path / "experiment1.png", "Experiment 1", s["tests"])
     assert (tmp_path / "experiment1.png").stat().st_size > 10_000
     assert "illustrative" not in summary_text(s)
-    few = summarize(1, _rows(per_level=3))
+    few = summarize(_rows(per_level=3), "w")
     assert "tests (illustrative only: n = 3 attempts" in summary_text(few)
     assert "kruskal" not in summary_text(few, tests=False)
 
@@ -154,6 +156,7 @@ def test_experiment2_order_expects_every_measure_larger_untrained():
             rows.append(
                 {
                     "model": "m1",
+                    "session": f"m1_{condition}",
                     "w": 0.01,
                     "condition": condition,
                     "transition": "AB" if condition == "trained" else "BA",
@@ -174,6 +177,6 @@ def test_experiment2_order_expects_every_measure_larger_untrained():
                     "onset_prediction": 20,
                 }
             )
-    order = summarize(2, rows)["order"]
+    order = summarize(rows, "condition")["order"]
     for measure in ("excess_torque", "prediction_error", "kl_layer1"):
         assert order[measure] == {"direction": 1, "per_model": {"m1": True}, "all_models": True}

@@ -18,7 +18,7 @@ from pathlib import Path
 
 from torobo.configs import DEFAULT_MODEL
 from torobo.hal.errors import RenderingUnavailableError
-from torobo.tools.cli.experiment import add_session_arguments, run_with_bars
+from torobo.tools.cli.experiment import add_session_arguments, run_as_sweep
 from torobo.tools.cli.inputs import add_rerun_argument
 from torobo.tools.interaction.errors import InteractionError
 from torobo.tools.interaction.experiments import Condition, stamped
@@ -57,7 +57,10 @@ def run(args: argparse.Namespace) -> int:
     )
     recorders: list[VideoRecorder] = []
 
-    def hooks(index, robot, experimenter):
+    keys = [c.key for c in conditions]
+
+    def hooks(task, robot, experimenter):
+        index = keys.index(task.name)
         extra = []
         if args.rerun:
             from torobo.tools.view.stream import live_hooks
@@ -85,12 +88,14 @@ def run(args: argparse.Namespace) -> int:
         recorders.append(recorder)
         return [*extra, recorder]
 
+    # in this process (the hooks), a missing renderer ending the sweep, not failing a session
+    where = {"extra_hooks": hooks, "fatal": (RenderingUnavailableError,), "serial": True}
     try:
-        summary = run_with_bars(args, 1, conditions, out, extra_hooks=hooks)
+        summary, _ = run_as_sweep(args, 1, conditions, out, **where)
     except RenderingUnavailableError as exc:
         print(f"no video: {exc}\nrunning again without it")
         args.no_video = True
-        summary = run_with_bars(args, 1, conditions, out, extra_hooks=hooks)
+        summary, _ = run_as_sweep(args, 1, conditions, out, **where)
         recorders.clear()
     print(summary_text(summary, tests=False))
     if recorders and recorders[0].frames:

@@ -4,9 +4,11 @@ Experiment 1: each model x w^i in {0.01, 0.05, 0.1}: a session of 2200 planner s
 each) in which the simulated experimenter attempts a trained transition every 200 steps from
 step 200.
 Experiment 2: w^i = 0.01, each model x trained / untrained transitions. Writes per-attempt
-`attempts.csv`, `summary.json` (means, standard deviations, tests with p-values), the figures
-and every session's recording into OUT (`--record compact` by default: about an eighth of the
-full size, the same measures and figures). Lockstep: the results depend on the seed only.
+`attempts.csv` (and .parquet), `summary.json` (means, standard deviations, tests with
+p-values), the figures and every session's recording into OUT (`--record compact` by default:
+about an eighth of the full size, the same measures and figures). Lockstep: the results depend
+on the seed only. The sessions run as a sweep (`torobo sweep`): on a local Ray by default, one
+by one with --serial, the same attempts either way; a rerun with the same --out resumes.
 """
 
 from __future__ import annotations
@@ -16,11 +18,12 @@ from pathlib import Path
 
 from torobo.configs import PAPER_MODELS
 from torobo.tools.cli.inputs import add_record_argument, add_robot_arguments, parse_settings
-from torobo.tools.cli.progress import SessionBars, bars
-from torobo.tools.interaction.experiments import grid, model_names, run_experiment, stamped
+from torobo.tools.cli.sweep import add_where_arguments, where
+from torobo.tools.interaction.experiments import grid, model_names, stamped
 from torobo.tools.interaction.schedule import Schedule
 from torobo.tools.interaction.session import EXPERIMENTERS, SessionSettings
 from torobo.tools.interaction.statistics import summary_text
+from torobo.tools.sweep.experiments import run_experiment
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -47,6 +50,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--out", default=None, help="output folder; default: out/experiment<N>-<date>-<time>"
     )
+    add_where_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -126,22 +130,11 @@ def session_settings(args: argparse.Namespace, model: str) -> SessionSettings:
     )
 
 
-def run_with_bars(args: argparse.Namespace, experiment: int, conditions: list, out: Path, **kw):
-    """`run_experiment` under progress bars: all sessions and the one running, the
-    per-session reports printed above them."""
+def run_as_sweep(args: argparse.Namespace, experiment: int, conditions: list, out: Path, **kw):
+    """`run_experiment` as a sweep, under its progress bar over the sessions (none with
+    --quiet): the summary and the sweep's report."""
     settings = session_settings(args, conditions[0].model)
-    with bars(quiet=args.quiet) as progress:
-        seconds = args.steps / settings.robot_config().control.planner_rate_hz
-        sessions = SessionBars(progress, len(conditions), seconds)
-        return run_experiment(
-            experiment,
-            conditions,
-            settings,
-            out,
-            progress=sessions.message,
-            loop_progress=sessions.session,
-            **kw,
-        )
+    return run_experiment(experiment, conditions, settings, out, quiet=args.quiet, **kw)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -152,10 +145,12 @@ def run(args: argparse.Namespace) -> int:
         f"experiment {args.number}: {len(conditions)} sessions of {args.steps} planner steps "
         f"-> {out}"
     )
-    summary = run_with_bars(args, args.number, conditions, out)
+    summary, report = run_as_sweep(args, args.number, conditions, out, **where(args))
     print(summary_text(summary))
+    for f in report.failed:
+        print(f"failed: {f['name']}: {f['error']}")
     print(
         f"attempts: {out / 'attempts.csv'}; summary: {out / 'summary.json'}; figures: "
         f"{out / f'experiment{args.number}.png'}, {out / 'time_development.png'}"
     )
-    return 0
+    return 1 if report.failed else 0

@@ -13,7 +13,6 @@ import argparse
 import sys
 from pathlib import Path
 
-from torobo.pvrnn.config import PvrnnConfig, parse_layers
 from torobo.pvrnn.errors import ModelConfigError
 from torobo.pvrnn.run import LOG_FILE, TrainingRun, read_log
 from torobo.pvrnn.training import ENGINES, EpochLog, TrainSettings
@@ -89,29 +88,16 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from threadpoolctl import threadpool_limits  # deferred: only where training runs
+    from torobo.tools.sweep.training import training_threads  # deferred: numba
 
-    if args.threads < 1:
-        raise ModelConfigError(f"--threads must be at least 1, got {args.threads}")
-    # BLAS (the weight gradients, ~15% of an epoch) on one thread: its threads spin after
-    # each call and would take the cores from numba's (measured: 0.20 s per epoch with both
-    # at two threads, 0.086 s with BLAS at one)
-    with threadpool_limits(1):
+    with training_threads(args.threads):
         return _train(args)
-
-
-def _floats(text: str, option: str) -> list[float]:
-    try:
-        return [float(x) for x in text.split(",")]
-    except ValueError:
-        raise ModelConfigError(
-            f"{option} {text}: give one number, or one per layer separated by commas"
-        ) from None
 
 
 def _train(args: argparse.Namespace) -> int:
     from torobo.pvrnn import dataset
     from torobo.tools.cli.progress import bars
+    from torobo.tools.sweep.training import model_config
 
     for option in ("epochs", "checkpoint_every", "print_every"):
         if getattr(args, option) < 1:
@@ -122,12 +108,8 @@ def _train(args: argparse.Namespace) -> int:
     if args.resume:
         run = TrainingRun.resume(args.out, data, args.data, args.engine, args.threads)
     else:
-        cfg = PvrnnConfig(
-            layers=parse_layers(args.layers, _floats(args.w, "--w"), _floats(args.beta, "--beta")),
-            joint_names=data.joint_names,
-            joint_ranges=tuple(map(tuple, data.joint_ranges.tolist())),
-            n_soft=args.n_soft,
-            soft_sigma=args.soft_sigma,
+        cfg = model_config(
+            data, args.layers, args.w, args.beta, args.n_soft, args.soft_sigma, prefix="--"
         )
         settings = TrainSettings(
             lr=args.lr, seed=args.seed, dtype=args.dtype, engine=args.engine, threads=args.threads
