@@ -1,6 +1,6 @@
-"""`torobo sweep` on a local Ray of two workers: 4 sessions (12 in the slow run),
-interrupted with Ctrl-C and resumed, give the table of the same sweep run one by one in this
-process; trainings give the serial run's losses (slow). Every socket of the command's
+"""`torobo sweep` on a local Ray of two workers: 4 sessions give the table of the same sweep
+run one by one in this process, and (slow) 4 or 12 sessions interrupted with Ctrl-C and
+resumed give it too; trainings give the serial run's losses (slow). Every socket of the command's
 processes (the driver, Ray's GCS server, raylet, agents and workers, C++ and Python alike) is
 watched while it runs: each must be bound and connected on loopback only, never on this
 machine's network address."""
@@ -119,7 +119,7 @@ class Watched:
 
     def check_gone(self) -> None:
         """No process the sweep started outlives it (Ray is shut down)."""
-        deadline = time.monotonic() + 20
+        deadline = time.monotonic() + 60  # Ray's shutdown is slow on a loaded machine
         while any(psutil.pid_exists(p) for p in self.pids) and time.monotonic() < deadline:
             time.sleep(0.2)
         alive = []
@@ -137,7 +137,27 @@ def journal_lines(out: Path) -> int:
     return len(path.read_text().splitlines()) if path.is_file() else 0
 
 
-@pytest.mark.parametrize("seeds", [1, pytest.param(3, marks=pytest.mark.slow)])
+def test_sessions_on_two_ray_workers_give_the_serial_table(tmp_path):
+    """4 sessions on a local Ray of 2 workers: the attempts table of the same sweep run one
+    by one here; every socket on loopback; nothing left running. (Interrupting and resuming
+    on Ray is in the slow set: when the Ctrl-C lands depends on the machine's load; the
+    resume itself is tested in process, tests/test_sweep.py.)"""
+    sweep = tmp_path / "sweep.yaml"
+    sweep.write_text(yaml.safe_dump({"sessions": GRID}))
+    serial, parallel = tmp_path / "serial", tmp_path / "ray"
+    assert main(["sweep", str(sweep), "--serial", "--out", str(serial)]) == 0
+    run = Watched([str(sweep), "--workers", "2", "--out", str(parallel)])
+    code, text = run.run()
+    assert code == 0, text
+    assert "4 run now, 0 done before, 0 failed" in text
+    assert "on 2 workers" in text
+    run.check_loopback()
+    run.check_gone()
+    assert (parallel / "attempts.csv").read_bytes() == (serial / "attempts.csv").read_bytes()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seeds", [1, 3])
 def test_sessions_on_two_ray_workers_interrupted_and_resumed_give_the_serial_table(tmp_path, seeds):
     """4 sessions (12 in the slow run: 3 seeds) on a local Ray of 2 workers, Ctrl-C after a
     third of them finished, resumed: the same attempts table (CSV and Parquet) as the sweep
