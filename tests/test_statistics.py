@@ -83,28 +83,18 @@ def test_summary_orders_follow_and_event_lags():
             for k in range(4):
                 kl = 2.0 - level if not bad else level  # m2's KL rises with w
                 rows.append(
-                    {
-                        "model": model,
-                        "session": f"{model}_w{w:g}",
-                        "w": w,
-                        "condition": "trained",
-                        "transition": "AB",
-                        "start": k,
-                        "success": True,
-                        "note": "",
-                        "excess_torque": level + 0.1 * k,
-                        "prediction_error": level + 0.1 * k,
-                        "kl_layer1": kl + 0.1 * k,
-                        "excess_torque_true": level,
-                        "hand_force": level,
-                        "transition_force": level,
-                        "peak_force": level,
-                        "follow_cycles": (1, 2, 3, None)[k],
-                        "onset_excess_torque": 2,
-                        "onset_prediction_error": 5,
-                        "onset_kl_layer1": 6 + k,
-                        "onset_prediction": None if k == 3 else 20,
-                    }
+                    _attempt(
+                        model,
+                        f"{model}_w{w:g}",
+                        w,
+                        "trained",
+                        level,
+                        k,
+                        kl_layer1=kl + 0.1 * k,
+                        follow_cycles=(1, 2, 3, None)[k],
+                        onset_kl_layer1=6 + k,
+                        onset_prediction=None if k == 3 else 20,
+                    )
                 )
     s = summarize(rows, "w")
     assert s["order"]["excess_torque"] == {
@@ -150,33 +140,39 @@ def test_experiment2_order_expects_every_measure_larger_untrained():
     """In Experiment 2 the paper finds untrained transitions larger in excess torque,
     prediction error and KL alike: a model whose KL is larger untrained is in the paper's
     order (in Experiment 1 the KL's direction is the opposite, falling with w^i)."""
-    rows = []
-    for condition, level in (("trained", 0.0), ("untrained", 1.0)):
-        for k in range(3):
-            rows.append(
-                {
-                    "model": "m1",
-                    "session": f"m1_{condition}",
-                    "w": 0.01,
-                    "condition": condition,
-                    "transition": "AB" if condition == "trained" else "BA",
-                    "start": k,
-                    "success": True,
-                    "note": "",
-                    "excess_torque": level + 0.1 * k,
-                    "prediction_error": level + 0.1 * k,
-                    "kl_layer1": level + 0.1 * k,
-                    "excess_torque_true": level,
-                    "hand_force": level,
-                    "transition_force": level,
-                    "peak_force": level,
-                    "follow_cycles": 1,
-                    "onset_excess_torque": 2,
-                    "onset_prediction_error": 5,
-                    "onset_kl_layer1": 6,
-                    "onset_prediction": 20,
-                }
-            )
+    rows = [
+        _attempt("m1", f"m1_{condition}", 0.01, condition, level, k)
+        for condition, level in (("trained", 0.0), ("untrained", 1.0))
+        for k in range(3)
+    ]
     order = summarize(rows, "condition")["order"]
     for measure in ("excess_torque", "prediction_error", "kl_layer1"):
         assert order[measure] == {"direction": 1, "per_model": {"m1": True}, "all_models": True}
+
+
+def _attempt(model, session, w, condition, level, k, **changed) -> dict:
+    """One attempt's row whose measures are `level` (+ 0.1 k for the paper's three), with
+    the onsets in the paper's order; `changed` overrides any column."""
+    row = {
+        "model": model,
+        "session": session,
+        "w": w,
+        "condition": condition,
+        "transition": "AB" if condition == "trained" else "BA",
+        "start": k,
+        "success": True,
+        "note": "",
+        "excess_torque": level + 0.1 * k,
+        "prediction_error": level + 0.1 * k,
+        "kl_layer1": level + 0.1 * k,
+        "excess_torque_true": level,
+        "hand_force": level,
+        "transition_force": level,
+        "peak_force": level,
+        "follow_cycles": 1,
+        "onset_excess_torque": 2,
+        "onset_prediction_error": 5,
+        "onset_kl_layer1": 6,
+        "onset_prediction": 20,
+    }
+    return {**row, **changed}
