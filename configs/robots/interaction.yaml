@@ -7,8 +7,8 @@
 # - The planner joints are held toward the PV-RNN's intention by a soft PD (k_r = 1: the PID
 #   of Eq. target joint angle, kp 50 / 25 N m/rad at shoulders / elbows, kd scaled by k_r),
 #   moving smoothly between planner steps (continuous acceleration, within the speed bound)
-#   with the inertia of that motion fed forward: the arm tracks its own intention to ~0.02
-#   rad RMS without stiff gains.
+#   with the inertia of that motion fed forward, so the arm follows its own intention without
+#   stiff gains.
 # - The excess torque comes from the RNEA residual at a 70 Hz cutoff (delay ~3 ms instead of
 #   the default 14 Hz's ~16 ms; noise at rest ~0.7 N m on the shoulders): the shorter the
 #   delay, the more the arm can be lightened before it oscillates against a stiff hand.
@@ -22,8 +22,9 @@
 # - Damping of the planner joints: 2 / 0.8 N m s/rad that k_r does not scale (compliant mode),
 #   and 15 / 6 N m s/rad through a band-pass at 12 Hz (Q 1): the assist's delay would
 #   otherwise let a stiff, lightly damped hand (3000 N/m, 5 N s/m) pump a 7 Hz oscillation.
-# - The limiter lets the target be up to 0.7 rad from the arm (a pattern's distance): with
-#   kp 50 N m/rad that bounds the pull toward the intention at 35 N m.
+# - The limiter lets the target be up to 1 rad from the arm (two patterns differ by up to 0.9
+#   rad at the elbows): with kp 50 / 25 N m/rad that bounds the pull toward the intention at
+#   50 / 25 N m.
 controller.k_r: 1.0
 controller.k_p: 0.0
 controller.interpolation: smooth
