@@ -34,7 +34,8 @@ ON_MACHINE = [
 
 @pytest.mark.parametrize(("event", "args"), OFF_MACHINE)
 def test_off_machine_addresses_are_refused(event, args):
-    """Addresses past this machine, multicast groups and binds to every interface."""
+    """Addresses past this machine, multicast groups and binds to every interface (the
+    classification alone: no socket is made)."""
     assert not loopback_only.address_allowed(event, args)
 
 
@@ -60,7 +61,7 @@ def test_the_guard_is_installed_in_this_process():
 
 def test_the_guard_is_installed_in_child_processes():
     """A Python child of the tests (as `torobo device` is) refuses the same calls."""
-    code = "import sys; sys.audit('socket.sendto', None, ('239.74.163.1', 43113))"
+    code = "import sys; sys.audit('socket.connect', None, ('192.0.2.1', 80))"
     child = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert child.returncode != 0
     assert "NonLoopbackTrafficError" in child.stderr
