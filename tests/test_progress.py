@@ -42,19 +42,6 @@ def test_loop_bar_shows_robot_time_speed_and_time_left(monkeypatch):
     assert "ETA" in text
 
 
-def test_session_bars_follow_every_session(monkeypatch):
-    _terminal(monkeypatch)
-    with progress.bars() as p:
-        sessions = progress.SessionBars(p, 3, 42.0)
-        first = sessions.session(0)
-        first(_stats(42.0))
-        second = sessions.session(1)
-        second(_stats(21.0))
-        assert [t.description for t in p.tasks] == ["3 sessions", "session 2/3"]
-        assert p.tasks[0].completed == 42.0 + 21.0
-        assert p.tasks[0].total == 126.0
-
-
 def test_no_bars_outside_a_terminal(monkeypatch):
     out = io.StringIO()
     monkeypatch.setattr(progress, "STDERR", Console(file=out, force_terminal=False))

@@ -48,16 +48,9 @@ class LoopBar:
             robot time [s].
     """
 
-    def __init__(
-        self,
-        progress: Progress,
-        description: str,
-        duration: float,
-        overall: tuple[TaskID, float] | None = None,
-    ) -> None:
+    def __init__(self, progress: Progress, description: str, duration: float) -> None:
         self.progress = progress
         self.task: TaskID = progress.add_task(description, total=duration, info="")
-        self.overall = overall  # (task, robot time [s] done before this run): a set of runs
 
     def __call__(self, s: LoopStats) -> None:
         median = s.tick_s.get("median_s", float("nan")) * 1e6
@@ -67,41 +60,7 @@ class LoopBar:
         if s.planner_misses:
             info += f", {s.planner_misses} planner misses"
         self.progress.update(self.task, completed=s.sim_time_s, info=info)
-        if self.overall is not None:
-            task, before = self.overall
-            self.progress.update(task, completed=before + s.sim_time_s)
 
     def finish(self) -> None:
         task = self.progress.tasks[self.task]
         self.progress.update(self.task, completed=task.total)
-
-
-class SessionBars:
-    """An experiment's bars: all its sessions (robot time) and the one running.
-
-    Args:
-        progress: the bars to draw in; sessions: how many; seconds: robot time of one [s].
-    """
-
-    def __init__(self, progress: Progress, sessions: int, seconds: float) -> None:
-        self.progress, self.sessions, self.seconds = progress, sessions, seconds
-        self.overall = progress.add_task(
-            f"{sessions} sessions", total=sessions * seconds, info="s of robot time"
-        )
-        self._bar: LoopBar | None = None
-
-    def message(self, text: str) -> None:
-        """A line on stdout, above the bars (the experiment's per-session report)."""
-        print(text, flush=True)  # rich shows stdout above its live bars
-
-    def session(self, index: int) -> LoopBar:
-        """The loop progress of session `index` (0, 1, ...); the previous bar is removed."""
-        if self._bar is not None:
-            self.progress.remove_task(self._bar.task)
-        self._bar = LoopBar(
-            self.progress,
-            f"session {index + 1}/{self.sessions}",
-            self.seconds,
-            (self.overall, index * self.seconds),
-        )
-        return self._bar
