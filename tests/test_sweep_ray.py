@@ -11,9 +11,12 @@ import csv
 import ipaddress
 import json
 import os
+import shutil
 import signal
+import socket
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from pathlib import Path
@@ -24,7 +27,7 @@ import yaml
 
 from torobo.configs import DEFAULT_MODEL
 from torobo.tools.cli import main
-from torobo.tools.sweep.cluster import ray_installed
+from torobo.tools.sweep.cluster import LOOPBACK_ENV, ray_installed
 from torobo.tools.sweep.results import JOURNAL
 
 pytestmark = pytest.mark.skipif(not ray_installed(), reason="Ray is the `sweep` extra")
@@ -108,14 +111,16 @@ class Watched:
             self.sample()
             time.sleep(0.1)
 
-    def check_loopback(self) -> None:
-        """Every address of every socket seen is loopback, none this machine's own; and Ray's
-        servers were seen listening (so that the check saw them)."""
+    def check_loopback(self, servers: bool = True) -> None:
+        """Every address of every socket seen is loopback, none this machine's own; and
+        (`servers`) Ray's servers were seen listening (so that the check saw them)."""
         mine = own_addresses()
         outside = {s for s in self.sockets if not loopback(s[2]) or s[2] in mine}
         assert not outside, f"sockets past loopback: {sorted(outside)}"
-        listening = {name for name, status, _ in self.sockets if status == "LISTEN"}
-        assert {"gcs_server", "raylet"} <= listening, listening
+        assert self.sockets, "no socket seen"
+        if servers:
+            listening = {name for name, status, _ in self.sockets if status == "LISTEN"}
+            assert {"gcs_server", "raylet"} <= listening, listening
 
     def check_gone(self) -> None:
         """No process the sweep started outlives it (Ray is shut down)."""
@@ -216,6 +221,62 @@ def test_trainings_on_ray_give_the_serial_losses(tmp_path):
 
     assert table("ray") == table("serial")
     assert [r["epoch"] for r in table("ray")] == ["3", "3"]
+
+
+@pytest.mark.slow
+def test_sessions_on_a_cluster_joined_at_its_address_give_the_serial_table(tmp_path):
+    """A cluster started as docs/sweep.md says (`ray start --head`, here on 127.0.0.1 with
+    two CPUs) and joined with `--address`: the attempts table of the serial run; every socket
+    on loopback. Ray's daemons inherit the starter's output, so it goes to a file (a pipe
+    would stay open after `ray start` returns); `ray start` runs in a session of its own, so
+    the cluster's processes are found by their session and stopped (`ray stop` would stop
+    every Ray of this machine; Ray's daemons rename themselves and overwrite their
+    environment, so neither tells them apart)."""
+    sweep = tmp_path / "sweep.yaml"
+    sweep.write_text(yaml.safe_dump({"sessions": GRID}))
+    serial = tmp_path / "serial"
+    assert main(["sweep", str(sweep), "--serial", "--out", str(serial)]) == 0
+    port = _free_port()
+    temp = tempfile.mkdtemp(prefix="ray-")  # short: Ray's socket paths must fit 107 bytes
+    env = {**os.environ, **LOOPBACK_ENV}
+    ray_bin = Path(sys.executable).parent / "ray"
+    log = (tmp_path / "ray-start.log").open("w")
+    start = [str(ray_bin), "start", "--head", "--node-ip-address", "127.0.0.1"]
+    start += ["--port", str(port), "--num-cpus", "2", "--include-dashboard", "false"]
+    start += ["--disable-usage-stats", "--temp-dir", temp]
+    starter = subprocess.Popen(start, env=env, stdout=log, stderr=log, start_new_session=True)
+    try:
+        assert starter.wait(timeout=120) == 0, (tmp_path / "ray-start.log").read_text()
+        run = Watched([str(sweep), "--address", f"127.0.0.1:{port}", "--out", str(tmp_path / "c")])
+        code, text = run.run(timeout=200)
+        assert code == 0, text
+        assert "4 run now, 0 done before, 0 failed" in text
+        assert "on 2 workers" in text  # the cluster's CPUs
+        run.check_loopback(servers=False)  # the cluster's servers are not the command's
+    finally:
+        _stop_session(starter.pid)
+        shutil.rmtree(temp, ignore_errors=True)
+    attempts = (tmp_path / "c" / "attempts.csv").read_bytes()
+    assert attempts == (serial / "attempts.csv").read_bytes()
+
+
+def _stop_session(sid: int) -> None:
+    """Kill every process of session `sid`."""
+    procs = []
+    for p in psutil.process_iter():
+        try:
+            if os.getsid(p.pid) == sid:
+                p.kill()
+                procs.append(p)
+        except (psutil.NoSuchProcess, ProcessLookupError, PermissionError):
+            continue
+    psutil.wait_procs(procs, timeout=30)
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
 
 
 def test_no_address_of_this_machine_is_loopback():

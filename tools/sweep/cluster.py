@@ -6,7 +6,10 @@ The local Ray binds and connects every one of its sockets to 127.0.0.1: its node
 instead of replacing it with the machine's network address; its servers then listen on
 127.0.0.1 alone), the dashboard is off and so is usage reporting (`RAY_USAGE_STATS_ENABLED=0`).
 It is always a new Ray (`address="local"`): a cluster already running on this machine, or one
-named by `RAY_ADDRESS`, is joined only with an explicit `--address`.
+named by `RAY_ADDRESS`, is joined only with an explicit `--address`. A cluster at a loopback
+address (one started with `ray start --head --node-ip-address 127.0.0.1`) is joined as this
+machine's loopback node too: otherwise Ray would take the machine's network address for the
+driver and look for the cluster's raylet there.
 Reaching other machines takes an explicit address: see docs/sweep.md for starting a cluster.
 """
 
@@ -36,12 +39,14 @@ def ray_cluster(address: str | None, workers: int | None) -> Iterator[object]:
     a local Ray of `workers` CPUs (default: this machine's cores) on loopback only.
 
     Raises:
-        SweepError: Ray is not installed, the local Ray's node is not on loopback (Ray was
-            imported before these settings could apply), or the cluster cannot be reached.
+        SweepError: Ray is not installed, the node of a local or loopback Ray is not on
+            loopback (Ray was imported before these settings could apply), or the cluster
+            cannot be reached.
     """
     if not ray_installed():
         raise SweepError("Ray is not installed: pip install -e '.[sweep]', or run with --serial")
-    if address is None:
+    local = address is None or _on_loopback(address)
+    if local:
         os.environ.update(LOOPBACK_ENV)
     import ray
     if ray.is_initialized():
@@ -57,17 +62,29 @@ def ray_cluster(address: str | None, workers: int | None) -> Iterator[object]:
                 configure_logging=False,
             )
         else:
-            ray.init(address=address, log_to_driver=False, configure_logging=False)
+            joined = {"_node_ip_address": "127.0.0.1"} if local else {}
+            ray.init(address=address, log_to_driver=False, configure_logging=False, **joined)
     except (ConnectionError, RuntimeError, ValueError) as exc:
         raise SweepError(f"Ray at {address or 'this machine'}: {exc}") from None
     try:
         node = ray.util.get_node_ip_address()
-        if address is None and not ipaddress.ip_address(node).is_loopback:
+        if local and not ipaddress.ip_address(node).is_loopback:
             raise SweepError(
-                f"the local Ray's node address is {node}, not loopback: Ray was imported "
+                f"the loopback Ray's node address is {node}, not loopback: Ray was imported "
                 "before the sweep could keep it on this machine; run the sweep in a new process"
             )
         yield ray
     finally:
         ray.shutdown()
 
+
+
+def _on_loopback(address: str) -> bool:
+    """Whether a cluster address (`HOST:PORT`, `ray://HOST:PORT`) names this machine's loopback."""
+    host = address.split("://", 1)[-1].rsplit(":", 1)[0].strip("[]")
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
