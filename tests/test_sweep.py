@@ -13,7 +13,7 @@ import yaml
 
 from torobo.configs import DEFAULT_MODEL, PAPER_MODELS
 from torobo.tools.cli import main
-from torobo.tools.sweep import runner
+from torobo.tools.sweep import cluster, runner
 from torobo.tools.sweep.errors import SweepError
 from torobo.tools.sweep.results import JOURNAL, Results
 from torobo.tools.sweep.runner import Serial, run_sweep
@@ -196,3 +196,19 @@ def test_sweep_options_refused(tmp_path, capsys):
         assert main(["sweep", str(sweep), "--out", str(out), *args]) == 2
         assert message in capsys.readouterr().err
     assert not (out / JOURNAL).exists()
+
+
+@pytest.mark.parametrize(
+    ("address", "loopback"),
+    [
+        ("127.0.0.1:6379", True),
+        ("ray://localhost:10001", True),
+        ("[::1]:6379", True),
+        ("10.0.0.5:6379", False),
+        ("head.example.org:6379", False),
+        ("auto", False),
+    ],
+)
+def test_cluster_addresses_on_loopback_are_told_apart(address, loopback):
+    """Only a loopback cluster address is joined as a loopback node (docs/sweep.md)."""
+    assert cluster._on_loopback(address) is loopback
