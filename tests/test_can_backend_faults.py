@@ -20,11 +20,11 @@ from tests.can_bench_tools import (
     run_pd,
 )
 from torobo.config import load_robot_config
-from torobo.hal.can import BusError, CanRobot, Codec
+from torobo.hal.can import BusError, CanRobot, Codec, VirtualTorobo
 from torobo.hal.can.backend import CAN_ERR_BUSOFF
 from torobo.hal.can.messages import CommandSet, ErrorCode, NodeState, Status
 from torobo.hal.can.transport import bus_specs, open_bus
-from torobo.hal.factory import make_virtual_torobo
+from torobo.hal.factory import make_virtual_torobo, simulation_config
 from torobo.hal.mujoco import MujocoRobot
 from torobo.hal.robot import Command, CommandMode, LifecycleState
 
@@ -214,6 +214,47 @@ def test_corrupted_command_frame_makes_the_node_hold(config):
     assert robot.fault.joint == "right_arm/joint_4"
     assert "holds: it received a command outside the joint's limits" in robot.fault.reason
     assert device.node_states()["right_arm/joint_4"] == (NodeState.HOLD, ErrorCode.COMMAND_RANGE)
+    robot.close()
+
+
+def test_command_frame_with_a_slot_missing_makes_the_bus_hold(config):
+    """A command frame that arrives with one slot fewer than its bus has joints (an
+    arrangement the host and device do not share): every node of that bus holds; the host
+    faults with the reason."""
+    faults = CommandFaults()
+    faults.corrupt[(2, 80)] = lambda frame: frame._replace(values=frame.values[:-1])
+    robot, device = _start(config, command_faults=faults)
+    run_pd(robot, config, 200)
+    assert robot.fault.joint in config.backend.can.buses[2].joints
+    assert "a command frame's slot count differs from the joints on its bus" in robot.fault.reason
+    states = device.node_states()
+    for name in config.backend.can.buses[2].joints:
+        assert states[name] == (NodeState.HOLD, ErrorCode.ARRANGEMENT), name
+    robot.close()
+
+
+def test_simulation_failing_behind_the_device_makes_every_node_hold(config, tmp_path, monkeypatch):
+    """The MuJoCo simulation behind the virtual Torobo diverges (an absurd external torque,
+    as in the MuJoCo backend's own test): every node holds with the simulation as the
+    reason, and the host faults saying so."""
+    monkeypatch.chdir(tmp_path)  # MuJoCo logs the warning to MUJOCO_LOG.TXT in the cwd
+    plants = []
+
+    def simulation():
+        plants.append(MujocoRobot(simulation_config(config)))
+        return plants[-1]
+
+    device = VirtualTorobo(config, simulation)
+    robot = CanRobot(config, device=device)
+    robot.connect()
+    robot.activate()
+    run_pd(robot, config, 50)
+    assert robot.state is LifecycleState.ACTIVE
+    plants[-1].apply_joint_torque(config.joint_names[0], 1e300)
+    run_pd(robot, config, 50)
+    assert robot.state is LifecycleState.FAULT
+    assert "the simulation behind the virtual device failed" in robot.fault.reason
+    assert set(device.node_states().values()) == {(NodeState.HOLD, ErrorCode.SIMULATION)}
     robot.close()
 
 

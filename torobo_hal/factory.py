@@ -57,7 +57,7 @@ def make_virtual_torobo(config: HalConfig, **options: Any) -> VirtualTorobo:
     from torobo.hal.can import VirtualTorobo
     from torobo.hal.mujoco import MujocoRobot
 
-    return VirtualTorobo(config, lambda: MujocoRobot(_simulation(config)), **options)
+    return VirtualTorobo(config, lambda: MujocoRobot(simulation_config(config)), **options)
 
 
 def make_virtual_master_controllers(
@@ -72,13 +72,13 @@ def make_virtual_master_controllers(
 
     rate = config.backend.master_controller.device_rate_hz
     control = config.control.model_copy(update={"rate_hz": rate, "planner_rate_hz": rate})
-    simulation = _simulation(config).model_copy(update={"control": control})
+    simulation = simulation_config(config).model_copy(update={"control": control})
     return VirtualMasterControllers(
         config, lambda: MujocoRobot(simulation), follower, **options
     )
 
 
-def _simulation(config: HalConfig) -> HalConfig:
+def simulation_config(config: HalConfig) -> HalConfig:
     """`config` as a MuJoCo robot in lockstep: the simulation behind a virtual device."""
     backend = config.backend
     mujoco = backend.mujoco.model_copy(update={"pacing": "lockstep"})
