@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 
 import numpy as np
 import pytest
@@ -285,14 +286,29 @@ def test_bench_runs_on_small_settings(tmp_path):
     out = tmp_path / "b.json"
     args = ["bench", "pvrnn", "--epochs", "1", "--dtypes", "float64", "--er", "3:2"]
     args += ["--er-steps", "2", "--reference-er-steps", "1", "--skip-memory", "--out", str(out)]
-    assert main(args) == 0
+    assert main([*args, "--pin", "0"]) == 0
     result = json.loads(out.read_text())
+    assert result["pinned_cpu"] == 0
     training = result["train_epoch"]["float64"]
     assert training["fast"]["n"] == training["reference"]["n"] == 1
+    assert {"median_s", "p99_s", "min_s"} <= set(training["fast"])
+    assert set(training["warmup_s"]) == {"fast", "reference"}
     er = result["er_step"]["3x2"]
     assert er["fast_float32"]["n"] == 2
     assert er["reference_float64"]["n"] == 1
     assert er["speedup_reference_float64_over_fast_float32"]["median"] > 0
+    assert set(er["warmup_s"]) == {"fast_float32", "fast_float64", "reference_float64"}
+    # LibPvrnn's figures only as labelled reference values, never divided by
+    assert "not in this run" in result["reference_values"]["source"]
+    assert isinstance(result["vs_libpvrnn"], str)
+    assert isinstance(result["fast_engine_imported_torch"], bool)
+
+
+def test_bench_refuses_a_cpu_it_may_not_use(capsys):
+    """--pin names a CPU this process may not run on: one line, exit 2."""
+    cpus = sorted(os.sched_getaffinity(0))
+    assert main(["bench", "pvrnn", "--pin", str(cpus[-1] + 1)]) == 2
+    assert f"this process may run on CPUs {cpus} only" in capsys.readouterr().err
 
 
 def test_train_and_regress_refuse_bad_numbers(tmp_path, capsys):

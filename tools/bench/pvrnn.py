@@ -2,44 +2,53 @@
 
 Training: one epoch as LibPvrnn counts it (forward and backward over all 10 x 4000 steps of
 the paper's data, one Adam update), paper network. Error regression: one observation of the
-paper network (window x iterations, batch 1) in its steady state (window full). The two
-implementations alternate measurement by measurement, so each pair sees the same machine and
-their ratio holds on a noisy one. One thread unless stated (numba, BLAS and torch); peak memory
-of training is measured in a fresh child process per implementation. LibPvrnn's numbers on
-this machine (from the project's reference facts) are included for comparison.
+paper network (window x iterations, batch 1) in its steady state (window full).
+
+Each engine runs in its own child process (spawned: its imports, compiled code and memory
+are its own), and the parent alternates them
+measurement by measurement, so each pair sees the same machine and their ratio holds on a
+noisy one. The first call of each kind (compiling or loading the kernels, filling caches) is
+reported apart as warm-up. One thread unless stated (numba, BLAS and torch); with `--pin`
+both children run on that one CPU (the two-thread epoch on every CPU this process may use).
+Peak memory is measured in a fresh child per engine training two epochs, and for the
+planner's work (fast error regression, 30 x 30) alone.
+LibPvrnn's and the published figures are printed as reference values measured elsewhere,
+never divided by: only what this run timed forms a ratio.
 """
 
 from __future__ import annotations
 
 import argparse
 import multiprocessing
+import os
+import time
 
-import numba
 import numpy as np
-import torch
-from threadpoolctl import threadpool_limits
 
 from torobo.controllers.runtime.statistics import summarize_durations
-from torobo.pvrnn import dataset
-from torobo.pvrnn.checkpoint import PvrnnModel, load_model
-from torobo.pvrnn.config import paper_config
-from torobo.pvrnn.model import init_params
-from torobo.pvrnn.regression import ErrorRegression, RegressionSettings
-from torobo.pvrnn.spec import paper_spec
-from torobo.pvrnn.training import Trainer, TrainSettings
-from torobo.tools.bench.timing import repeat
+from torobo.tools.bench.errors import BenchmarkError
 
-LIBPVRNN = {
-    "train_epoch_median_s": 0.31,
-    "train_epoch_best_s": 0.27,
-    "er_step_30x30_median_s": 3.4e-3,
-    "er_step_15x15_median_s": 0.87e-3,
+REFERENCE_VALUES = {
+    "source": "measured elsewhere, not in this run: the project's reference facts",
+    "libpvrnn_same_machine_kind": {
+        "what": "LibPvrnn (C++/Eigen, g++ -O3, one core) built on this 2-core machine kind",
+        "train_epoch_median_s": 0.31,
+        "train_epoch_best_s": 0.27,
+        "er_step_30x30_median_s": 3.4e-3,
+        "er_step_15x15_median_s": 0.87e-3,
+    },
+    "published": {
+        "what": "a C++ PV-RNN library's README: 16-DoF Torobo on an i7-8700K",
+        "er_step_s": [0.090, 0.093],
+        "train_epoch_48x200_s": 0.031,
+    },
 }
 ER_VARIANTS = {  # name: (engine, dtype)
     "fast_float32": ("fast", "float32"),
     "fast_float64": ("fast", "float64"),
     "reference_float64": ("reference", "float64"),
 }
+ENGINES = ("fast", "reference")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -52,97 +61,84 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--skip-memory", action="store_true", help="skip the child processes for peak memory"
     )
+    p.add_argument(
+        "--pin",
+        type=int,
+        default=None,
+        metavar="CPU",
+        help="run every measuring process on this one CPU (default: not pinned)",
+    )
 
 
 def run(args: argparse.Namespace) -> dict:
-    torch.set_num_threads(1)
-    numba.set_num_threads(1)
-    spec = paper_spec()
-    data = dataset.generate(spec, sequences=10, cycles=200, seed=0)
-    cfg = paper_config()
-    model = (
-        load_model(args.model)
-        if args.model
-        else PvrnnModel(cfg, init_params(cfg, 0, torch.float64), spec.to_dict())
-    )
-    with threadpool_limits(1):
-        training = {d: _paired_training(cfg, data, d, args.epochs) for d in args.dtypes.split(",")}
-        regression = {
-            spec_txt.replace(":", "x"): _paired_regression(model, data, spec_txt, args)
-            for spec_txt in args.er.split(",")
-        }
-    numba.set_num_threads(min(2, numba.config.NUMBA_NUM_THREADS))
-    with threadpool_limits(1):  # BLAS on one thread, as `torobo train` runs it
-        trainer = Trainer(cfg, data, TrainSettings(seed=0, dtype="float32"))
-        two = summarize_durations(repeat(trainer.run_epoch, args.epochs))
-    numba.set_num_threads(1)
-    memory = {} if args.skip_memory else {e: _peak_memory(e) for e in ("fast", "reference")}
+    allowed = sorted(os.sched_getaffinity(0))
+    if args.pin is not None and args.pin not in allowed:
+        raise BenchmarkError(f"--pin {args.pin}: this process may run on CPUs {allowed} only")
+    _, data, cfg = _paper()
+    load = os.getloadavg()
+    dtypes = args.dtypes.split(",")
+    settings = [tuple(int(v) for v in s.split(":")) for s in args.er.split(",")]
+    with _Child("fast", args) as fast, _Child("reference", args) as ref:
+        children = {"fast": fast, "reference": ref}
+        training = {d: _paired_training(children, d, args.epochs) for d in dtypes}
+        regression = {f"{w}x{k}": _paired_regression(children, w, k, args) for w, k in settings}
+        two = fast.call("train", "float32", 2, args.epochs, allowed)
+        fast_imports_torch = fast.call("torch_imported")
+    memory = {}
+    if not args.skip_memory:
+        memory = {e: _fresh("train_memory", e, args.pin) for e in ENGINES}
+        memory["planner_fast_float32_er_30x30"] = _fresh("planner_memory", "fast", args.pin)
     return {
         "network": cfg.architecture(),
         "data": {"sequences": data.n_sequences, "steps": data.n_steps},
         "threads": 1,
+        "pinned_cpu": args.pin,
+        "load_average": {"start": load, "end": os.getloadavg()},
         "train_epoch": training,
-        "train_epoch_fast_float32_two_threads": two,
+        "train_epoch_fast_float32_two_threads": two["times"],
+        "train_epoch_fast_float32_two_threads_warmup_s": two["warmup_s"],
         "train_peak_memory": memory,
         "er_step": regression,
-        "libpvrnn_same_machine": LIBPVRNN,
-        "vs_libpvrnn": {
-            "train_epoch_fast_float32": training.get("float32", {})
-            .get("fast", {})
-            .get("median_s", float("nan"))
-            / LIBPVRNN["train_epoch_median_s"],
-            **{
-                f"er_step_{k}_fast_float32": v["fast_float32"]["median_s"]
-                / LIBPVRNN[f"er_step_{k}_median_s"]
-                for k, v in regression.items()
-                if f"er_step_{k}_median_s" in LIBPVRNN
-            },
-        },
+        "reference_values": REFERENCE_VALUES,
+        "libpvrnn_same_machine": REFERENCE_VALUES["libpvrnn_same_machine_kind"],
+        "vs_libpvrnn": "not measured: LibPvrnn was not timed in this run (see reference_values)",
+        "fast_engine_imported_torch": fast_imports_torch,
     }
 
 
-def _once(fn) -> float:
-    """The duration of one call of `fn` [s]."""
-    return float(repeat(fn, 1, warmup=0)[0])
+def _paired_training(children: dict, dtype: str, epochs: int) -> dict:
+    """Epochs of both engines, alternating; warm-up (the first epoch) apart."""
+    out: dict = {"warmup_s": {}}
+    for name, child in children.items():
+        out["warmup_s"][name] = child.call("train_setup", dtype)
+    times: dict[str, list[float]] = {name: [] for name in children}
+    for _ in range(epochs):
+        for name, child in children.items():
+            times[name].append(child.call("train_epoch", dtype))
+    f, r = np.array(times["fast"]), np.array(times["reference"])
+    out.update(
+        fast=summarize_durations(f),
+        reference=summarize_durations(r),
+        speedup_reference_over_fast=_ratios(r / f),
+    )
+    return out
 
 
-def _paired_training(cfg, data, dtype: str, epochs: int) -> dict:
-    fast = Trainer(cfg, data, TrainSettings(seed=0, dtype=dtype, engine="fast"))
-    ref = Trainer(cfg, data, TrainSettings(seed=0, dtype=dtype, engine="reference"))
-    fast.run_epoch()  # compile (or load the compiled kernels) and warm up
-    ref.run_epoch()
-    pairs = [(_once(fast.run_epoch), _once(ref.run_epoch)) for _ in range(epochs)]
-    f, r = np.array(pairs).T
-    return {
-        "fast": summarize_durations(f),
-        "reference": summarize_durations(r),
-        "speedup_reference_over_fast": _ratios(r / f),
-    }
-
-
-def _paired_regression(model, data, spec_txt: str, args) -> dict:
-    window, iterations = (int(v) for v in spec_txt.split(":"))
-    observed = data.sequence(0)
-    ers = {}
+def _paired_regression(children: dict, window: int, iterations: int, args) -> dict:
+    """Steady-state steps of every variant, alternating step by step; the reference only for
+    the first `reference_er_steps`. Warm-up: the first step (compiling) and filling the window."""
+    warmup = {}
     for name, (engine, dtype) in ER_VARIANTS.items():
-        er = ErrorRegression(
-            model,
-            RegressionSettings(
-                window=window, iterations=iterations, seed=0, engine=engine, dtype=dtype
-            ),
-        )
-        for x in observed[:window]:  # fill the window: the steady state is what is timed
-            er.step(x)
-        ers[name] = er
-    times: dict[str, list[float]] = {name: [] for name in ers}
-    n_ref = args.reference_er_steps
+        warmup[name] = children[engine].call("er_setup", name, dtype, window, iterations)
+    times: dict[str, list[float]] = {name: [] for name in ER_VARIANTS}
     for k in range(args.er_steps):
-        x = observed[window + k]
-        for name, er in ers.items():
-            if name.startswith("reference") and k >= n_ref:
+        for name, (engine, _) in ER_VARIANTS.items():
+            if engine == "reference" and k >= args.reference_er_steps:
                 continue
-            times[name].append(_once(lambda er=er, x=x: er.step(x)))
-    out = {name: summarize_durations(t) for name, t in times.items()}
+            times[name].append(children[engine].call("er_step", name, window + k))
+    out: dict = {name: summarize_durations(t) for name, t in times.items()}
+    out["warmup_s"] = warmup
+    n_ref = len(times["reference_float64"])
     ratio = np.array(times["reference_float64"]) / np.array(times["fast_float32"][:n_ref])
     out["speedup_reference_float64_over_fast_float32"] = _ratios(ratio)
     return out
@@ -158,27 +154,158 @@ def _ratios(r: np.ndarray) -> dict:
     }
 
 
-def _peak_memory(engine: str) -> dict:
-    """Train two epochs of the paper's data in a fresh process; its peak resident memory."""
+class _Child:
+    """One engine's measuring process: it takes calls over a pipe and answers each with the
+    seconds it measured (or a dict)."""
+
+    def __init__(self, engine: str, args: argparse.Namespace) -> None:
+        ctx = multiprocessing.get_context("spawn")
+        self.conn, theirs = ctx.Pipe()
+        self.proc = ctx.Process(
+            target=_serve, args=(theirs, engine, args.model, args.pin), daemon=True
+        )
+
+    def __enter__(self) -> _Child:
+        self.proc.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.conn.send(None)
+        self.proc.join(timeout=30)
+
+    def call(self, *request):
+        self.conn.send(request)
+        ok, value = self.conn.recv()
+        if not ok:
+            raise RuntimeError(f"benchmark child failed: {value}")
+        return value
+
+
+def _setup(pin: int | None) -> None:
+    """One thread everywhere (and one CPU when pinned), before the engines load."""
+    if pin is not None:
+        os.sched_setaffinity(0, {pin})
+    os.environ["OMP_NUM_THREADS"] = "1"  # torch's threads, if an engine loads it
+    import numba
+    from threadpoolctl import threadpool_limits
+
+    numba.set_num_threads(1)
+    threadpool_limits(1)
+
+
+def _paper():
+    from torobo.pvrnn import dataset
+    from torobo.pvrnn.config import paper_config
+    from torobo.pvrnn.spec import paper_spec
+
+    spec = paper_spec()
+    return spec, dataset.generate(spec, sequences=10, cycles=200, seed=0), paper_config()
+
+
+def _model(path: str | None, spec, cfg):
+    import torch
+
+    from torobo.pvrnn.checkpoint import PvrnnModel, load_model
+    from torobo.pvrnn.model import init_params
+
+    if path:
+        return load_model(path)
+    return PvrnnModel(cfg, init_params(cfg, 0, torch.float64), spec.to_dict())
+
+
+def _serve(conn, engine: str, model_path: str | None, pin: int | None) -> None:
+    _setup(pin)
+    import sys
+
+    import numba
+
+    from torobo.pvrnn.regression import ErrorRegression, RegressionSettings
+    from torobo.pvrnn.training import Trainer, TrainSettings
+
+    spec, data, cfg = _paper()
+    model = _model(model_path, spec, cfg)
+    observed = data.sequence(0)
+    trainers: dict = {}
+    ers: dict = {}
+
+    def timed(fn) -> float:
+        t0 = time.perf_counter()
+        fn()
+        return time.perf_counter() - t0
+
+    def train_setup(dtype: str, threads: int = 1) -> float:
+        trainers[dtype, threads] = Trainer(
+            cfg, data, TrainSettings(seed=0, dtype=dtype, engine=engine)
+        )
+        return timed(trainers[dtype, threads].run_epoch)
+
+    def train(dtype: str, threads: int, epochs: int, cpus: list[int]) -> dict:
+        """`threads` numba threads on `cpus` (not pinned to one: two threads need two cores)."""
+        pinned = os.sched_getaffinity(0)
+        os.sched_setaffinity(0, cpus)
+        numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+        try:
+            warmup = train_setup(dtype, threads)
+            times = [timed(trainers[dtype, threads].run_epoch) for _ in range(epochs)]
+        finally:
+            numba.set_num_threads(1)
+            os.sched_setaffinity(0, pinned)
+        return {"warmup_s": warmup, "times": summarize_durations(times)}
+
+    def er_setup(name: str, dtype: str, window: int, iterations: int) -> dict:
+        settings = RegressionSettings(
+            window=window, iterations=iterations, seed=0, engine=engine, dtype=dtype
+        )
+        er = ers[name] = ErrorRegression(model, settings)
+        first = timed(lambda: er.step(observed[0]))
+        fill = timed(lambda: [er.step(x) for x in observed[1:window]])
+        return {"first_step_s": first, "filling_window_s": fill}
+
+    calls = {
+        "train_setup": train_setup,
+        "train_epoch": lambda dtype: timed(trainers[dtype, 1].run_epoch),
+        "train": train,
+        "er_setup": er_setup,
+        "er_step": lambda name, k: timed(lambda: ers[name].step(observed[k])),
+        "torch_imported": lambda: "torch" in sys.modules,
+    }
+    while (request := conn.recv()) is not None:
+        try:
+            conn.send((True, calls[request[0]](*request[1:])))
+        except Exception as exc:  # reported to the parent, which raises it
+            conn.send((False, f"{type(exc).__name__}: {exc}"))
+
+
+def _fresh(task: str, engine: str, pin: int | None) -> dict:
+    """Run `task` in a fresh spawned process (nothing else loaded) and return its result."""
     ctx = multiprocessing.get_context("spawn")
     with ctx.Pool(1) as pool:
-        return pool.apply(_train_two_epochs, (engine,))
+        return pool.apply(_task, (task, engine, pin))
 
 
-def _train_two_epochs(engine: str) -> dict:
-    torch.set_num_threads(1)
-    numba.set_num_threads(1)
-    data = dataset.generate(paper_spec(), sequences=10, cycles=200, seed=0)
-    trainer = Trainer(paper_config(), data, TrainSettings(seed=0, engine=engine))
+def _task(task: str, engine: str, pin: int | None) -> dict:
+    _setup(pin)
+    import sys
+
+    from torobo.pvrnn.regression import ErrorRegression, RegressionSettings
+    from torobo.pvrnn.training import Trainer, TrainSettings
+
+    spec, data, cfg = _paper()
     before = _status_kib("VmRSS")
-    with threadpool_limits(1):
+    if task == "train_memory":
+        trainer = Trainer(cfg, data, TrainSettings(seed=0, engine=engine))
         trainer.run_epoch()
         trainer.run_epoch()
+    else:  # the planner's work: 30 x 30 error regression along a sequence
+        er = ErrorRegression(_model(None, spec, cfg), RegressionSettings(engine=engine))
+        for x in data.sequence(0)[:40]:
+            er.step(x)
     peak = _status_kib("VmHWM")
     return {
         "peak_rss_mib": peak / 1024,
         "rss_before_training_mib": before / 1024,
         "training_mib": (peak - before) / 1024,
+        "torch_imported": "torch" in sys.modules,
     }
 
 
