@@ -6,6 +6,7 @@ the four patterns."""
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -60,3 +61,26 @@ def test_prior_generation_plays_the_four_patterns():
     result = analyze(angles, paper_spec())
     assert result["unclassified_fraction"] < 0.1
     assert sum(1 for n in result["cycles_per_pattern"].values() if n > 0) >= 2
+
+
+TRAINED = sorted((Path(__file__).resolve().parents[1] / "trained" / "paper").glob("model*"))
+
+
+@pytest.mark.parametrize("folder", TRAINED, ids=lambda f: f.name)
+def test_trained_50000_epoch_model_is_the_papers_network_with_its_evaluation(folder):
+    """The 50,000-epoch models waiting to be bundled (trained/) load as the paper's network,
+    and each card holds the evaluation it was chosen by (trained/README.md)."""
+    model = load_model(folder)
+    assert model.cfg.architecture() == paper_config().architecture()
+    card = json.loads((folder / "model.json").read_text())
+    assert card["training"]["epochs"] == 50_000
+    evaluation = card["evaluation"]
+    assert evaluation["prior_transitions"]["steps"] == 200_000
+    assert set(evaluation["error_regression_switches"]["followed"]) == {
+        "w0.01", "w0.1", "w0.01_proposal0.1", "w0.1_proposal0.1"
+    }
+    assert evaluation["selection"]
+
+
+def test_the_three_trained_models_are_there():
+    assert [f.name for f in TRAINED] == ["model1", "model2", "model3"]
