@@ -21,12 +21,12 @@ from __future__ import annotations
 import argparse
 import multiprocessing
 import os
-import time
 
 import numpy as np
 
 from torobo.controllers.runtime.statistics import summarize_durations
 from torobo.tools.bench.errors import BenchmarkError
+from torobo.tools.bench.timing import repeat
 
 REFERENCE_VALUES = {
     "source": "measured elsewhere, not in this run: the project's reference facts",
@@ -229,9 +229,7 @@ def _serve(conn, engine: str, model_path: str | None, pin: int | None) -> None:
     ers: dict = {}
 
     def timed(fn) -> float:
-        t0 = time.perf_counter()
-        fn()
-        return time.perf_counter() - t0
+        return float(repeat(fn, 1, warmup=0)[0])
 
     def train_setup(dtype: str, threads: int = 1) -> float:
         trainers[dtype, threads] = Trainer(
@@ -246,7 +244,7 @@ def _serve(conn, engine: str, model_path: str | None, pin: int | None) -> None:
         numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
         try:
             warmup = train_setup(dtype, threads)
-            times = [timed(trainers[dtype, threads].run_epoch) for _ in range(epochs)]
+            times = repeat(trainers[dtype, threads].run_epoch, epochs, warmup=0)
         finally:
             numba.set_num_threads(1)
             os.sched_setaffinity(0, pinned)
