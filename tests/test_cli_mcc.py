@@ -5,7 +5,6 @@ reads the controllers without moving them; `torobo check` lists what is unverifi
 
 from __future__ import annotations
 
-import socket
 import subprocess
 import sys
 import time
@@ -16,23 +15,13 @@ import pytest
 import yaml
 
 from tests.mcc_tools import MCC_ROBOT
+from tests.ports import free_ports
 from torobo.configs import DEFAULT_ROBOT, ROBOTS_DIR
 from torobo.controllers.recording.recorder import load_run
 from torobo.tools.cli import main
 
 POSITION_TOLERANCE = 2e-4  # rad
 TORQUE_TOLERANCE = 0.05  # N m
-
-
-def _free_ports(n: int) -> list[int]:
-    """n ports free on 127.0.0.1 now (bound to port 0, then released)."""
-    socks = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(n)]
-    for s in socks:
-        s.bind(("127.0.0.1", 0))
-    ports = [s.getsockname()[1] for s in socks]
-    for s in socks:
-        s.close()
-    return ports
 
 
 def _on_free_ports(tmp_path, **section) -> Path:
@@ -42,7 +31,7 @@ def _on_free_ports(tmp_path, **section) -> Path:
     raw["model"] = str(ROBOTS_DIR / "torobo.xml")
     mc = raw["backend"]["master_controller"]
     mc.update(section)
-    for c, port in zip(mc["controllers"], _free_ports(3), strict=True):
+    for c, port in zip(mc["controllers"], free_ports(3), strict=True):
         c["port"] = port
     path = tmp_path / "mcc.yaml"
     path.write_text(yaml.safe_dump(raw, sort_keys=False))

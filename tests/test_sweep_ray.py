@@ -25,6 +25,7 @@ import psutil
 import pytest
 import yaml
 
+from tests.ports import free_ports
 from torobo.configs import DEFAULT_MODEL
 from torobo.tools.cli import main
 from torobo.tools.sweep.cluster import LOOPBACK_ENV, ray_installed
@@ -236,7 +237,7 @@ def test_sessions_on_a_cluster_joined_at_its_address_give_the_serial_table(tmp_p
     sweep.write_text(yaml.safe_dump({"sessions": GRID}))
     serial = tmp_path / "serial"
     assert main(["sweep", str(sweep), "--serial", "--out", str(serial)]) == 0
-    port = _free_port()
+    (port,) = free_ports(1, socket.SOCK_STREAM)
     temp = tempfile.mkdtemp(prefix="ray-")  # short: Ray's socket paths must fit 107 bytes
     env = {**os.environ, **LOOPBACK_ENV}
     ray_bin = Path(sys.executable).parent / "ray"
@@ -271,12 +272,6 @@ def _stop_session(sid: int) -> None:
         except (psutil.NoSuchProcess, ProcessLookupError, PermissionError):
             continue
     psutil.wait_procs(procs, timeout=30)
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def test_no_address_of_this_machine_is_loopback():
