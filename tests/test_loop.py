@@ -315,15 +315,16 @@ def test_wall_clock_planner_deadline_miss_keeps_last_target(tmp_path, config, gr
             return super().step(theta)
 
     class Release:
-        """Releases the stuck step at tick 450; lets the quick steps finish by ticks 50, 150
-        and 600, the released one by 480 (the worker thread's speed must not matter)."""
+        """Releases the stuck step at tick 450; lets the quick steps finish by ticks 50, 150,
+        550 and 650 (halfway to their deadlines), the released one by 480 (the worker
+        thread's speed must not matter)."""
 
         signals = ()
 
         def __call__(self, tick):
             if tick.index == 450:
                 release.set()
-            if tick.index in (50, 150, 480, 600):
+            if tick.index in (50, 150, 480, 550, 650):
                 assert loop.planner_runner.wait_idle(10)
 
     outputs = [
