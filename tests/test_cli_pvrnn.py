@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 
 import numpy as np
 import pytest
@@ -305,6 +306,12 @@ def test_bench_runs_on_small_settings(tmp_path):
     assert isinstance(result["vs_libpvrnn"], str)
     assert result["fast_engine_imported_torch"] is False  # its own process, no torch
 
+
+def test_bench_refuses_a_cpu_it_may_not_use(capsys):
+    """--pin names a CPU this process may not run on: one line, exit 2."""
+    cpus = sorted(os.sched_getaffinity(0))
+    assert main(["bench", "pvrnn", "--pin", str(cpus[-1] + 1)]) == 2
+    assert f"this process may run on CPUs {cpus} only" in capsys.readouterr().err
 
 
 def test_train_and_regress_refuse_bad_numbers(tmp_path, capsys):

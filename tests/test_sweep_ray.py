@@ -1,6 +1,6 @@
-"""`torobo sweep` on a local Ray of two workers: 4 sessions (12 in the slow run),
-interrupted with Ctrl-C and resumed, give the table of the same sweep run one by one in this
-process; trainings give the serial run's losses (slow). Every socket of the command's
+"""`torobo sweep` on a local Ray of two workers: 4 sessions give the table of the same sweep
+run one by one in this process, and (slow) 4 or 12 sessions interrupted with Ctrl-C and
+resumed give it too; trainings give the serial run's losses (slow). Every socket of the command's
 processes (the driver, Ray's GCS server, raylet, agents and workers, C++ and Python alike) is
 watched while it runs: each must be bound and connected on loopback only, never on this
 machine's network address."""
@@ -11,9 +11,12 @@ import csv
 import ipaddress
 import json
 import os
+import shutil
 import signal
+import socket
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from pathlib import Path
@@ -22,9 +25,10 @@ import psutil
 import pytest
 import yaml
 
+from tests.ports import free_ports
 from torobo.configs import DEFAULT_MODEL
 from torobo.tools.cli import main
-from torobo.tools.sweep.cluster import ray_installed
+from torobo.tools.sweep.cluster import LOOPBACK_ENV, ray_installed
 from torobo.tools.sweep.results import JOURNAL
 
 pytestmark = pytest.mark.skipif(not ray_installed(), reason="Ray is the `sweep` extra")
@@ -108,18 +112,20 @@ class Watched:
             self.sample()
             time.sleep(0.1)
 
-    def check_loopback(self) -> None:
-        """Every address of every socket seen is loopback, none this machine's own; and Ray's
-        servers were seen listening (so that the check saw them)."""
+    def check_loopback(self, servers: bool = True) -> None:
+        """Every address of every socket seen is loopback, none this machine's own; and
+        (`servers`) Ray's servers were seen listening (so that the check saw them)."""
         mine = own_addresses()
         outside = {s for s in self.sockets if not loopback(s[2]) or s[2] in mine}
         assert not outside, f"sockets past loopback: {sorted(outside)}"
-        listening = {name for name, status, _ in self.sockets if status == "LISTEN"}
-        assert {"gcs_server", "raylet"} <= listening, listening
+        assert self.sockets, "no socket seen"
+        if servers:
+            listening = {name for name, status, _ in self.sockets if status == "LISTEN"}
+            assert {"gcs_server", "raylet"} <= listening, listening
 
     def check_gone(self) -> None:
         """No process the sweep started outlives it (Ray is shut down)."""
-        deadline = time.monotonic() + 20
+        deadline = time.monotonic() + 60  # Ray's shutdown is slow on a loaded machine
         while any(psutil.pid_exists(p) for p in self.pids) and time.monotonic() < deadline:
             time.sleep(0.2)
         alive = []
@@ -137,7 +143,27 @@ def journal_lines(out: Path) -> int:
     return len(path.read_text().splitlines()) if path.is_file() else 0
 
 
-@pytest.mark.parametrize("seeds", [1, pytest.param(3, marks=pytest.mark.slow)])
+def test_sessions_on_two_ray_workers_give_the_serial_table(tmp_path):
+    """4 sessions on a local Ray of 2 workers: the attempts table of the same sweep run one
+    by one here; every socket on loopback; nothing left running. (Interrupting and resuming
+    on Ray is in the slow set: when the Ctrl-C lands depends on the machine's load; the
+    resume itself is tested in process, tests/test_sweep.py.)"""
+    sweep = tmp_path / "sweep.yaml"
+    sweep.write_text(yaml.safe_dump({"sessions": GRID}))
+    serial, parallel = tmp_path / "serial", tmp_path / "ray"
+    assert main(["sweep", str(sweep), "--serial", "--out", str(serial)]) == 0
+    run = Watched([str(sweep), "--workers", "2", "--out", str(parallel)])
+    code, text = run.run()
+    assert code == 0, text
+    assert "4 run now, 0 done before, 0 failed" in text
+    assert "on 2 workers" in text
+    run.check_loopback()
+    run.check_gone()
+    assert (parallel / "attempts.csv").read_bytes() == (serial / "attempts.csv").read_bytes()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seeds", [1, 3])
 def test_sessions_on_two_ray_workers_interrupted_and_resumed_give_the_serial_table(tmp_path, seeds):
     """4 sessions (12 in the slow run: 3 seeds) on a local Ray of 2 workers, Ctrl-C after a
     third of them finished, resumed: the same attempts table (CSV and Parquet) as the sweep
@@ -196,6 +222,56 @@ def test_trainings_on_ray_give_the_serial_losses(tmp_path):
 
     assert table("ray") == table("serial")
     assert [r["epoch"] for r in table("ray")] == ["3", "3"]
+
+
+@pytest.mark.slow
+def test_sessions_on_a_cluster_joined_at_its_address_give_the_serial_table(tmp_path):
+    """A cluster started as docs/sweep.md says (`ray start --head`, here on 127.0.0.1 with
+    two CPUs) and joined with `--address`: the attempts table of the serial run; every socket
+    on loopback. Ray's daemons inherit the starter's output, so it goes to a file (a pipe
+    would stay open after `ray start` returns); `ray start` runs in a session of its own, so
+    the cluster's processes are found by their session and stopped (`ray stop` would stop
+    every Ray of this machine; Ray's daemons rename themselves and overwrite their
+    environment, so neither tells them apart)."""
+    sweep = tmp_path / "sweep.yaml"
+    sweep.write_text(yaml.safe_dump({"sessions": GRID}))
+    serial = tmp_path / "serial"
+    assert main(["sweep", str(sweep), "--serial", "--out", str(serial)]) == 0
+    (port,) = free_ports(1, socket.SOCK_STREAM)
+    temp = tempfile.mkdtemp(prefix="ray-")  # short: Ray's socket paths must fit 107 bytes
+    env = {**os.environ, **LOOPBACK_ENV}
+    ray_bin = Path(sys.executable).parent / "ray"
+    log = (tmp_path / "ray-start.log").open("w")
+    start = [str(ray_bin), "start", "--head", "--node-ip-address", "127.0.0.1"]
+    start += ["--port", str(port), "--num-cpus", "2", "--include-dashboard", "false"]
+    start += ["--disable-usage-stats", "--temp-dir", temp]
+    starter = subprocess.Popen(start, env=env, stdout=log, stderr=log, start_new_session=True)
+    try:
+        assert starter.wait(timeout=120) == 0, (tmp_path / "ray-start.log").read_text()
+        run = Watched([str(sweep), "--address", f"127.0.0.1:{port}", "--out", str(tmp_path / "c")])
+        code, text = run.run(timeout=200)
+        assert code == 0, text
+        assert "4 run now, 0 done before, 0 failed" in text
+        assert "on 2 workers" in text  # the cluster's CPUs
+        run.check_loopback(servers=False)  # the cluster's servers are not the command's
+    finally:
+        _stop_session(starter.pid)
+        shutil.rmtree(temp, ignore_errors=True)
+    attempts = (tmp_path / "c" / "attempts.csv").read_bytes()
+    assert attempts == (serial / "attempts.csv").read_bytes()
+
+
+def _stop_session(sid: int) -> None:
+    """Kill every process of session `sid`."""
+    procs = []
+    for p in psutil.process_iter():
+        try:
+            if os.getsid(p.pid) == sid:
+                p.kill()
+                procs.append(p)
+        except (psutil.NoSuchProcess, ProcessLookupError, PermissionError):
+            continue
+    psutil.wait_procs(procs, timeout=30)
 
 
 def test_no_address_of_this_machine_is_loopback():

@@ -21,15 +21,15 @@ from __future__ import annotations
 import argparse
 import multiprocessing
 import os
-import time
 
 import numpy as np
 
 from torobo.controllers.runtime.statistics import summarize_durations
 from torobo.tools.bench.errors import BenchmarkError
+from torobo.tools.bench.timing import repeat
 
 REFERENCE_VALUES = {
-    "source": "measured elsewhere (not in this run); /work/shared/reference facts of the project",
+    "source": "measured elsewhere, not in this run: the project's reference facts",
     "libpvrnn_same_machine_kind": {
         "what": "LibPvrnn (C++/Eigen, g++ -O3, one core) built on this 2-core machine kind",
         "train_epoch_median_s": 0.31,
@@ -185,6 +185,7 @@ def _setup(pin: int | None) -> None:
     """One thread everywhere (and one CPU when pinned), before the engines load."""
     if pin is not None:
         os.sched_setaffinity(0, {pin})
+    os.environ["OMP_NUM_THREADS"] = "1"  # torch's threads, where the reference loads it
     import numba
     from threadpoolctl import threadpool_limits
 
@@ -224,9 +225,7 @@ def _serve(conn, engine: str, model_path: str | None, pin: int | None) -> None:
     ers: dict = {}
 
     def timed(fn) -> float:
-        t0 = time.perf_counter()
-        fn()
-        return time.perf_counter() - t0
+        return float(repeat(fn, 1, warmup=0)[0])
 
     def train_setup(dtype: str, threads: int = 1) -> float:
         trainers[dtype, threads] = Trainer(
@@ -240,7 +239,7 @@ def _serve(conn, engine: str, model_path: str | None, pin: int | None) -> None:
         os.sched_setaffinity(0, cpus)
         try:
             warmup = train_setup(dtype, threads)
-            times = [timed(trainers[dtype, threads].run_epoch) for _ in range(epochs)]
+            times = repeat(trainers[dtype, threads].run_epoch, epochs, warmup=0)
         finally:
             os.sched_setaffinity(0, pinned)
         return {"warmup_s": warmup, "times": summarize_durations(times)}
