@@ -15,6 +15,7 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.linalg.cython_blas  # noqa: F401  (see _BLAS)
 from threadpoolctl import ThreadpoolController
 
 from torobo.pvrnn import kernels
@@ -30,6 +31,11 @@ TRAIN_CHUNK = 50
 efficient BLAS products, little memory."""
 _SCRATCH = 4096  # elements of the kernels' int64 scratch (vectorized exp in pieces)
 _BLAS = ThreadpoolController()
+"""The BLAS libraries of this process, for one-thread limits. numba's np.dot calls SciPy's
+BLAS (`scipy.linalg.cython_blas`), a library apart from numpy's; it is loaded above so that
+the controller knows it (made before it was loaded, the controller limited only numpy's:
+SciPy's kept one thread per core, so that a "one-thread" epoch ran its large products on
+two, and training's two halves on four)."""
 
 _SECOND: list[ThreadPoolExecutor] = []
 

@@ -114,7 +114,7 @@ Q ln Q per step, mask (Tq, B), kl_weight (Tq, L) the weight of each step's KL te
 # libm's exp, tanh and log are scalar calls that stop the compiler from vectorizing a loop.
 # exp: range reduction x = k ln2 + r, a polynomial for exp(r) and 2^k written into the
 # exponent bits: relative error ~1e-16 in float64 (Taylor to degree 13), ~1e-7 in float32
-# (Cephes). log (x > 0, normal): x = m 2^e with m in [sqrt(1/2), sqrt(2)), ln x = e ln2 +
+# (Cephes). tanh: a rational function in float32 (`_tanh32`), from exp in float64. log (x > 0, normal): x = m 2^e with m in [sqrt(1/2), sqrt(2)), ln x = e ln2 +
 # ln(1 + (m - 1)), Cephes' rational approximation (float64) or polynomial (float32). They read
 # x[xo:xo + n], write out[oo:oo + n] (out may be x) and use the scratch SI, SF, SW (n <= c).
 
@@ -262,7 +262,8 @@ def _vexp(x, xo, out, oo, n, SI, SF, SW):
 
 
 def _vtanh(x, xo, out, oo, n, SI, SF, SW):
-    """out = tanh(x) = 1 - 2 / (exp(2x) + 1), vectorized, as `_vexp`."""
+    """out = tanh(x), vectorized, as `_vexp`: `_tanh32` in float32, 1 - 2 / (exp(2x) + 1) in
+    float64."""
     raise NotImplementedError("compiled only")
 
 
@@ -283,14 +284,57 @@ def _vexp_typed(x, xo, out, oo, n, SI, SF, SW):
 
 @overload(_vtanh, jit_options=_FAST)
 def _vtanh_typed(x, xo, out, oo, n, SI, SF, SW):
-    one, two = (_F32(1.0), _F32(2.0)) if x.dtype == types.float32 else (1.0, 2.0)
+    if x.dtype == types.float32:  # a rational function: no scratch, one vectorized loop
+
+        def impl32(x, xo, out, oo, n, SI, SF, SW):
+            for i in range(n):
+                out[oo + i] = _tanh32(x[xo + i])
+
+        return impl32
 
     def impl(x, xo, out, oo, n, SI, SF, SW):
-        _exp2(x, xo, out, oo, n, two, SI, SF, SW)
+        _exp2(x, xo, out, oo, n, 2.0, SI, SF, SW)
         for i in range(n):
-            out[oo + i] = one - two / (out[oo + i] + one)
+            out[oo + i] = 1.0 - 2.0 / (out[oo + i] + 1.0)
 
     return impl
+
+
+@_inline
+def _tanh32(x):
+    """tanh of a float32 as Eigen computes it (`generic_fast_tanh_float`): x p(x^2) / q(x^2),
+    degrees 13 and 6, on |x| < 7.9053111, +-1 beyond; error below 2.5e-7, and, unlike
+    1 - 2 / (exp(2x) + 1), none near 0. Plain arithmetic and a select, so that loops of it
+    vectorize."""
+    if x >= _F32(7.90531110763549805):
+        return _F32(1.0)
+    if x <= _F32(-7.90531110763549805):
+        return _F32(-1.0)
+    x2 = x * x
+    p = _F32(-2.76076847742355e-16)
+    p = p * x2 + _F32(2.00018790482477e-13)
+    p = p * x2 + _F32(-8.60467152213735e-11)
+    p = p * x2 + _F32(5.12229709037114e-08)
+    p = p * x2 + _F32(1.48572235717979e-05)
+    p = p * x2 + _F32(6.37261928875436e-04)
+    p = p * x2 + _F32(4.89352455891786e-03)
+    q = _F32(1.19825839466702e-06)
+    q = q * x2 + _F32(1.18534705686654e-04)
+    q = q * x2 + _F32(2.26843463243900e-03)
+    q = q * x2 + _F32(4.89352518554385e-03)
+    return x * p / q
+
+
+def _tanh(x):
+    """tanh of one value: `_tanh32` for float32 (as `_vtanh`), libm's for float64."""
+    raise NotImplementedError("compiled only")
+
+
+@overload(_tanh, jit_options=_FAST, inline="always")
+def _tanh_typed(x):
+    if x == types.float32:
+        return lambda x: _tanh32(x)
+    return lambda x: np.tanh(x)
 
 
 @overload(_vlog, jit_options=_FAST)
@@ -529,31 +573,21 @@ def _flat_state(l, fw):
 @_inline
 def _h_and_d(t, r, a, flat, fw):
     """h_t = (1 - a) h_{t-1} + a u_t, u_t = the drive (U row r) + R (W_dd d_{t-1} + b_h),
-    into HB and H row r + 1; d_t = tanh(h_t) = 1 - 2 / (exp(2 h_t) + 1) into DX row t + 1,
-    in one pass and the exp's second. # Eq. hiddenlayer"""
+    into HB and H row r + 1; then d_t = tanh(h_t) into DX row t + 1. Two loops, so that each
+    vectorizes (one loop writing h, d and the scratch did not). # Eq. hiddenlayer"""
     hb, h, u, rr, dx = flat
-    SI, SF, SW = fw.SI, fw.SF, fw.SW
     B = fw.F.shape[0]
     n = hb.shape[0]  # B d_l
     nd = n // B
-    one = fw.F.dtype.type(1.0)
-    two = fw.F.dtype.type(2.0)
-    keep = one - a
+    keep = fw.F.dtype.type(1.0) - a
     uo = r * n
     ho = (r + 1) * n
-    c = SI.shape[0] // nd * nd  # whole rows per piece of the scratch
-    for s in range(0, n, c):
-        e = min(s + c, n)
-        for i in range(s, e):
-            v = keep * hb[i] + a * (u[uo + i] + rr[i])
-            hb[i] = v
-            h[ho + i] = v
-            _exp_stage(two * v, i - s, SI, SW)
-        for b in range(s // nd, e // nd):
-            do = ((t + 1) * B + b) * (nd + 1)
-            w = b * nd - s
-            for j in range(nd):
-                dx[do + j] = one - two / (SW[w + j] * SF[w + j] + one)
+    for i in range(n):
+        v = keep * hb[i] + a * (u[uo + i] + rr[i])
+        hb[i] = v
+        h[ho + i] = v
+    for b in range(B):
+        _apply(_TANH, hb, b * nd, dx, ((t + 1) * B + b) * (nd + 1), nd, fw)
 
 
 @_inline
@@ -605,7 +639,7 @@ def _prior_step(t, r, k, b0, at_start, zoff, net, eps, fw):
             po = (t * B + b) * nz
             eo = ((k * nb + b0 + b) * Te + t) * zs + zoff[l]
             for i in range(nz):  # few units: scalar calls
-                mp[po + i] = np.tanh(ap[2 * po + i])
+                mp[po + i] = _tanh(ap[2 * po + i])
                 lp[po + i] = _clamp(ap[2 * po + nz + i])
                 sp[po + i] = np.exp(lp[po + i])
                 x[(t * B + b) * ni + i] = mp[po + i] + sp[po + i] * e[eo + i]
