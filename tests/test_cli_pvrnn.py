@@ -6,6 +6,8 @@ from __future__ import annotations
 import csv
 import json
 import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -312,6 +314,21 @@ def test_bench_refuses_a_cpu_it_may_not_use(capsys):
     cpus = sorted(os.sched_getaffinity(0))
     assert main(["bench", "pvrnn", "--pin", str(cpus[-1] + 1)]) == 2
     assert f"this process may run on CPUs {cpus} only" in capsys.readouterr().err
+
+
+def test_train_loads_neither_the_simulation_nor_torch(run_dir, tmp_path):
+    """`torobo train` in a fresh process: no MuJoCo, Pinocchio or torch (the sweep package
+    it takes its threads from once loaded the sessions' simulation: 413 MiB peak, now 290)."""
+    code = (
+        "import sys\nfrom torobo.tools.cli import main\n"
+        f"assert main(['train', {str(run_dir / 'd.npz')!r}, '--out', {str(tmp_path / 'r')!r}, "
+        "'--layers', '8:2:2,4:1:4', '--epochs', '1', '--quiet']) == 0\n"
+        "print(sorted(m for m in ('mujoco', 'pinocchio', 'torch') if m in sys.modules))\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], check=True, capture_output=True, text=True, timeout=300
+    )
+    assert out.stdout.strip().splitlines()[-1] == "[]"
 
 
 def test_train_and_regress_refuse_bad_numbers(tmp_path, capsys):

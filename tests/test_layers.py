@@ -125,10 +125,11 @@ def test_arrows_point_down(module):
 
 def test_pvrnn_imports_no_robot_code():
     """Every pvrnn module imports only the standard library, numpy, torch, safetensors, numba
-    (the compiled fast path), threadpoolctl (BLAS on the fast path's threads), pvrnn itself,
-    the error root, the bounded file readers and the lazy package face (arrows point down)."""
+    (the compiled fast path), SciPy's BLAS (which numba's products call) and threadpoolctl
+    (BLAS on the fast path's threads), pvrnn itself, the error root, the bounded file readers
+    and the lazy package face (arrows point down)."""
     allowed = set(sys.stdlib_module_names) | {"numpy", "torch", "safetensors", "numba"}
-    allowed.add("threadpoolctl")
+    allowed |= {"scipy", "threadpoolctl"}
     for module, path in MODULES.items():
         if _within(module, "torobo.pvrnn"):
             for name in _imports(path):
