@@ -383,6 +383,7 @@ class _WindowSpace:
 
     def __init__(self, net: PackedNet, W: int) -> None:
         cfg, dtype = net.cfg, net.dtype
+        self.W = W
         self.fit = Workspace(net, 1, W, W, W, backward=True)
         self.predict = Workspace(net, 1, W + 1, W, W + 1)
         shapes = [(1, W, la.z) for la in cfg.layers]
@@ -421,13 +422,14 @@ class _WindowInputs:
 class FastWindow:
     """Steps 2 and 3 of `torobo.pvrnn.regression.ErrorRegression` on the kernels: all iterations
     (forward, backward and Adam on A), then the window and one prior step, in one compiled
-    call. Workspaces are kept per window length."""
+    call. One workspace, for the window's present length (the window grows to its length,
+    then keeps it); kept for every length, the 30 of a window of 30 held 30 MiB."""
 
     def __init__(self, model, dtype) -> None:
         self.model, self.cfg, self.dtype = model, model.cfg, dtype
         self.net = PackedNet(model.cfg, dtype).load(model.params)
         self._kernel_net = self.net.kernel_net()
-        self._spaces: dict[int, _WindowSpace] = {}
+        self._space: _WindowSpace | None = None
 
     def __deepcopy__(self, memo) -> FastWindow:
         """A new engine of the same model: the workspaces are scratch, and a copy would lose
@@ -443,9 +445,9 @@ class FastWindow:
         is iteration k's noise over the window, the last sample the prediction pass's."""
         cfg, dt = self.cfg, self.dtype
         W = targets.shape[1]
-        space = self._spaces.get(W)
-        if space is None:
-            space = self._spaces[W] = _WindowSpace(self.net, W)
+        space = self._space
+        if space is None or space.W != W:  # the window grew (or restarted)
+            space = self._space = _WindowSpace(self.net, W)
         key = (tuple(w), tuple(beta), at_start)
         kl_weight = space.kl_weight.get(key)
         if kl_weight is None:

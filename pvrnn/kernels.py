@@ -114,9 +114,10 @@ Q ln Q per step, mask (Tq, B), kl_weight (Tq, L) the weight of each step's KL te
 # libm's exp, tanh and log are scalar calls that stop the compiler from vectorizing a loop.
 # exp: range reduction x = k ln2 + r, a polynomial for exp(r) and 2^k written into the
 # exponent bits: relative error ~1e-16 in float64 (Taylor to degree 13), ~1e-7 in float32
-# (Cephes). tanh: a rational function in float32 (`_tanh32`), from exp in float64. log (x > 0, normal): x = m 2^e with m in [sqrt(1/2), sqrt(2)), ln x = e ln2 +
-# ln(1 + (m - 1)), Cephes' rational approximation (float64) or polynomial (float32). They read
-# x[xo:xo + n], write out[oo:oo + n] (out may be x) and use the scratch SI, SF, SW (n <= c).
+# (Cephes). tanh: a rational function in float32 (`_tanh32`), from exp in float64. log
+# (x > 0, normal): x = m 2^e with m in [sqrt(1/2), sqrt(2)), ln x = e ln2 + ln(1 + (m - 1)),
+# Cephes' rational approximation (float64) or polynomial (float32). They read x[xo:xo + n],
+# write out[oo:oo + n] (out may be x) and use the scratch SI, SF, SW (n <= c).
 
 _LOG2E = 1.4426950408889634
 _LN2 = 0.6931471805599453

@@ -64,7 +64,7 @@ def run(args: argparse.Namespace) -> int:
     from torobo.config import load_robot_config, override
     from torobo.hal.factory import make_robot
     from torobo.tools.cli.progress import LoopBar, bars
-    from torobo.tools.interaction.metrics import recording
+    from torobo.tools.interaction.recording import recording
 
     config = load_robot_config(args.config)
     settings = parse_settings(args.set)

@@ -24,7 +24,7 @@ from torobo.build import build_loop
 from torobo.controllers.recording.ticks import Tick
 from torobo.controllers.runtime.loop import RunResult
 from torobo.hal.mujoco import MujocoRobot
-from torobo.tools.interaction.metrics import recording
+from torobo.tools.interaction.recording import recording
 from torobo.tools.interaction.session import SessionSettings, load_session_model, session_planner
 
 STRIP_STEPS = 100

@@ -11,7 +11,6 @@ from pathlib import Path
 import numpy as np
 from scipy.signal import butter, sosfiltfilt
 
-from torobo.controllers.recording.levels import Recording
 from torobo.controllers.recording.recorder import Run, load_run
 from torobo.pvrnn.analysis import ClassifierSettings, classify
 from torobo.pvrnn.spec import TeachingSpec
@@ -23,9 +22,6 @@ TORQUE_CUTOFF_HZ = 5.0
 averaged: the estimate's sensor noise (the interaction's fast estimator: about 0.7 N m on the
 shoulders) would otherwise add a floor of about 1 N m to the 2-norm's mean; the torques a
 person exerts while guiding lie below 2 Hz."""
-CONTROL_RATE = ("tau_ext", "tau_ext_true")
-"""The joint signals the measures read at the control rate, of the planner joints; with the
-experimenter's forces (all columns), what a compact recording keeps at that rate."""
 ONSETS = ("excess_torque", "prediction_error", "kl_layer1", "prediction")
 """The events of a transition, in the paper's order (`torobo.tools.interaction.events`)."""
 
@@ -87,14 +83,6 @@ class AttemptMeasures:
         for event, value in row.pop("onsets").items():
             row[f"onset_{event}"] = value
         return row
-
-
-def recording(level: str, planner_joints: tuple[str, ...]) -> Recording:
-    """The recording of `level` (`full` or `compact`); compact keeps at the control rate what
-    `measure` and the figures read there, so that they compute the same from it as from a
-    full recording."""
-    keep = {**dict.fromkeys(CONTROL_RATE, planner_joints), "experimenter.force": None}
-    return Recording(level, control_rate=keep if level == "compact" else {})
 
 
 def measure(

@@ -20,7 +20,7 @@ from torobo.pvrnn.regression import RegressionSettings
 from torobo.pvrnn.spec import TeachingSpec
 from torobo.tools.interaction.errors import InteractionError
 from torobo.tools.interaction.induction import Attempt, Inducer
-from torobo.tools.interaction.metrics import recording
+from torobo.tools.interaction.recording import recording
 from torobo.tools.interaction.schedule import Schedule
 
 EXPERIMENTERS = ("person", "constant")
