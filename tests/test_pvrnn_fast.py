@@ -4,6 +4,10 @@ neither depends on the number of threads."""
 
 from __future__ import annotations
 
+import ast
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 from numba import njit
@@ -160,3 +164,21 @@ def test_same_seed_repeats_bit_for_bit_wherever_numpy_allocates():
         runs.append(np.stack([er.step(q).prediction_softmax for q in angles]))
     for other in runs[1:]:
         np.testing.assert_array_equal(other, runs[0])
+
+
+def test_the_one_thread_limit_reaches_the_blas_numba_calls():
+    """In a fresh process, inside training's BLAS limit every BLAS library has one thread,
+    SciPy's among them (numba's products call it; when the limit was made before it was
+    loaded, it kept a thread per core)."""
+    code = (
+        "import threadpoolctl\nfrom torobo.pvrnn import fast\n"
+        "with fast._BLAS.limit(limits=1, user_api='blas'):\n"
+        "    info = threadpoolctl.threadpool_info()\n"
+        "print(sorted((i['filepath'].rsplit('/', 1)[-1], i['num_threads']) for i in info))\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], check=True, capture_output=True, text=True, timeout=120
+    ).stdout
+    libraries = ast.literal_eval(out)
+    assert any("scipy_openblas" in f and "64" not in f for f, _ in libraries), libraries
+    assert all(n == 1 for _, n in libraries), libraries

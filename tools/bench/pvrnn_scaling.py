@@ -44,6 +44,7 @@ def run(args: argparse.Namespace) -> dict:
     if args.pin is not None:
         os.sched_setaffinity(0, {args.pin})
     import numba
+    import scipy.linalg.cython_blas  # noqa: F401  (numba's BLAS: loaded, so the limit reaches it)
     from threadpoolctl import threadpool_limits
 
     numba.set_num_threads(1)
