@@ -307,6 +307,37 @@ def test_bench_runs_on_small_settings(tmp_path):
     assert "not in this run" in result["reference_values"]["source"]
     assert isinstance(result["vs_libpvrnn"], str)
     assert result["fast_engine_imported_torch"] is False  # its own process, no torch
+    # float32, 30 x 30 and the commands' memory were not measured: the goals say so
+    assert result["goals"]["train_epoch_s"]["measured"] == "not measured in this run"
+    assert result["goals"]["run_planner_pvrnn_command_peak_rss_mib"]["goal"] == 200.0
+
+
+def test_bench_goals_say_met_or_by_how_much_missed():
+    """A goal met is `met`; a missed one carries measured / goal - 1."""
+    from torobo.tools.bench.pvrnn import GOALS, goals
+
+    out = goals({"train_epoch_s": 0.0975, "er_step_15x15_s": 0.3e-3})
+    assert out["train_epoch_s"] == {
+        "goal": 0.065,
+        "measured": 0.0975,
+        "met": False,
+        "missed_by": pytest.approx(0.5),
+    }
+    assert out["er_step_15x15_s"]["met"] is True
+    assert "missed_by" not in out["er_step_15x15_s"]
+    assert set(out) == set(GOALS)
+
+
+def test_bench_measures_a_whole_command_in_a_fresh_process(tmp_path):
+    """The commands' peak RSS is the finished child's; a failing command raises with its
+    error's last line."""
+    from torobo.tools.bench.errors import BenchmarkError
+    from torobo.tools.bench.pvrnn import _peak_rss_mib
+
+    assert 5 < _peak_rss_mib(["--version"], None) < 200
+    argv = ["train", "nope.npz", "--out", str(tmp_path / "r")]
+    with pytest.raises(BenchmarkError, match=r"torobo train nope\.npz .* failed: .*nope\.npz"):
+        _peak_rss_mib(argv, sorted(os.sched_getaffinity(0))[0])
 
 
 def test_bench_refuses_a_cpu_it_may_not_use(capsys):

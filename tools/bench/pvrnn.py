@@ -10,8 +10,10 @@ measurement by measurement, so each pair sees the same machine and their ratio h
 noisy one. The first call of each kind (compiling or loading the kernels, filling caches) is
 reported apart as warm-up. One thread unless stated (numba, BLAS and torch); with `--pin`
 both children run on that one CPU (the two-thread epoch on every CPU this process may use).
-Peak memory is measured in a fresh child per engine training two epochs, and for the
-planner's work (fast error regression, 30 x 30) alone.
+Peak memory is measured in a fresh child per engine training two epochs, for the planner's
+work (fast error regression, 30 x 30) alone, and for the two whole commands the goals name:
+`torobo train` (two epochs of the paper's data) and `torobo run --planner pvrnn` (10 s).
+`goals` sets each goal beside what this run measured, met or by how much it was missed.
 LibPvrnn's and the published figures are printed as reference values measured elsewhere,
 never divided by: only what this run timed forms a ratio.
 """
@@ -21,6 +23,10 @@ from __future__ import annotations
 import argparse
 import multiprocessing
 import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
 
 import numpy as np
 
@@ -43,6 +49,15 @@ REFERENCE_VALUES = {
         "train_epoch_48x200_s": 0.031,
     },
 }
+GOALS = {  # one thread, float32, the paper network, this 2-core machine kind, idle
+    "train_epoch_s": 0.065,
+    "er_step_30x30_s": 1.5e-3,
+    "er_step_15x15_s": 0.45e-3,
+    "two_threads_over_one_thread": 0.6,
+    "train_command_peak_rss_mib": 250.0,
+    "run_planner_pvrnn_command_peak_rss_mib": 200.0,
+}
+"""The speed and memory goals this bench is read against (`goals` in its JSON)."""
 ER_VARIANTS = {  # name: (engine, dtype)
     "fast_float32": ("fast", "float32"),
     "fast_float64": ("fast", "float64"),
@@ -88,6 +103,20 @@ def run(args: argparse.Namespace) -> dict:
     if not args.skip_memory:
         memory = {e: _fresh("train_memory", e, args.pin) for e in ENGINES}
         memory["planner_fast_float32_er_30x30"] = _fresh("planner_memory", "fast", args.pin)
+        memory.update(_command_peaks(data, args.pin))
+    measured = {
+        "train_epoch_s": training.get("float32", {}).get("fast", {}).get("median_s"),
+        "er_step_30x30_s": regression.get("30x30", {}).get("fast_float32", {}).get("median_s"),
+        "er_step_15x15_s": regression.get("15x15", {}).get("fast_float32", {}).get("median_s"),
+        "train_command_peak_rss_mib": memory.get("train_command_peak_rss_mib"),
+        "run_planner_pvrnn_command_peak_rss_mib": memory.get(
+            "run_planner_pvrnn_command_peak_rss_mib"
+        ),
+    }
+    if measured["train_epoch_s"] is not None:
+        measured["two_threads_over_one_thread"] = (
+            two["times"]["median_s"] / measured["train_epoch_s"]
+        )
     return {
         "network": cfg.architecture(),
         "data": {"sequences": data.n_sequences, "steps": data.n_steps},
@@ -103,7 +132,57 @@ def run(args: argparse.Namespace) -> dict:
         "libpvrnn_same_machine": REFERENCE_VALUES["libpvrnn_same_machine_kind"],
         "vs_libpvrnn": "not measured: LibPvrnn was not timed in this run (see reference_values)",
         "fast_engine_imported_torch": fast_imports_torch,
+        "goals": goals(measured),
     }
+
+
+def goals(measured: dict) -> dict:
+    """Each goal of `GOALS` with this run's figure: `met`, and `missed_by` (measured / goal -
+    1, a fraction) when not; a goal this run did not measure says so."""
+    out = {}
+    for name, goal in GOALS.items():
+        value = measured.get(name)
+        if value is None:
+            out[name] = {"goal": goal, "measured": "not measured in this run"}
+            continue
+        met = value <= goal
+        out[name] = {"goal": goal, "measured": value, "met": met}
+        if not met:
+            out[name]["missed_by"] = value / goal - 1.0
+    return out
+
+
+def _command_peaks(data, pin: int | None) -> dict:
+    """Peak RSS [MiB] of the whole commands `torobo train` (two epochs of `data`) and
+    `torobo run --planner pvrnn` (10 s of the default robot), each a fresh process."""
+    with tempfile.TemporaryDirectory() as tmp:
+        path = data.save(Path(tmp) / "data.npz")
+        train = ["train", str(path), "--epochs", "2", "--out", f"{tmp}/train", "--quiet"]
+        run = ["run", "--planner", "pvrnn", "--duration", "10", "--out", f"{tmp}/run"]
+        return {
+            "train_command_peak_rss_mib": _peak_rss_mib(train, pin),
+            "run_planner_pvrnn_command_peak_rss_mib": _peak_rss_mib([*run, "--quiet"], pin),
+        }
+
+
+def _peak_rss_mib(argv: list[str], pin: int | None) -> float:
+    """Run `torobo ARGV` in a fresh interpreter (on CPU `pin`, if given) and return its peak
+    RSS, the VmHWM the child reads of itself as it exits (the kernel's accounting of a
+    finished child starts from the parent's peak: a child made by fork or vfork inherits it)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        hwm = Path(tmp) / "hwm"
+        code = (
+            "import atexit, os\n"
+            f"def _hwm():\n    open({str(hwm)!r}, 'w').write(open('/proc/self/status').read())\n"
+            "atexit.register(_hwm)\n"
+            + (f"os.sched_setaffinity(0, {{{pin}}})\n" if pin is not None else "")
+            + f"from torobo.tools.cli import main\nraise SystemExit(main({argv!r}))\n"
+        )
+        done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+        if done.returncode != 0:
+            tail = done.stderr.strip()[-500:]
+            raise BenchmarkError(f"torobo {' '.join(argv)} failed: {tail}")
+        return _status_kib("VmHWM", hwm) / 1024
 
 
 def _paired_training(children: dict, dtype: str, epochs: int) -> dict:
@@ -302,8 +381,8 @@ def _task(task: str, engine: str, pin: int | None) -> dict:
     }
 
 
-def _status_kib(field: str) -> float:
-    with open("/proc/self/status") as fh:
+def _status_kib(field: str, path: str | Path = "/proc/self/status") -> float:
+    with open(path) as fh:
         for line in fh:
             if line.startswith(field + ":"):
                 return float(line.split()[1])
