@@ -9,6 +9,7 @@ that buses of one test never see frames of another.
 from __future__ import annotations
 
 import itertools
+import time
 import uuid
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -109,10 +110,14 @@ class BusSniffer:
         self._buses = [open_bus(s) for s in self._specs]
         self._seen: list[Sniffed] = []
 
-    def frames(self) -> list[Sniffed]:
-        """Every frame so far (bus by bus, each in the order sent)."""
+    def frames(self, settle: float = 0.05) -> list[Sniffed]:
+        """Every frame so far (bus by bus, each in the order sent), once each bus has been
+        quiet for `settle` s (at most 1 s of waiting per bus): a frame the robot has already
+        received may not have reached this listener yet (python-can's virtual bus hands a
+        sent frame to its receivers one after another; CI once read 602 of 603 statuses)."""
         for b, bus in enumerate(self._buses):
-            while (msg := bus.recv(0.0)) is not None:
+            end = time.monotonic() + 1.0
+            while (msg := bus.recv(settle if time.monotonic() < end else 0.0)) is not None:
                 frame = None if msg.is_error_frame else self._codec.decode(msg)
                 self._seen.append(Sniffed(b, msg, frame))
         return list(self._seen)
