@@ -304,7 +304,7 @@ def _vtanh_typed(x, xo, out, oo, n, SI, SF, SW):
 @_inline
 def _tanh32(x):
     """tanh of a float32 as Eigen computes it (`generic_fast_tanh_float`): x p(x^2) / q(x^2),
-    degrees 13 and 6, on |x| < 7.9053111, +-1 beyond; error below 2.5e-7, and, unlike
+    degrees 13 and 6, on |x| < 7.9053111, +-1 beyond; error below 2.8e-7, and, unlike
     1 - 2 / (exp(2x) + 1), none near 0. Plain arithmetic and a select, so that loops of it
     vectorize."""
     if x >= _F32(7.90531110763549805):

@@ -266,8 +266,9 @@ def _setup(pin: int | None) -> None:
         os.sched_setaffinity(0, {pin})
     os.environ["OMP_NUM_THREADS"] = "1"  # torch's threads, where the reference loads it
     import numba
-    import scipy.linalg.cython_blas  # noqa: F401  (numba's BLAS: loaded, so the limit reaches it)
     from threadpoolctl import threadpool_limits
+
+    import torobo.pvrnn.fast  # noqa: F401  (loads the BLAS numba calls, so the limit reaches it)
 
     numba.set_num_threads(1)
     threadpool_limits(1)

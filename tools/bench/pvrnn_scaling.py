@@ -44,8 +44,9 @@ def run(args: argparse.Namespace) -> dict:
     if args.pin is not None:
         os.sched_setaffinity(0, {args.pin})
     import numba
-    import scipy.linalg.cython_blas  # noqa: F401  (numba's BLAS: loaded, so the limit reaches it)
     from threadpoolctl import threadpool_limits
+
+    import torobo.pvrnn.fast  # noqa: F401  (loads the BLAS numba calls, so the limit reaches it)
 
     numba.set_num_threads(1)
     load = os.getloadavg()
