@@ -14,12 +14,14 @@ from torobo.estimators.estimator import ExcessTorqueEstimator
 from torobo.estimators.momentum_observer import MomentumObserver
 from torobo.estimators.rnea_residual import RneaResidual
 from torobo.schema import (
+    MAX_TORQUE,
     NonNegativeFloat,
     PerJointFinite,
     PositiveFloat,
     Section,
-    check_non_negative,
     check_per_joint,
+    check_per_joint_bounds,
+    per_joint_field,
 )
 
 
@@ -34,24 +36,32 @@ class EstimatorConfig(Section):
     acceleration_cutoff_hz: PositiveFloat = Field(
         14.0,
         allow_inf_nan=False,
+        ge=1.0,
+        le=500.0,
         description="rnea: cutoff of the two-pole Butterworth low-pass on position, velocity "
         "and torque, whose derivative of velocity is the acceleration; delay "
-        "sqrt(2)/(2 pi f) [Hz]",
+        "sqrt(2)/(2 pi f) [Hz]; 1-500 Hz: below, the estimate lags a push by over 0.2 s; "
+        "above half the fastest master-controller rate, it filters nothing",
     )
     observer_gain: PositiveFloat = Field(
         300.0,
         allow_inf_nan=False,
         description="momentum: observer gain K_O, its bandwidth; K_O times the control period "
-        "must be below 1 [1/s]",
+        "must be below 1 (so at most control.rate_hz) [1/s]",
     )
     observer_cutoff_hz: NonNegativeFloat = Field(
         16.0,
         allow_inf_nan=False,
+        le=500.0,
         description="momentum: cutoff of the two-pole Butterworth low-pass after the "
-        "observer; 0 disables it [Hz]",
+        "observer; 0 disables it [Hz]; at most 500 Hz, like acceleration_cutoff_hz",
     )
-    threshold: PerJointFinite = Field(
-        0.5, description="deadband tau_th, >= 0: one value, or a mapping joint name: value [N m]"
+    threshold: PerJointFinite = per_joint_field(
+        0.5,
+        0.0,
+        100.0,
+        description="deadband tau_th: one value, or a mapping joint name: value [N m]; 0-100 "
+        "N m: a wider deadband hides every push a person can give",
     )
     alpha: Annotated[float, Field(ge=0, lt=1)] = Field(
         0.0,
@@ -59,18 +69,22 @@ class EstimatorConfig(Section):
         "e~_t = clip(alpha e~_{t-1} + e_t, -e_max, e_max) [1]",
     )
     e_max: PositiveFloat = Field(
-        30.0, allow_inf_nan=False, description="saturation of the filtered excess torque [N m]"
+        30.0,
+        allow_inf_nan=False,
+        le=MAX_TORQUE,
+        description="saturation of the filtered excess torque [N m]; at most 1000 N m, like "
+        "torque_limit",
     )
 
     def check(self, joints: Collection[str], period: float) -> None:
-        """Against the robot: a deadband for exactly the `joints`, none negative, and an
+        """Against the robot: a deadband for exactly the `joints` within its bounds, and an
         observer gain stable at the control `period` [s].
 
         Raises:
             ValueError: naming the key and the problem.
         """
         check_per_joint("estimator.threshold", self.threshold, joints)
-        check_non_negative("estimator.threshold", self.threshold)
+        check_per_joint_bounds(self, "estimator")
         if self.observer_gain * period >= 1.0:
             raise ValueError(
                 f"estimator.observer_gain: {self.observer_gain} 1/s times the control period "

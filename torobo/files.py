@@ -6,8 +6,12 @@ file. This module imports nothing of ours but the error root, so every layer may
 - YAML (`read_yaml`): UTF-8 only, at most `MAX_YAML_BYTES`; a key given twice in one
   mapping is refused (YAML says keys are unique; PyYAML would keep the last); anchors and
   aliases are bounded by the nodes they expand to (a billion-laughs file is refused before it
-  is built), and so is the nesting; floats are read as YAML 1.2 writes them (`4e-3` is a
-  number, not the string PyYAML's YAML 1.1 makes of it).
+  is built), and so is the nesting. Plain scalars resolve as YAML 1.2's core schema, not
+  PyYAML's YAML 1.1: `4e-3`, `1e9` and `1.0e9` are floats (1.1 made strings of them), `1:30`
+  is a string (1.1: 90, base 60), `yes`/`no`/`on`/`off` are strings (booleans are `true` and
+  `false`), `0o17` and `0x1f` are octal and hex, no dates; an integer with a leading zero
+  (`075`: 61 in 1.1, 75 in 1.2) is refused as ambiguous, and so is a second merge key `<<` in
+  one mapping (PyYAML lets its keys override the first's).
 - numpy files (`read_npy`, `read_npz`): the header of every array is read and checked (plain
   numbers only, no objects or pickles; the claimed shape must fit in the file and under
   `MAX_ARRAY_BYTES`) before the array is read; a `.npz` member's size comes from the zip
@@ -24,7 +28,7 @@ import tokenize
 import zipfile
 import zlib
 from pathlib import Path
-from typing import IO
+from typing import IO, ClassVar
 
 import numpy as np
 import yaml
@@ -65,9 +69,29 @@ def clip(text: str, limit: int = QUOTE_CHARS) -> str:
 
 
 # -- YAML ---------------------------------------------------------------------------------
+_INT = re.compile(r"[-+]?[0-9]+|0o[0-7]+|0x[0-9a-fA-F]+")
+_FLOAT = re.compile(r"[-+]?(\.[0-9]+|[0-9]+(\.[0-9]*)?)([eE][-+]?[0-9]+)?")
+_INF_NAN = re.compile(r"[-+]?\.(inf|Inf|INF)|\.(nan|NaN|NAN)")
+_BOOL = {"true": True, "True": True, "TRUE": True, "false": False, "False": False, "FALSE": False}
+_CORE_SCHEMA = [  # YAML 1.2's core schema, and the merge key `<<`
+    ("tag:yaml.org,2002:null", re.compile(r"^(?:~|null|Null|NULL|)$"), ["~", "n", "N", ""]),
+    ("tag:yaml.org,2002:bool", re.compile(f"^(?:{'|'.join(_BOOL)})$"), list("tTfF")),
+    ("tag:yaml.org,2002:int", re.compile(f"^(?:{_INT.pattern})$"), list("-+0123456789")),
+    (
+        "tag:yaml.org,2002:float",
+        re.compile(f"^(?:{_FLOAT.pattern}|{_INF_NAN.pattern})$"),
+        list("-+.0123456789"),
+    ),
+    ("tag:yaml.org,2002:merge", re.compile(r"^(?:<<)$"), ["<"]),
+]
+
+
 class _StrictLoader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):
-    """PyYAML's safe loader (libyaml when present) refusing duplicate keys, with YAML 1.2
-    floats."""
+    """PyYAML's safe loader (libyaml when present: it parses, the resolving and constructing
+    below are Python in both) with YAML 1.2's core schema, refusing duplicate keys, a second
+    merge key in one mapping and integers with a leading zero."""
+
+    yaml_implicit_resolvers: ClassVar[dict] = {}  # not YAML 1.1's (yes, 075, 1:30, dates)
 
     def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict:
         seen: set = set()
@@ -89,13 +113,64 @@ class _StrictLoader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):
             seen.add(key)
         return super().construct_mapping(node, deep)
 
+    def flatten_mapping(self, node: yaml.MappingNode) -> None:
+        """PyYAML lets the keys of a second `<<` override the first's: refuse it instead."""
+        merges = [k for k, _ in node.value if k.tag == "tag:yaml.org,2002:merge"]
+        if len(merges) > 1:
+            raise yaml.constructor.ConstructorError(
+                None,
+                None,
+                "a second merge key `<<` in one mapping (its keys would override the first's); "
+                "merge several as `<<: [*a, *b]`",
+                merges[1].start_mark,
+            )
+        super().flatten_mapping(node)
 
-# YAML 1.2 floats without a dot (4e-3, 1E6), which YAML 1.1 reads as strings.
-_StrictLoader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(r"^[-+]?[0-9][0-9_]*[eE][-+]?[0-9]+$"),
-    list("-+0123456789"),
-)
+    def construct_yaml_int(self, node: yaml.ScalarNode) -> int:
+        """YAML 1.2: decimal, `0o` octal, `0x` hex; `075` is refused (61 in YAML 1.1)."""
+        value = self.construct_scalar(node)
+        if not _INT.fullmatch(value):
+            raise self._refuse(node, f"{quote(value)} is not a YAML 1.2 integer")
+        digits = value.lstrip("+-")
+        if digits[:2] in ("0o", "0x"):
+            return int(digits[2:], 8 if digits[1] == "o" else 16)
+        if len(digits) > 1 and digits[0] == "0":
+            raise self._refuse(
+                node,
+                f"{value}: an integer with a leading zero is octal in YAML 1.1 and decimal in "
+                f"YAML 1.2; write {int(value)}",
+            )
+        return int(value)
+
+    def construct_yaml_float(self, node: yaml.ScalarNode) -> float:
+        """YAML 1.2: `1e9`, `1.0e9`, `.5`, `.inf`, `.nan`."""
+        value = self.construct_scalar(node)
+        if _INF_NAN.fullmatch(value):
+            return float(value.lower().replace(".", ""))
+        if not _FLOAT.fullmatch(value):
+            raise self._refuse(node, f"{quote(value)} is not a YAML 1.2 float")
+        return float(value)
+
+    def construct_yaml_bool(self, node: yaml.ScalarNode) -> bool:
+        """YAML 1.2: true or false only (`yes`, `no`, `on`, `off` are strings)."""
+        value = self.construct_scalar(node)
+        if value not in _BOOL:
+            raise self._refuse(node, f"{quote(value)} is not a YAML 1.2 boolean (true, false)")
+        return _BOOL[value]
+
+    @staticmethod
+    def _refuse(node: yaml.Node, problem: str) -> yaml.constructor.ConstructorError:
+        return yaml.constructor.ConstructorError(None, None, problem, node.start_mark)
+
+
+for _tag, _regexp, _first in _CORE_SCHEMA:
+    _StrictLoader.add_implicit_resolver(_tag, _regexp, _first)
+for _tag, _construct in (
+    ("int", _StrictLoader.construct_yaml_int),
+    ("float", _StrictLoader.construct_yaml_float),
+    ("bool", _StrictLoader.construct_yaml_bool),
+):
+    _StrictLoader.add_constructor(f"tag:yaml.org,2002:{_tag}", _construct)
 
 
 def parse_yaml(text: str, where: str, error: type[Exception] = FileFormatError) -> object:

@@ -9,34 +9,76 @@ Joint order everywhere in the stack is the order of the `joints` mapping in the 
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Annotated, Literal
 
 import numpy as np
 from pydantic import Field, model_validator
 
-from torobo.schema import FiniteFloat, NonNegativeFloat, PerJoint, PositiveFloat, Section
+from torobo.schema import (
+    MAX_JOINT_SPEED,
+    MAX_MISSED_STATUS_S,
+    MAX_TORQUE,
+    FiniteFloat,
+    NonNegativeFloat,
+    PerJoint,
+    PerJointFinite,
+    PositiveFloat,
+    Section,
+    check_missed_status,
+    check_per_joint,
+    check_per_joint_bounds,
+    per_joint_field,
+)
+
+MAX_WATCHDOG_S = 0.5
+"""Longest device watchdog [s]: a joint runs on its last command this long after the host
+falls silent."""
+MAX_LOCKSTEP_WAIT_S = 30.0
+"""Longest wall-clock wait for a simulated tick [s]: a simulation that takes longer has hung."""
 
 
 class PidGains(Section):
-    kp: NonNegativeFloat = Field(description="proportional gain [N m/rad]")
-    ki: NonNegativeFloat = Field(0.0, description="integral gain [N m/(rad s)]")
+    kp: NonNegativeFloat = Field(
+        le=1e5,
+        description="proportional gain [N m/rad]; at most 1e5, 30 times the bundled stiffest "
+        "(3000): beyond, an encoder step alone commands N m",
+    )
+    ki: NonNegativeFloat = Field(
+        0.0, le=1e5, description="integral gain [N m/(rad s)]; at most 1e5, like kp"
+    )
     kd: NonNegativeFloat = Field(
-        0.0, description="derivative gain on measured velocity [N m s/rad]"
+        0.0,
+        le=1e4,
+        description="derivative gain on measured velocity [N m s/rad]; at most 1e4, 25 times "
+        "the bundled largest (400)",
     )
     i_limit: NonNegativeFloat = Field(
-        0.0, description="anti-windup bound of the integral term's torque [N m]"
+        0.0,
+        description="anti-windup bound of the integral term's torque [N m]; at most the "
+        "joint's torque_limit",
     )
 
 
 class JointConfig(Section):
     home: FiniteFloat = Field(description="home posture [rad]")
-    position_limits: Annotated[list[FiniteFloat], Field(min_length=2, max_length=2)] = Field(
-        description="allowed position range [rad], inside the model's joint range"
+    position_limits: Annotated[
+        list[Annotated[float, Field(ge=-2 * math.pi, le=2 * math.pi, allow_inf_nan=False)]],
+        Field(min_length=2, max_length=2),
+    ] = Field(
+        description="allowed position range [rad], inside the model's joint range; within "
+        "one turn either way of zero"
     )
-    velocity_limit: PositiveFloat = Field(description="maximum joint speed [rad/s]")
+    velocity_limit: PositiveFloat = Field(
+        le=MAX_JOINT_SPEED,
+        description="maximum joint speed [rad/s]; at most pi rad/s (180 deg/s, a fast "
+        "collaborative arm's joint)",
+    )
     torque_limit: PositiveFloat = Field(
-        description="maximum commanded torque [N m], at most the model actuator's force range"
+        le=MAX_TORQUE,
+        description="maximum commanded torque [N m], at most the model actuator's force range "
+        "(and 1000 N m: the Torobo's strongest joint has 400)",
     )
     pid: PidGains = Field(description="PID gains of this joint")
 
@@ -49,6 +91,11 @@ class JointConfig(Section):
             )
         if not lo <= self.home <= hi:
             raise ValueError(f"home {self.home} rad is outside position_limits [{lo}, {hi}]")
+        if self.pid.i_limit > self.torque_limit:
+            raise ValueError(
+                f"pid.i_limit {self.pid.i_limit} N m is above torque_limit {self.torque_limit} "
+                "N m: the integral term could ask for more than the joint may give"
+            )
         return self
 
 
@@ -58,7 +105,9 @@ class MujocoBackend(Section):
         description="`lockstep`: physics as fast as possible; `realtime`: paced to the wall clock",
     )
     viewer: bool = Field(False, description="open the interactive viewer (needs a display)")
-    seed: Annotated[int, Field(ge=0)] = Field(0, description="seed of the simulated sensor noise")
+    seed: Annotated[int, Field(ge=0, le=2**32 - 1)] = Field(
+        0, description="seed of the simulated sensor noise; 32 bits"
+    )
 
 
 class CanBus(Section):
@@ -75,20 +124,28 @@ class CanPlausibility(Section):
     """Bounds past which a status value is taken for a corrupted frame or a broken sensor."""
 
     position_margin: NonNegativeFloat = Field(
-        0.1, description="a position further than this outside position_limits [rad]"
+        0.1,
+        le=0.5,
+        description="a position further than this outside position_limits [rad]; at most 0.5 "
+        "rad: further out a broken encoder passes",
     )
     velocity_factor: PositiveFloat = Field(
         4.0,
+        le=10.0,
         description="a speed above this many times velocity_limit, or a position jump "
-        "implying it [1]",
+        "implying it [1]; at most 10: beyond, a corrupted speed passes",
     )
     torque_factor: PositiveFloat = Field(
-        1.2, description="a measured torque above this many times torque_limit [1]"
+        1.2,
+        le=3.0,
+        description="a measured torque above this many times torque_limit [1]; at most 3: "
+        "beyond, a broken torque sensor passes",
     )
     clock_margin: NonNegativeFloat = Field(
         0.05,
+        le=0.5,
         description="a device clock that moves more than this beyond the host's clock "
-        "(plus one control period) between two statuses of a joint [s]",
+        "(plus one control period) between two statuses of a joint [s]; at most 0.5 s",
     )
 
 
@@ -111,11 +168,15 @@ class CanBackend(Section):
         description="`realtime`: the device runs on the wall clock (the real robot); "
         "`lockstep`: a simulated device steps its physics once per command tick",
     )
-    bitrate: Annotated[int, Field(gt=0)] = Field(
-        1_000_000, description="nominal (arbitration) bitrate [bit/s]"
+    bitrate: Annotated[int, Field(ge=10_000, le=1_000_000)] = Field(
+        1_000_000,
+        description="nominal (arbitration) bitrate [bit/s]; 10 kbit/s to 1 Mbit/s, the range "
+        "of CAN (ISO 11898): a faster one only hides the bus load",
     )
-    data_bitrate: Annotated[int, Field(gt=0)] = Field(
-        5_000_000, description="CAN FD data-phase bitrate [bit/s], at least `bitrate`"
+    data_bitrate: Annotated[int, Field(ge=10_000, le=8_000_000)] = Field(
+        5_000_000,
+        description="CAN FD data-phase bitrate [bit/s], at least `bitrate`; at most 8 Mbit/s, "
+        "what CAN FD transceivers are specified for",
     )
     max_bus_load: Annotated[float, Field(gt=0, le=1)] = Field(
         0.8, description="refuse an arrangement that needs more of any bus, worst case [1]"
@@ -130,22 +191,38 @@ class CanBackend(Section):
         default_factory=dict, description="CAN node id of every joint controller (joint name: id)"
     )
     status_timeout: PositiveFloat = Field(
-        0.005, description="realtime: a status not in this long after its request is late [s]"
+        0.005,
+        le=MAX_MISSED_STATUS_S,
+        description="realtime: a status not in this long after its request is late [s]; at "
+        "most 0.05 s, the longest a joint may go unseen",
     )
     lockstep_timeout: PositiveFloat = Field(
-        1.0, description="lockstep: wall-clock wait for a tick's statuses (simulation) [s]"
+        1.0,
+        le=MAX_LOCKSTEP_WAIT_S,
+        description="lockstep: wall-clock wait for a tick's statuses (simulation) [s]; at "
+        "most 30 s: a simulation that takes longer has hung",
     )
-    max_missed_status: Annotated[int, Field(ge=0)] = Field(
-        2, description="ticks in a row a joint's status may be missing before FAULT [1]"
+    max_missed_status: Annotated[int, Field(ge=0, le=50)] = Field(
+        2,
+        description="ticks in a row a joint's status may be missing before FAULT [1]; at most "
+        "50 ms of ticks at control.rate_hz (50 at 1 kHz): the joint moves unseen meanwhile",
     )
     connect_timeout: PositiveFloat = Field(
-        2.0, description="wait for every node's heartbeat at connect [s]"
+        2.0, le=60.0, description="wait for every node's heartbeat at connect [s]; at most 60 s"
     )
-    heartbeat_hz: PositiveFloat = Field(10.0, description="heartbeat rate of every node [Hz]")
+    heartbeat_hz: PositiveFloat = Field(
+        10.0,
+        ge=1.0,
+        le=100.0,
+        description="heartbeat rate of every node [Hz]; 1-100 Hz: slower, a lost node is heard "
+        "of late; faster, heartbeats crowd the bus",
+    )
     watchdog_timeout: PositiveFloat = Field(
         0.02,
+        le=MAX_WATCHDOG_S,
         description="device: a node without a fresh command this long holds position, "
-        "latched until clear_fault [s of device time]",
+        "latched until clear_fault [s of device time]; at least two control periods, at most "
+        "0.5 s: the joint runs on its last command meanwhile",
     )
     plausibility: CanPlausibility = Field(
         default_factory=CanPlausibility, description="bounds of believable status values"
@@ -188,7 +265,11 @@ class MasterControllerLink(Section):
         "", description="serial: the device path (`/dev/ttyUSB0`; the virtual controller "
         "links its pseudo-terminal here)"
     )
-    baud_rate: Annotated[int, Field(gt=0)] = Field(3_000_000, description="serial [baud]")
+    baud_rate: Annotated[int, Field(ge=9600, le=12_000_000)] = Field(
+        3_000_000,
+        description="serial [baud]; 9600 baud to 12 Mbaud, what USB serial adapters run "
+        "(the vendor's: 3 Mbaud)",
+    )
 
 
 class MasterControllerBackend(Section):
@@ -217,45 +298,65 @@ class MasterControllerBackend(Section):
     )
     device_rate_hz: PositiveFloat = Field(
         1000.0,
+        le=10_000.0,
         description="the virtual controllers' own control rate [Hz]; a whole multiple of "
-        "control.rate_hz",
+        "control.rate_hz, at most 10 kHz",
     )
-    torque_constant: PerJoint = Field(
+    torque_constant: PerJointFinite = per_joint_field(
         1.0,
+        0.01,
+        200.0,
         description="joint torque per motor current at the output [N m/A], for current "
         "references and the reported current: one value or joint: value (the vendor's "
-        "manual has the real robot's)",
+        "manual has the real robot's); 0.01-200 N m/A, a motor's torque constant (0.01-0.5) "
+        "times a harmonic drive's ratio (50-160): zero or negative reverses or blows up "
+        "every current reference",
     )
     controllers: Annotated[list[MasterControllerLink], Field(min_length=1)] = Field(
         description="the master controllers; every joint on exactly one"
     )
     status_timeout: PositiveFloat = Field(
-        0.005, description="realtime: a status not in this long after its command is late [s]"
+        0.005,
+        le=MAX_MISSED_STATUS_S,
+        description="realtime: a status not in this long after its command is late [s]; at "
+        "most 0.05 s, the longest a joint may go unseen",
     )
     lockstep_timeout: PositiveFloat = Field(
-        1.0, description="lockstep: wall-clock wait for a tick's statuses [s]"
+        1.0,
+        le=MAX_LOCKSTEP_WAIT_S,
+        description="lockstep: wall-clock wait for a tick's statuses [s]; at most 30 s: a "
+        "simulation that takes longer has hung",
     )
-    max_missed_status: Annotated[int, Field(ge=0)] = Field(
-        2, description="ticks in a row a controller's status may be missing before FAULT [1]"
+    max_missed_status: Annotated[int, Field(ge=0, le=50)] = Field(
+        2,
+        description="ticks in a row a controller's status may be missing before FAULT [1]; at "
+        "most 50 ms of ticks at control.rate_hz (5 at 100 Hz): its joints move unseen meanwhile",
     )
     confirm_timeout: PositiveFloat = Field(
         0.1,
+        le=1.0,
         description="a command that needs confirmation is resent when no status echoes it "
-        "within this time [s] (the vendor's client: 100 counts)",
+        "within this time [s] (the vendor's client: 100 counts); at most 1 s: a servo-off "
+        "unconfirmed for longer is not a servo-off",
     )
-    max_resends: Annotated[int, Field(ge=0)] = Field(
-        5, description="resends of an unconfirmed command before giving up (the vendor's: 5)"
+    max_resends: Annotated[int, Field(ge=0, le=10)] = Field(
+        5,
+        description="resends of an unconfirmed command before giving up (the vendor's: 5); at "
+        "most 10",
     )
     watchdog_timeout: PositiveFloat = Field(
         0.05,
+        le=MAX_WATCHDOG_S,
         description="virtual controller: a servo-on joint without a fresh reference this "
-        "long holds, latched until reset [s of device time]",
+        "long holds, latched until reset [s of device time]; at least two control periods, "
+        "at most 0.5 s: the joint runs on its last reference meanwhile",
     )
 
     def check(self, joints: tuple[str, ...], rate_hz: float) -> None:
         """Against the robot: every joint on exactly one controller, names and links unique,
         the host rate within 100 Hz-1 kHz and a whole fraction of the device rate, the
-        watchdog at least two host periods, a virtual controller on loopback only.
+        watchdog at least two host periods, at most 50 ms of missed statuses, a torque constant
+        per joint, a virtual controller on loopback only.
 
         Raises:
             ValueError: naming the key and the problem.
@@ -298,6 +399,9 @@ class MasterControllerBackend(Section):
                 f"master_controller.watchdog_timeout: {self.watchdog_timeout:g} s is shorter "
                 f"than two control periods ({2.0 / rate_hz:g} s)"
             )
+        check_missed_status("master_controller.max_missed_status", self.max_missed_status, rate_hz)
+        check_per_joint("master_controller.torque_constant", self.torque_constant, joints)
+        check_per_joint_bounds(self, "master_controller")
         if self.device == "virtual" and self.transport != "serial":
             for i, c in enumerate(self.controllers):
                 if c.address not in LOOPBACK:
@@ -358,10 +462,13 @@ class BackendConfig(Section):
 
 class ControlConfig(Section):
     rate_hz: PositiveFloat = Field(
-        description="control loop rate [Hz]; the model's timestep must divide its period"
+        ge=10.0,
+        le=10_000.0,
+        description="control loop rate [Hz]; the model's timestep must divide its period; "
+        "10 Hz-10 kHz: slower, the PID and the limiter act too late; faster, no backend keeps up",
     )
     planner_rate_hz: PositiveFloat = Field(
-        description="planner steps per second [Hz]; must divide the control rate"
+        description="planner steps per second [Hz]; must divide the control rate (so at most it)"
     )
 
 
@@ -369,16 +476,30 @@ class SensorConfig(Section):
     """Simulated sensor imperfections (MuJoCo backend; the CAN device reports real readings)."""
 
     torque_noise_std: NonNegativeFloat = Field(
-        0.0, description="white noise on measured torque [N m]"
+        0.0,
+        le=10.0,
+        description="white noise on measured torque [N m]; at most 10 N m (200 times the "
+        "bundled): a noisier sensor is no torque sensor",
     )
     torque_resolution: NonNegativeFloat = Field(
-        0.0, description="quantization step of measured torque [N m]; 0 disables"
+        0.0,
+        le=10.0,
+        description="quantization step of measured torque [N m]; 0 disables; at most 10 N m",
     )
-    position_noise_std: NonNegativeFloat = Field(0.0, description="white noise on position [rad]")
+    position_noise_std: NonNegativeFloat = Field(
+        0.0,
+        le=0.1,
+        description="white noise on position [rad]; at most 0.1 rad, an encoder's worst",
+    )
     position_resolution: NonNegativeFloat = Field(
-        0.0, description="quantization step of position (encoder) [rad]; 0 disables"
+        0.0,
+        le=0.1,
+        description="quantization step of position (encoder) [rad]; 0 disables; at most 0.1 "
+        "rad (a 6-bit encoder)",
     )
-    velocity_noise_std: NonNegativeFloat = Field(0.0, description="white noise on velocity [rad/s]")
+    velocity_noise_std: NonNegativeFloat = Field(
+        0.0, le=1.0, description="white noise on velocity [rad/s]; at most 1 rad/s"
+    )
 
 
 class HalConfig(Section):

@@ -11,27 +11,35 @@ from pydantic import Field
 from torobo.hal.config import JointConfig
 from torobo.hal.robot import CommandMode
 from torobo.schema import (
+    MAX_JOINT_SPEED,
+    MAX_TORQUE,
     NonNegativeFloat,
     PerJointFinite,
     PositiveFloat,
     Section,
-    check_non_negative,
     check_per_joint,
+    check_per_joint_bounds,
+    per_joint_field,
 )
 
 
 class ControllerConfig(Section):
     """Gain-fusion target law (paper Eq. target joint angle) and the joint controller."""
 
-    k_r: PerJointFinite = Field(
+    k_r: PerJointFinite = per_joint_field(
         1.0,
-        description="gain on the planner's intended move, >= 0: one value or planner joint: "
-        "value [1]",
-    )
-    k_p: PerJointFinite = Field(
         0.0,
+        1.0,
+        description="gain on the planner's intended move: one value or planner joint: value "
+        "[1]; 0-1: 1 follows the planner fully, above 1 the target overshoots the planner's",
+    )
+    k_p: PerJointFinite = per_joint_field(
+        0.0,
+        -0.1,
+        0.1,
         description="gain on the filtered excess torque (> 0 yields to a push): one value or "
-        "planner joint: value [rad/(N m)]",
+        "planner joint: value [rad/(N m)]; within +-0.1: at e_max 30 N m that is 3 rad, past "
+        "any joint's range",
     )
     command: Literal["torque", "position"] = Field(
         "torque",
@@ -44,8 +52,10 @@ class ControllerConfig(Section):
     derivative_cutoff_hz: PositiveFloat = Field(
         100.0,
         allow_inf_nan=False,
+        le=5000.0,
         description="corner frequency of the low-pass on the velocity in the PID's "
-        "derivative term [Hz]",
+        "derivative term [Hz]; at most 5 kHz, half the fastest control rate: above it filters "
+        "nothing",
     )
     interpolation: Literal["hold", "smooth"] = Field(
         "hold",
@@ -58,28 +68,38 @@ class ControllerConfig(Section):
         description="torque command: add M(q) k_r a, the inertia torque of the planner "
         "reference's acceleration a (with `smooth`), to the PID",
     )
-    assist: PerJointFinite = Field(
+    assist: PerJointFinite = per_joint_field(
         0.0,
-        description="torque feed-forward of the filtered excess torque, c e~ (the arm feels "
-        "its inertia, damping and stiffness divided by 1 + c), >= 0: one value or planner "
-        "joint: value [1]",
-    )
-    assist_limit: PerJointFinite = Field(
+        0.0,
         20.0,
-        description="bound of the assist torque, >= 0: one value or planner joint: value [N m]",
+        description="torque feed-forward of the filtered excess torque, c e~ (the arm feels "
+        "its inertia, damping and stiffness divided by 1 + c): one value or planner joint: "
+        "value [1]; 0-20 (the interaction's 6): more lightens the arm past what its "
+        "estimate's delay lets stay stable",
     )
-    damping: PerJointFinite | None = Field(
-        None,
-        description="velocity damping of the planner joints that k_r does not scale (the "
-        "PID's kd is scaled by k_r on them), >= 0: one value or planner joint: value "
-        "[N m s/rad]; unset: (1 - k_r) kd, so that a planner joint is damped by its kd "
-        "whatever k_r",
-    )
-    resonance_damping: PerJointFinite = Field(
+    assist_limit: PerJointFinite = per_joint_field(
+        20.0,
         0.0,
+        MAX_TORQUE,
+        description="bound of the assist torque: one value or planner joint: value [N m]; "
+        "0-1000 N m, like torque_limit",
+    )
+    damping: PerJointFinite | None = per_joint_field(
+        None,
+        0.0,
+        1e4,
+        description="velocity damping of the planner joints that k_r does not scale (the "
+        "PID's kd is scaled by k_r on them): one value or planner joint: value "
+        "[N m s/rad]; unset: (1 - k_r) kd, so that a planner joint is damped by its kd "
+        "whatever k_r; 0-1e4, like kd",
+    )
+    resonance_damping: PerJointFinite = per_joint_field(
+        0.0,
+        0.0,
+        1e4,
         description="velocity damping of the planner joints through a band-pass around "
-        "resonance_hz (damps the oscillation with a stiff partner, not the guided motion), "
-        ">= 0: one value or planner joint: value [N m s/rad]",
+        "resonance_hz (damps the oscillation with a stiff partner, not the guided motion): "
+        "one value or planner joint: value [N m s/rad]; 0-1e4, like kd",
     )
     resonance_hz: PositiveFloat = Field(
         10.0,
@@ -88,7 +108,12 @@ class ControllerConfig(Section):
         "control rate [Hz]",
     )
     resonance_q: PositiveFloat = Field(
-        1.0, allow_inf_nan=False, description="quality factor of that band-pass [1]"
+        1.0,
+        allow_inf_nan=False,
+        ge=0.1,
+        le=100.0,
+        description="quality factor of that band-pass [1]; 0.1-100: wider, it damps the "
+        "guided motion; narrower, it misses the resonance",
     )
 
     @property
@@ -102,7 +127,7 @@ class ControllerConfig(Section):
         return self.gravity_feedforward and self.command == "torque"
 
     def check(self, planner_joints: Collection[str], rate_hz: float) -> None:
-        """Against the robot: gains for exactly the `planner_joints`, none negative but k_p,
+        """Against the robot: gains for exactly the `planner_joints`, each within its bounds,
         and a resonance band below half the control rate `rate_hz` [Hz].
 
         Raises:
@@ -112,8 +137,7 @@ class ControllerConfig(Section):
             if getattr(self, key) is None:
                 continue
             check_per_joint(f"controller.{key}", getattr(self, key), planner_joints)
-            if key != "k_p":
-                check_non_negative(f"controller.{key}", getattr(self, key))
+        check_per_joint_bounds(self, "controller")
         if self.resonance_hz >= rate_hz / 2:
             raise ValueError(
                 f"controller.resonance_hz: {self.resonance_hz} Hz must be below half the "
@@ -127,25 +151,31 @@ class SafetyConfig(Section):
     position_margin: NonNegativeFloat = Field(
         0.05,
         allow_inf_nan=False,
+        le=0.5,
         description="targets stay this far inside position_limits; less than half of every "
-        "joint's range [rad]",
+        "joint's range [rad]; at most 0.5 rad",
     )
     max_target_speed: PositiveFloat = Field(
         2.0,
         allow_inf_nan=False,
+        le=MAX_JOINT_SPEED,
         description="largest speed of a target, also bounded by each joint's velocity_limit "
-        "[rad/s]",
+        "[rad/s]; at most pi rad/s, like velocity_limit",
     )
     max_tracking_error: PositiveFloat = Field(
         0.3,
         allow_inf_nan=False,
-        description="largest distance of a target from the measured position [rad]",
+        le=1.5,
+        description="largest distance of a target from the measured position [rad]; at most "
+        "1.5 rad (the interaction's 1 rad): further, the bound no longer holds a target that "
+        "runs away from the arm",
     )
     stop_hold_s: NonNegativeFloat = Field(
         0.5,
         allow_inf_nan=False,
+        le=10.0,
         description="on a stop request (Ctrl-C), hold the posture this long before the "
-        "motors are deactivated [s]",
+        "motors are deactivated [s]; at most 10 s: a stop must stop",
     )
 
     def check(self, joints: Mapping[str, JointConfig]) -> None:

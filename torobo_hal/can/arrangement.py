@@ -1,7 +1,8 @@
 """The CAN arrangement of a robot YAML (`backend.can`) checked against the robot: every joint
-on one bus with a node id, a watchdog longer than two control periods, and no bus busier than
-`max_bus_load` in the worst case (`bandwidth.py`); docs/can.md tabulates the bundled robot's
-numbers. `torobo.config` runs the check when it loads a CAN robot's YAML.
+on one bus with a node id, a watchdog longer than two control periods, at most 50 ms of missed
+statuses, and no bus busier than `max_bus_load` in the worst case (`bandwidth.py`); docs/can.md
+tabulates the bundled robot's numbers. `torobo.config` runs the check when it loads a CAN
+robot's YAML.
 """
 
 from __future__ import annotations
@@ -9,11 +10,12 @@ from __future__ import annotations
 from torobo.hal.can.bandwidth import BusLoad, bus_load
 from torobo.hal.can.codec import Codec
 from torobo.hal.config import HalConfig
+from torobo.schema import check_missed_status
 
 
 def check_arrangement(config: HalConfig) -> None:
     """Every joint on one bus with a node id of its own, a watchdog that outlasts two control
-    periods, and no bus over its load.
+    periods, at most 50 ms of missed statuses, and no bus over its load.
 
     Raises:
         ValueError: naming the key of the first problem and what to change.
@@ -50,6 +52,7 @@ def check_arrangement(config: HalConfig) -> None:
             f"backend.can.watchdog_timeout {can.watchdog_timeout} s is shorter than two control "
             f"periods ({2 * period:g} s): the device would hold between two commands"
         )
+    check_missed_status("backend.can.max_missed_status", can.max_missed_status, 1.0 / period)
     for i, (bus, load) in enumerate(zip(can.buses, bus_loads(config), strict=True)):
         if load.load > can.max_bus_load:
             raise ValueError(
