@@ -162,6 +162,34 @@ def test_too_many_joints_for_one_frame(write_config):
             "plausibility.velocity_factor: Input should be greater than 0",
         ),
         (lambda c: c.update({"bus_count": 3}), "backend.can.bus_count: unknown key"),
+        (
+            lambda c: c.update({"max_missed_status": 10**6}),
+            "backend.can.max_missed_status: Input should be less than or equal to 50",
+        ),
+        (
+            lambda c: c.update({"status_timeout": 10.0}),
+            "backend.can.status_timeout: Input should be less than or equal to 0.05",
+        ),
+        (
+            lambda c: c.update({"watchdog_timeout": 60.0}),
+            "backend.can.watchdog_timeout: Input should be less than or equal to 0.5",
+        ),
+        (
+            lambda c: c.update({"bitrate": 10**9, "data_bitrate": 10**9}),
+            "backend.can.bitrate: Input should be less than or equal to 1000000",
+        ),
+        (
+            lambda c: c.update({"heartbeat_hz": 0.01}),
+            "backend.can.heartbeat_hz: Input should be greater than or equal to 1",
+        ),
+        (
+            lambda c: c.update({"lockstep_timeout": 1e6}),
+            "backend.can.lockstep_timeout: Input should be less than or equal to 30",
+        ),
+        (
+            lambda c: c["plausibility"].update({"torque_factor": 100.0}),
+            "plausibility.torque_factor: Input should be less than or equal to 3",
+        ),
     ],
 )
 def test_rejected_can_section(write_config, change, message):
@@ -170,6 +198,20 @@ def test_rejected_can_section(write_config, change, message):
     raw["backend"]["can"].setdefault("plausibility", {})
     change(raw["backend"]["can"])
     assert message in _error(write_config, raw)
+
+
+def test_missed_statuses_are_bounded_in_time(write_config):
+    """max_missed_status counts ticks: at most 50 ms of them at the control rate, so 20 ticks
+    pass at 1 kHz and are refused at 200 Hz, naming the time and the count allowed."""
+    raw = can_robot_yaml()
+    raw["backend"]["can"]["max_missed_status"] = 20
+    assert load_robot_config(write_config(raw)).backend.can.max_missed_status == 20
+    raw["control"]["rate_hz"] = 200.0
+    raw["estimator"]["observer_gain"] = 100.0  # stable at 5 ms
+    assert (
+        "backend.can.max_missed_status: 20 ticks at control.rate_hz 200 Hz is 100 ms without a "
+        "status, more than 50 ms; at most 10 at this rate"
+    ) in _error(write_config, raw)
 
 
 def test_can_backend_needs_its_section(write_config):

@@ -59,6 +59,10 @@ ELBOW = "joints.left_arm/joint_4"
         ("planner_joints", [], "planner_joints: List should have at least 1 item"),
         ("name", "../../x", "name: String should match pattern"),
         ("backend.mujoco.seed", -1, "backend.mujoco.seed: Input should be greater than or equal"),
+        ("safety.stop_hold_s", 1e9, "safety.stop_hold_s: Input should be less than or equal to 10"),
+        ("safety.max_target_speed", 20.0, "safety.max_target_speed: Input should be less than"),
+        ("safety.max_tracking_error", 1e3, "safety.max_tracking_error: Input should be less"),
+        (f"{ELBOW}.velocity_limit", 1e3, f"{ELBOW}.velocity_limit: Input should be less than"),
     ],
 )
 def test_check_refuses_values_the_loop_cannot_use(write_config, robot_yaml, capsys, key, value,
@@ -68,6 +72,27 @@ def test_check_refuses_values_the_loop_cannot_use(write_config, robot_yaml, caps
     at tick 0), a robot name that is a path (its run folder landed outside runs/)."""
     path = write_config(_set(robot_yaml, key, value))
     assert message in _one_line_error(["check", str(path)], capsys)
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "message"),
+    [
+        ("torque_constant", -1.0, "master_controller.torque_constant: must be >= 0.01 (got -1.0)"),
+        ("torque_constant", 0.0, "master_controller.torque_constant: must be >= 0.01 (got 0.0)"),
+        ("max_missed_status", 10**6, "master_controller.max_missed_status: Input should be less"),
+    ],
+)
+def test_check_refuses_master_controller_settings_that_switch_a_guard_off(
+    write_config, capsys, key, value, message
+):
+    """A torque constant of -1 or 0 passed `torobo check` and reversed or blew up every
+    current reference (joints 4.7 rad past their limits); a million missed statuses switched
+    the status watch off."""
+    from torobo.configs import ROBOTS_DIR
+
+    raw = yaml.safe_load((ROBOTS_DIR / "torobo_mcc.yaml").read_text())
+    raw["backend"]["master_controller"][key] = value
+    assert message in _one_line_error(["check", str(write_config(raw))], capsys)
 
 
 @pytest.mark.parametrize(

@@ -69,6 +69,41 @@ def test_negative_gain_rejected(write_config, robot_yaml):
     )
 
 
+ELBOW = "joints.left_arm/joint_4"
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "message"),
+    [
+        (f"{ELBOW}.velocity_limit", 50.0, f"{ELBOW}.velocity_limit: Input should be less than or"),
+        (f"{ELBOW}.pid.kp", 1e7, f"{ELBOW}.pid.kp: Input should be less than or equal to 100000"),
+        (f"{ELBOW}.pid.kd", 1e6, f"{ELBOW}.pid.kd: Input should be less than or equal to 10000"),
+        (f"{ELBOW}.pid.ki", 1e6, f"{ELBOW}.pid.ki: Input should be less than or equal to 100000"),
+        (
+            f"{ELBOW}.pid.i_limit",
+            80.0,
+            f"{ELBOW}: pid.i_limit 80.0 N m is above torque_limit 75.0 N m",
+        ),
+        (f"{ELBOW}.torque_limit", 5000.0, f"{ELBOW}.torque_limit: Input should be less than or"),
+        (f"{ELBOW}.position_limits", [-0.05, 40.0], f"{ELBOW}.position_limits.1: Input should be"),
+        ("control.rate_hz", 1e6, "control.rate_hz: Input should be less than or equal to 10000"),
+        ("control.rate_hz", 1.0, "control.rate_hz: Input should be greater than or equal to 10"),
+        ("sensors.torque_noise_std", 50.0, "sensors.torque_noise_std: Input should be less than"),
+        ("sensors.position_resolution", 1.0, "sensors.position_resolution: Input should be less"),
+        ("backend.mujoco.seed", 2**40, "backend.mujoco.seed: Input should be less than or equal"),
+    ],
+)
+def test_values_past_their_bounds_are_refused(write_config, robot_yaml, key, value, message):
+    """The HAL's sections: a joint speed, gain, torque, range, rate, noise or seed past what a
+    robot (or a simulated sensor) can be is refused, naming the key and the bound."""
+    *path, last = key.split(".")  # joint names hold `/`, never `.`
+    node = robot_yaml
+    for part in path:
+        node = node[part]
+    node[last] = value
+    assert message in _error(write_config(robot_yaml))
+
+
 def test_joint_not_in_model(write_config, robot_yaml):
     """A joint name that the MJCF does not have is refused."""
     robot_yaml["joints"]["left_arm/joint_8"] = robot_yaml["joints"]["left_arm/joint_7"]

@@ -73,6 +73,54 @@ def test_yaml_floats_as_yaml_1_2_writes_them():
     ]
 
 
+def test_yaml_numbers_and_booleans_are_yaml_1_2():
+    """YAML 1.2's core schema, not PyYAML's 1.1: `1e9` and `1.0e9` are floats (1.1: strings),
+    `1:30` a string (1.1: 90), `yes`/`no`/`on`/`off` strings (1.1: booleans), `0o17` octal."""
+    text = "[1.0e9, 1e9, -.inf, 1:30, yes, no, on, off, true, False, 0o17, 0x1f, 75, 2001-12-14]"
+    assert parse_yaml(text, "x") == [
+        1e9, 1e9, float("-inf"), "1:30", "yes", "no", "on", "off", True, False, 15, 31, 75,
+        "2001-12-14",
+    ]  # fmt: skip
+    assert parse_yaml(".nan", "x") != parse_yaml(".nan", "x")  # NaN
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("kp: 075\n", "line 1, column 5: 075: an integer with a leading zero is octal in YAML 1.1"),
+        ("a: [1, -007]\n", "line 1, column 8: -007: an integer with a leading zero"),
+        (
+            "a: &a {kp: 1}\nb: &b {kp: 2}\nj: {<<: *a, <<: *b}\n",
+            "line 3, column 13: a second merge key `<<` in one mapping",
+        ),
+        ("on: !!bool yes\n", "line 1, column 5: 'yes' is not a YAML 1.2 boolean"),
+    ],
+)
+def test_yaml_ambiguous_numbers_and_merges_are_refused(text, message):
+    """`075` (61 in YAML 1.1, 75 in 1.2) and a second `<<` (PyYAML let it override the first)
+    are refused with the line, not read one way or the other silently."""
+    assert message in _refused(parse_yaml, text, "robot.yaml")
+
+
+def test_yaml_merge_keys_as_a_list_merge():
+    """Several mappings merge as `<<: [*a, *b]`, the first winning as YAML says."""
+    data = parse_yaml("a: &a {kp: 1}\nb: &b {kp: 2, kd: 3}\nj: {<<: [*a, *b]}\n", "x")
+    assert data["j"] == {"kp": 1, "kd": 3}
+
+
+def test_bundled_yaml_files_read_alike_in_yaml_1_1():
+    """Every YAML file of configs/ reads the same under PyYAML's YAML 1.1 loader: none uses a
+    spelling (yes, 075, 1:30, 4e-3) whose meaning changed."""
+    import yaml
+
+    from torobo.configs import ROBOTS_DIR
+
+    files = sorted(ROBOTS_DIR.parent.rglob("*.yaml"))
+    assert len(files) >= 4
+    for path in files:
+        assert read_yaml(path) == yaml.safe_load(path.read_text()), path
+
+
 @pytest.mark.timeout(30)  # a hang guard: PyYAML and pydantic would expand 9^10 values
 def test_alias_bomb_is_refused_at_once():
     """A billion-laughs file (9^10 values in 400 bytes) is refused from the parser's events,

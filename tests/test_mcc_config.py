@@ -95,6 +95,21 @@ def _no_section(raw, mc):
     del raw["backend"]["master_controller"]
 
 
+def _set(control: dict | None = None, **section):
+    """A change: these `backend.master_controller` keys (and `control` keys) set."""
+
+    def change(raw, mc):
+        raw["control"].update(control or {})
+        mc.update(section)
+
+    return change
+
+
+def _torque_constant_per_joint(raw, mc):
+    mc["torque_constant"] = {j: 2.0 for j in raw["joints"]}
+    mc["torque_constant"]["right_arm/joint_4"] = 500.0
+
+
 @pytest.mark.parametrize(
     ("change", "message"),
     [
@@ -110,11 +125,41 @@ def _no_section(raw, mc):
         (_virtual_elsewhere, "a virtual controller serves on loopback only (127.0.0.1 or ::1)"),
         (_device_needs_position, "device-side compliance needs controller.command: position"),
         (_no_section, "backend type `master_controller` needs a `master_controller` section"),
+        (
+            _set(control={"rate_hz": 100.0}, max_missed_status=10),
+            "master_controller.max_missed_status: 10 ticks at control.rate_hz 100 Hz is 100 ms",
+        ),
+        (
+            _set(max_missed_status=1000),
+            "master_controller.max_missed_status: Input should be less than or equal to 50",
+        ),
+        (
+            _set(torque_constant=-1.0),
+            "master_controller.torque_constant: must be >= 0.01 (got -1.0)",
+        ),
+        (_set(torque_constant=0.0), "master_controller.torque_constant: must be >= 0.01"),
+        (
+            _set(torque_constant={"left_arm/joint_1": 1e4}),
+            "master_controller.torque_constant: no value for",
+        ),
+        (_set(confirm_timeout=30.0), "confirm_timeout: Input should be less than or equal to 1"),
+        (_set(max_resends=1000), "max_resends: Input should be less than or equal to 10"),
+        (_set(watchdog_timeout=10.0), "watchdog_timeout: Input should be less than or equal to"),
+        (_set(status_timeout=1.0), "status_timeout: Input should be less than or equal to 0.05"),
+        (_set(device_rate_hz=1e6), "device_rate_hz: Input should be less than or equal to 10000"),
     ],
 )
 def test_bad_master_controller_settings_are_refused(tmp_path, change, message):
     """Each bad setting is refused naming the file, the key and the problem."""
     assert message in _with(tmp_path, change)
+
+
+def test_torque_constant_mapping_is_bounded_per_joint(tmp_path):
+    """A per-joint torque constant past a motor's names the joint."""
+    assert (
+        "master_controller.torque_constant.right_arm/joint_4: must be <= 200 (got 500.0)"
+        in _with(tmp_path, _torque_constant_per_joint)
+    )
 
 
 def test_device_side_compliance_by_override():
