@@ -85,7 +85,7 @@ REFERENCES = (JointOrder.CURRENT, JointOrder.POSITION, JointOrder.VELOCITY)
 
 @pytest.fixture
 def host(tmp_path):
-    config = mcc_config(tmp_path, watchdog_timeout=10.0)
+    config = mcc_config(tmp_path, watchdog_timeout=0.5)
     device = build_virtual_master_controllers(config)
     device.start()
     h = Host(device)

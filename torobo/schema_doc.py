@@ -19,6 +19,8 @@ layer's section; do not edit by hand.
 Every key with its type, bounds, default and unit; the meaning says why a number is bounded
 where it is (bounds that depend on other keys are checked too and named there). Unknown keys
 are errors. Joint order everywhere in the stack is the order of the `joints` mapping.
+Numbers and booleans are read as YAML 1.2 (`1e9` is a number; `yes`, `on` and `1:30` are
+strings; booleans are `true` and `false`); an integer with a leading zero (`075`) is refused.
 
 | key | type | default | meaning [unit] |
 | --- | --- | --- | --- |
