@@ -144,7 +144,7 @@ def test_bad_planner_output_faults_into_safe_hold(tmp_path, config, gravity, out
 @pytest.mark.parametrize("fast", [True, False], ids=["fast", "reference"])
 def test_non_finite_reading_faults_and_names_joint(config, gravity, fast, joint):
     """A NaN velocity from the robot faults the run before any command is written, naming
-    the signal and the joint."""
+    the signal and the joint, and when: the run time and the device time of the reading."""
     robot = _robot(config, gravity)
 
     class Spoil:
@@ -160,7 +160,10 @@ def test_non_finite_reading_faults_and_names_joint(config, gravity, fast, joint)
     result = loop.run(1.0)
     assert result.status == "fault"
     name = config.joint_names[joint]
-    assert result.reason == f"the robot reported a non-finite velocity for {name}"
+    assert result.reason == (
+        f"the robot reported a non-finite velocity for {name} "
+        "(at 0.051 s into the run, device time 0.051 s)"
+    )
 
 
 def test_robot_fault_stops_the_run(config, gravity):
@@ -176,7 +179,9 @@ def test_robot_fault_stops_the_run(config, gravity):
 
     result = build_loop(config, robot, HoldPlanner(), hooks=[Unplug()]).run(1.0)
     assert result.status == "fault"
-    assert result.reason == "the robot reported a fault: CAN bus off"
+    assert result.reason == (
+        "the robot reported a fault: CAN bus off (at 0.020 s into the run, device time 0.020 s)"
+    )
     assert result.stats.ticks == 21 + 500
 
 
@@ -195,7 +200,10 @@ def test_exception_in_tick_is_a_fault_with_traceback(tmp_path, config, gravity):
         1.0
     )
     assert result.status == "fault"
-    assert result.reason == "internal error in the control tick: ZeroDivisionError: oops"
+    assert result.reason == (
+        "internal error in the control tick: ZeroDivisionError: oops "
+        "(at 0.005 s into the run, device time 0.005 s)"
+    )
     assert "ZeroDivisionError" in load_run(tmp_path / "r").meta["traceback"]
     assert robot.state is LifecycleState.FAULT
 
@@ -370,6 +378,7 @@ def test_fault_during_the_stop_hold_is_a_fault(tmp_path, config, gravity):
     assert result.status == "fault"
     assert result.reason == (
         "while holding after the stop (user pressed stop): the robot reported a fault: CAN bus off"
+        " (at 0.100 s into the run, device time 0.100 s)"
     )
     assert result.fault_time is not None
     assert load_run(tmp_path / "r").meta["status"] == "fault"
@@ -386,7 +395,10 @@ def test_error_outside_the_tick_is_a_fault(tmp_path, config, gravity):
     loop = build_loop(config, robot, HoldPlanner(), folder=tmp_path / "r")
     result = loop.run(2.0, progress=broken_progress, progress_every_s=0.0)
     assert result.status == "fault"
-    assert result.reason == "internal error in the control loop: RuntimeError: terminal gone"
+    assert result.reason == (
+        "internal error in the control loop: RuntimeError: terminal gone "
+        "(at 0.000 s into the run, device time 0.000 s)"
+    )
     meta = load_run(tmp_path / "r").meta
     assert meta["status"] == "fault"
     assert "terminal gone" in meta["traceback"]

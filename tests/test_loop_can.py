@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from tests.can_bench_tools import private_config
-from torobo.build import build_dynamics, build_estimator, build_law
+from torobo.build import build_dynamics, build_estimator, build_law, build_watchdog
 from torobo.config import load_robot_config
 from torobo.configs import DEFAULT_ROBOT
 from torobo.controllers.law.feedforward import ModelFeedforward
@@ -35,6 +35,7 @@ def _run(config, robot, folder) -> object:
         build_estimator(config, dynamics),
         build_law(config),
         planner_every=config.planner_period_ticks,
+        watchdog=build_watchdog(config),
         # the bundled robot's torque command with gravity feedforward
         feedforward=ModelFeedforward(dynamics, config.planner_indices, np.ones(4), False),
         clock=Lockstep(),  # the CAN robot's virtual device steps once per write, in lockstep

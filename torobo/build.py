@@ -22,6 +22,7 @@ from torobo.controllers.recording.recorder import Recorder
 from torobo.controllers.recording.ticks import TickHook
 from torobo.controllers.runtime.clock import Clock, DeviceClock, Lockstep, WallClock
 from torobo.controllers.runtime.loop import ControlLoop
+from torobo.controllers.runtime.watchdog import WatchdogLimits
 from torobo.estimators import ExcessTorqueEstimator, RigidBodyDynamics
 from torobo.hal.factory import make_virtual_master_controllers
 from torobo.hal.master_controller import UNVERIFIED, VirtualMasterControllers
@@ -80,6 +81,20 @@ def build_law(config: RobotConfig) -> LawParams:
         resonance_gain=config.per_joint(ctl.resonance_damping, config.planner_joints),
         resonance_hz=ctl.resonance_hz,
         resonance_q=ctl.resonance_q,
+    )
+
+
+def build_watchdog(config: RobotConfig) -> WatchdogLimits:
+    """The bounds of the loop's watchdogs from `config.safety` and the joints' velocity
+    limits (the torque limits are the law's)."""
+    safety = config.safety
+    return WatchdogLimits(
+        velocity_limit=config.joint_array("velocity_limit"),
+        max_overspeed_ticks=safety.max_overspeed_ticks,
+        max_torque_reversals=safety.max_torque_reversals,
+        chatter_window_s=safety.chatter_window_s,
+        max_overrun_share=safety.max_overrun_share,
+        overrun_window_s=safety.overrun_window_s,
     )
 
 
@@ -258,6 +273,7 @@ def build_loop(
         build_estimator(config, dynamics),
         law,
         planner_every=config.planner_period_ticks,
+        watchdog=build_watchdog(config),
         mode=ctl.mode,
         feedforward=feedforward,
         interpolation=ctl.interpolation,

@@ -32,13 +32,15 @@ class RobotConfig(HalConfig):
 
     estimator: EstimatorConfig = Field(default_factory=EstimatorConfig, description="estimator")
     controller: ControllerConfig = Field(default_factory=ControllerConfig, description="controller")
-    safety: SafetyConfig = Field(default_factory=SafetyConfig, description="safety limiter")
+    safety: SafetyConfig = Field(
+        default_factory=SafetyConfig, description="safety limiter and the loop's watchdogs"
+    )
 
     @model_validator(mode="after")
     def _check_sections(self) -> RobotConfig:
         self.estimator.check(self.joints, 1.0 / self.control.rate_hz)
         self.controller.check(self.planner_joints, self.control.rate_hz)
-        self.safety.check(self.joints)
+        self.safety.check(self.joints, self.control.rate_hz)
         if self.backend.type == "can":
             from torobo.hal.can.arrangement import check_arrangement  # cantools for CAN only
 

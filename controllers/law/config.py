@@ -4,7 +4,7 @@ controller's command and filter, the limiter's bounds and the stop hold."""
 from __future__ import annotations
 
 from collections.abc import Collection, Mapping
-from typing import Literal
+from typing import Annotated, Literal
 
 from pydantic import Field
 
@@ -122,7 +122,8 @@ class ControllerConfig(Section):
 
 
 class SafetyConfig(Section):
-    """The limiter between the target law and the joint controller, and the safe stop."""
+    """The limiter between the target law and the joint controller, the loop's watchdogs and
+    the safe stop."""
 
     position_margin: NonNegativeFloat = Field(
         0.05,
@@ -147,13 +148,51 @@ class SafetyConfig(Section):
         description="on a stop request (Ctrl-C), hold the posture this long before the "
         "motors are deactivated [s]",
     )
+    # The loop's watchdogs (controllers/runtime/watchdog.py). Each bound is bounded itself, so
+    # that no value switches its guard off; the defaults and their margin over the bundled
+    # sessions are in docs/safety.md.
+    max_torque_reversals: Annotated[int, Field(ge=1, le=100)] = Field(
+        10,
+        description="fault when a joint's torque command reverses between +torque_limit and "
+        "-torque_limit more than this many times within chatter_window_s (the controller "
+        "chatters), 1-100 [1]",
+    )
+    chatter_window_s: Annotated[float, Field(ge=0.01, le=2.0, allow_inf_nan=False)] = Field(
+        0.5,
+        description="the window of max_torque_reversals, 0.01-2; it must hold more ticks "
+        "than max_torque_reversals [s]",
+    )
+    max_overspeed_ticks: Annotated[int, Field(ge=0, le=50)] = Field(
+        5,
+        description="fault when a joint's measured speed stays beyond its velocity_limit for "
+        "more than this many ticks in a row, 0-50 [1]",
+    )
+    max_overrun_share: Annotated[float, Field(ge=0.0, le=0.5, allow_inf_nan=False)] = Field(
+        0.2,
+        description="real time: fault when more than this share of the ticks of the last "
+        "overrun_window_s overran their control period, 0-0.5 [1]",
+    )
+    overrun_window_s: Annotated[float, Field(ge=0.1, le=10.0, allow_inf_nan=False)] = Field(
+        1.0,
+        description="the window of max_overrun_share, judged from the end of the run's first "
+        "window on, 0.1-10 [s]",
+    )
 
-    def check(self, joints: Mapping[str, JointConfig]) -> None:
-        """Against the robot: the margin leaves room inside every joint's position limits.
+    def check(self, joints: Mapping[str, JointConfig], rate_hz: float) -> None:
+        """Against the robot: the margin leaves room inside every joint's position limits,
+        and the chatter window at the control rate `rate_hz` [Hz] holds more ticks than the
+        reversals it allows (else the guard could never trip).
 
         Raises:
-            ValueError: naming the first joint without room.
+            ValueError: naming the first joint without room, or the chatter bound.
         """
+        ticks = round(self.chatter_window_s * rate_hz)
+        if self.max_torque_reversals >= ticks:
+            raise ValueError(
+                f"safety.max_torque_reversals: {self.max_torque_reversals} reversals cannot "
+                f"happen within chatter_window_s {self.chatter_window_s} s ({ticks} ticks at "
+                f"{rate_hz:g} Hz); allow fewer or widen the window"
+            )
         for name, joint in joints.items():
             lo, hi = joint.position_limits
             if 2 * self.position_margin >= hi - lo:

@@ -15,10 +15,12 @@ planner: deterministic for a seed) and real time (paced to the wall clock or by 
 the planner runs in a worker thread and a late step leaves the last safe target in place).
 
 Failure is a state: a robot fault, a planner that raises or returns a non-finite target, a
-non-finite reading, or any error inside the tick puts the robot into its safe stop
-(`Robot.raise_fault`), keeps reading and recording while the robot holds for
-`stop_hold_s`, stores the reason and ends the run. A stop request (Ctrl-C, `request_stop()`)
-holds the posture under the controller for `stop_hold_s`, then deactivates the motors.
+non-finite reading, a watchdog (`watchdog.py`: a joint chattering at its torque limit, a joint
+too fast for too long, a real-time loop that overruns too often), or any error inside the tick
+puts the robot into its safe stop (`Robot.raise_fault`), keeps reading and recording while the
+robot holds for `stop_hold_s`, stores the reason (with the run time and the device time it
+happened at) and ends the run. A stop request (Ctrl-C, `request_stop()`) holds the posture
+under the controller for `stop_hold_s`, then deactivates the motors.
 Everything recorded up to that moment stays on disk.
 
 Extension points: `hooks` (called every tick with the `Tick`, before the command is written;
@@ -59,6 +61,7 @@ from torobo.controllers.runtime.statistics import (
     TickDurations,
     summarize_durations,
 )
+from torobo.controllers.runtime.watchdog import Watchdog, WatchdogLimits
 from torobo.estimators.estimator import ExcessTorqueEstimator
 from torobo.hal.robot import Command, CommandMode, JointState, LifecycleState, Robot
 
@@ -73,6 +76,8 @@ class ControlLoop:
         estimator: the excess-torque estimator over all joints.
         law: the control law's parameters (the control period and the planner joints too).
         planner_every: ticks per planner step.
+        watchdog: the bounds of the loop's watchdogs (chatter at the torque limits, speed
+            beyond the velocity limits, overruns); the torque limits are the law's.
         mode: TORQUE (the PID's torque is sent) or POSITION (the safe target is sent).
         feedforward: the model torque the PID feeds forward (gravity, and the reference's
             inertia), or None for none.
@@ -96,6 +101,7 @@ class ControlLoop:
         law: LawParams,
         *,
         planner_every: int,
+        watchdog: WatchdogLimits,
         mode: CommandMode = CommandMode.TORQUE,
         feedforward: ModelFeedforward | None = None,
         interpolation: Interpolation = "hold",
@@ -112,6 +118,7 @@ class ControlLoop:
         self.params = law
         self.period = law.dt
         self.planner_every = planner_every
+        self.watchdog_limits = watchdog
         self.planner_indices = law.planner_indices
         self.mode = mode
         self.feedforward = feedforward
@@ -231,10 +238,19 @@ class ControlLoop:
         self._hold_target = q.copy()
         runner = ThreadedRunner(self.planner) if self.clock.realtime else InlineRunner(self.planner)
         self._schedule = PlannerSchedule(runner, self.planner_every, self.planner_indices)
+        self._watchdog = Watchdog(
+            self.watchdog_limits,
+            self.params.torque_limit,
+            self.period,
+            robot.joint_names,
+            self.clock.realtime,
+        )
+        self._overruns = 0  # the clock's overruns at the last tick
         self._n = 0
         self._period = -1
         self._durations = TickDurations()
         self._last_time = float(state.time)
+        self._run_time = 0.0
         self._wall0: float | None = None
         self._fault_time: float | None = None
         self._traceback: str | None = None
@@ -280,7 +296,7 @@ class ControlLoop:
             self._traceback = traceback.format_exc()
             status = "fault"
             reason = f"internal error in the control loop: {type(exc).__name__}: {exc}"
-            self._safe_stop(reason)
+            reason = self._safe_stop(reason)
             fault_time = self._fault_time
         return status, reason, fault_time
 
@@ -307,16 +323,14 @@ class ControlLoop:
                     return None  # the robot is already in its safe hold; stop observing it
                 self._traceback = traceback.format_exc()
                 fault = f"internal error in the control tick: {type(exc).__name__}: {exc}"
-                self._safe_stop(fault)
+                fault = self._safe_stop(fault)
             if fault is not None and phase != "fault":
                 return fault
             if progress is not None and time.perf_counter() >= next_progress:
                 progress(self.stats())
                 next_progress += progress_every_s
             if self.recorder is not None and self.recorder.error and phase != "fault":
-                reason = f"recording failed: {self.recorder.error}"
-                self._safe_stop(reason)
-                return reason
+                return self._safe_stop(f"recording failed: {self.recorder.error}")
         return None
 
     # -- one tick --------------------------------------------------------------------------
@@ -328,6 +342,8 @@ class ControlLoop:
         state = robot.read()
         t_read = time.perf_counter()
         period = self.clock.period_index(state.time)
+        self._last_time, self._run_time = float(state.time), period * self.period
+        overran, self._overruns = self.clock.overruns > self._overruns, self.clock.overruns
         q = state.position
         raw = self.estimator.update(q, state.velocity, state.torque)
         step = self._plan(period, q, float(state.time)) if phase == "run" else None
@@ -347,24 +363,27 @@ class ControlLoop:
             fault = fault or self._explain(exc, state, raw)
             excess, target_raw, target = exc.excess, exc.target_raw, np.array(q, dtype=float)
             command = Command(CommandMode.POSITION, target)
+        if fault is None and phase != "fault":
+            torque = command.value if command.mode is CommandMode.TORQUE else None
+            fault = self._watchdog.update(self._n, period, state.velocity, torque, overran)
         tick = Tick(
             self._n, period, phase, state, excess, self.theta_bar, step, target_raw, target, command
         )
         extras = [hook(tick) for hook in self.hooks]
         if fault is not None:
-            self._safe_stop(fault)
+            fault = self._safe_stop(fault)
         t_write = time.perf_counter()
         robot.write(command)
         t_end = time.perf_counter()
         if fault is None and phase != "fault" and robot.fault is not None:
-            fault = f"the robot reported a fault: {robot.fault.reason}"
-            self._fault_time = robot.fault.time
+            fault = self._safe_stop(
+                f"the robot reported a fault: {robot.fault.reason}", robot.fault.time
+            )
         tick.tick_s, tick.io_s = t_end - t0, (t_read - t0) + (t_end - t_write)
         if self._ticks is not None:
             self._ticks.write(tick, extras)
         self._durations.add(tick.tick_s, tick.io_s)
         self._n += 1
-        self._last_time = float(state.time)
         self._period = period
         return fault
 
@@ -422,8 +441,16 @@ class ControlLoop:
             return f"the target of {names[j]} is not finite (planner output {self.theta_bar})"
         return str(exc)
 
-    def _safe_stop(self, reason: str) -> None:
+    def _safe_stop(self, reason: str, device_time: float | None = None) -> str:
+        """The robot's safe stop for `reason`; returns the reason with when it happened: the
+        run time (control periods since the start) and the device time (of the last reading,
+        or `device_time`, the time the robot gave its own fault)."""
+        device_time = float(self._last_time if device_time is None else device_time)
         if self._fault_time is None:
-            self._fault_time = float(self._last_time)
+            self._fault_time = device_time
+        reason = (
+            f"{reason} (at {self._run_time:.3f} s into the run, device time {device_time:.3f} s)"
+        )
         if self.robot.state is LifecycleState.ACTIVE:
             self.robot.raise_fault(reason)
+        return reason
