@@ -9,9 +9,10 @@ fault reason or None:
 - `OverrunShare`: more than a share of the ticks of the last window overran their period: a
   real-time host that cannot keep its rate (lockstep has no overruns).
 
-`Watchdog` runs the three in the tick. The common tick (no joint at a limit, none too fast)
-costs a few numpy calls on the joint arrays; per-joint Python work happens only for the
-joints at a limit.
+`Watchdog` runs the three in the tick. The per-joint arithmetic is two small compiled
+kernels: on the bundled robot the whole watchdog costs about a fifth of the fast law's step
+(4 us against 15-20 us on the loaded 2-core machine; the same arithmetic in numpy calls cost
+three times the law's step). Python work happens only for a joint's reversal.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from __future__ import annotations
 from collections import deque
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 
@@ -42,6 +44,49 @@ class WatchdogLimits:
     chatter_window_s: float
     max_overrun_share: float
     overrun_window_s: float
+
+
+@numba.njit(cache=True)
+def _reversals(torque, limit, last, reversed_):
+    """Writes into `reversed_` the joints whose command is at a limit opposite to their last
+    command at a limit, updates `last` (the sign of each joint's last command at a limit) and
+    returns how many joints reversed."""
+    m = 0
+    for i in range(torque.shape[0]):
+        u = torque[i]
+        if abs(u) >= limit[i]:
+            sign = 1.0 if u > 0 else -1.0
+            if sign * last[i] < 0:
+                reversed_[m] = i
+                m += 1
+            last[i] = sign
+    return m
+
+
+@numba.njit(cache=True)
+def _overspeed(velocity, limit, run, peak):
+    """Counts each joint's ticks in a row beyond its limit (`run`) and its fastest speed in
+    them (`peak`); returns the joint with the longest run, or -1 when none is beyond."""
+    longest = -1
+    for i in range(velocity.shape[0]):
+        speed = abs(velocity[i])
+        if speed > limit[i]:
+            run[i] += 1
+            peak[i] = max(peak[i], speed)
+            if longest < 0 or run[i] > run[longest]:
+                longest = i
+        else:
+            run[i] = 0
+            peak[i] = 0.0
+    return longest
+
+
+def _samples(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """A writable and a read-only array of `n` zeros: the two kinds of input a kernel gets
+    (a robot's readings are read-only), each compiled once."""
+    frozen = np.zeros(n)
+    frozen.flags.writeable = False
+    return np.zeros(n), frozen
 
 
 class TorqueChatter:
@@ -69,27 +114,31 @@ class TorqueChatter:
         self.window = window
         self.dt = dt
         self.joint_names = joint_names
-        self._last = np.zeros(len(self.limit))  # sign of each joint's last command at a limit
-        self._count = np.zeros(len(self.limit), dtype=np.int64)
+        n = len(self.limit)
+        self._last = np.zeros(n)  # sign of each joint's last command at a limit
+        self._reversed = np.zeros(n, dtype=np.int64)
+        self._count = np.zeros(n, dtype=np.int64)  # reversals within the window
         self._events: deque[tuple[int, int]] = deque()  # (tick, joint) of each reversal
+        for torque in _samples(n):  # compile now, not in the first tick
+            _reversals(torque, self.limit, self._last.copy(), self._reversed)
 
     def update(self, tick: int, torque: np.ndarray) -> str | None:
         """Tick number `tick`'s torque command [N m]: the fault reason, or None."""
         events = self._events
         while events and events[0][0] <= tick - self.window:
             self._count[events.popleft()[1]] -= 1
-        at_limit = np.abs(torque) >= self.limit
-        if not at_limit.any():
+        m = _reversals(torque, self.limit, self._last, self._reversed)
+        if m == 0:
             return None
-        sign = np.where(at_limit, np.sign(torque), 0.0)
-        reversed_ = np.flatnonzero(sign * self._last < 0)
-        np.copyto(self._last, sign, where=at_limit)
-        for j in reversed_:
+        count, worst = self._count, -1
+        for j in self._reversed[:m]:
             events.append((tick, int(j)))
-        self._count[reversed_] += 1
-        if reversed_.size == 0 or self._count[reversed_].max() <= self.max_reversals:
+            count[j] += 1
+            if count[j] > self.max_reversals and (worst < 0 or count[j] > count[worst]):
+                worst = int(j)
+        if worst < 0:
             return None
-        j = int(reversed_[np.argmax(self._count[reversed_])])
+        j = worst
         return (
             f"{self.joint_names[j]} chatters at its torque limit: the command reversed between "
             f"+{self.limit[j]:g} and -{self.limit[j]:g} N m {self._count[j]} times within "
@@ -114,25 +163,17 @@ class Overspeed:
         self.limit = np.asarray(velocity_limit, dtype=float)
         self.max_ticks = max_ticks
         self.joint_names = joint_names
-        self._run = np.zeros(len(self.limit), dtype=np.int64)
-        self._peak = np.zeros(len(self.limit))  # fastest speed of the present run [rad/s]
+        n = len(self.limit)
+        self._run = np.zeros(n, dtype=np.int64)  # ticks in a row beyond the bound
+        self._peak = np.zeros(n)  # fastest speed of the present run [rad/s]
+        for velocity in _samples(n):  # compile now, not in the first tick
+            _overspeed(velocity, self.limit, self._run.copy(), self._peak.copy())
 
     def update(self, velocity: np.ndarray) -> str | None:
         """A tick's measured velocity [rad/s]: the fault reason, or None."""
-        speed = np.abs(velocity)
-        over = speed > self.limit
-        if not over.any():
-            if self._run.any():
-                self._run[:] = 0
-                self._peak[:] = 0.0
+        j = _overspeed(velocity, self.limit, self._run, self._peak)
+        if j < 0 or self._run[j] <= self.max_ticks:
             return None
-        self._run += 1
-        self._run[~over] = 0
-        np.maximum(self._peak, speed, out=self._peak)
-        self._peak[~over] = 0.0
-        if self._run.max() <= self.max_ticks:
-            return None
-        j = int(np.argmax(self._run))
         return (
             f"{self.joint_names[j]} moved faster than its velocity_limit "
             f"{self.limit[j]:g} rad/s for {self._run[j]} ticks in a row (more than "

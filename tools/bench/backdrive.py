@@ -19,7 +19,8 @@ above `OSCILLATION_HZ` over the guided time; the patterns' own motion puts 0-4 %
 (measured), a sustained oscillation 20-98 %.
 
 Goals (the guidance issue): mean hand force <= 5 N and peak <= 12 N in every drag; no speed
-clamps and no oscillation anywhere in the sweep.
+clamps and no oscillation anywhere in the sweep; every run completed (none stopped by the
+loop's watchdogs).
 """
 
 from __future__ import annotations
@@ -279,11 +280,17 @@ def run(args: argparse.Namespace) -> dict:
         "sweep_oscillating": False,
     }
     met = {
+        # a run the loop's watchdogs stopped (an oscillation, a chatter) meets no goal
         "drag": all(
-            r["mean_hand_force"] <= GOAL_MEAN_N and r["peak_hand_force"] <= GOAL_PEAK_N
+            r["status"] == "completed"
+            and r["mean_hand_force"] <= GOAL_MEAN_N
+            and r["peak_hand_force"] <= GOAL_PEAK_N
             for r in drag
         ),
-        "sweep": all(r["speed_clamps"] == 0 and not r["oscillating"] for r in sweep),
+        "sweep": all(
+            r["status"] == "completed" and r["speed_clamps"] == 0 and not r["oscillating"]
+            for r in sweep
+        ),
     }
     return {
         "settings": {
