@@ -4,6 +4,7 @@ link wrappers that inject faults into the packets an endpoint sends."""
 
 from __future__ import annotations
 
+import socket
 import uuid
 from collections.abc import Callable
 from pathlib import Path
@@ -63,6 +64,22 @@ class FaultyLink(Link):
 def faulty_host_links(injector: Injector):
     """An `open_link` for MasterControllerRobot whose links inject faults on send."""
     return lambda spec, size, check: FaultyLink(open_link(spec, size, check), injector)
+
+
+class DroppableLinks:
+    """An `open_link` for MasterControllerRobot over TCP that keeps the links it opens, so a
+    test can drop one mid-run as a pulled cable does: `drop(name)` shuts the host's socket to
+    that controller both ways, and every later send fails in the kernel (broken pipe)."""
+
+    def __init__(self) -> None:
+        self.links: dict[str, Link] = {}
+
+    def __call__(self, spec, size, check) -> Link:
+        self.links[spec.name] = link = open_link(spec, size, check)
+        return link
+
+    def drop(self, name: str) -> None:
+        self.links[name]._sock.shutdown(socket.SHUT_RDWR)
 
 
 class Script:

@@ -6,6 +6,9 @@ from __future__ import annotations
 import numpy as np
 
 from torobo.controllers.recording.recorder import load_run
+from torobo.hal import factory
+from torobo.hal.errors import HalError
+from torobo.hal.mujoco import MujocoRobot
 from torobo.tools.cli import main
 
 
@@ -102,3 +105,27 @@ def test_run_command_drives_the_robot_with_the_pvrnn(tmp_path):
     run = load_run(out)
     assert run.planner.shape[0] == 10
     assert np.all(np.isfinite(run.signal("prediction_error", "planner")))
+
+
+def test_run_whose_robot_does_not_deactivate_exits_1_with_the_fault_recorded(
+    tmp_path, capsys, monkeypatch
+):
+    """A robot that cannot be deactivated at the end (its device gone): `torobo run` records
+    status fault with the reason, prints the summary and one error line for the close that
+    fails again, and exits 1, without a traceback."""
+
+    class Stuck(MujocoRobot):
+        def _do_deactivate(self):
+            raise HalError("servo off of right_arm not confirmed")
+
+    monkeypatch.setattr(factory, "make_robot", Stuck)
+    folder = tmp_path / "run"
+    assert main(["run", "--duration", "0.05", "--out", str(folder), "--quiet"]) == 1
+    out, err = capsys.readouterr()
+    failed = "deactivating the robot at the end of the run failed: servo off of right_arm"
+    said = f"run stopped by a fault at t=0.049 s: {failed} not confirmed. The robot went to"
+    assert f"{said} its safe hold." in out
+    assert err == "error: closing the robot failed: servo off of right_arm not confirmed\n"
+    meta = load_run(folder).meta
+    assert meta["status"] == "fault"
+    assert meta["reason"].startswith(failed)

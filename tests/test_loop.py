@@ -18,6 +18,7 @@ from torobo.controllers.planners.replay import ReplayPlanner
 from torobo.controllers.recording.recorder import Signal, load_run
 from torobo.controllers.recording.ticks import PHASES
 from torobo.controllers.runtime.clock import WallClock
+from torobo.hal.errors import HalError
 from torobo.hal.robot import CommandMode, LifecycleState
 from torobo.hal.testing import NullRobot
 
@@ -391,3 +392,62 @@ def test_error_outside_the_tick_is_a_fault(tmp_path, config, gravity):
     assert meta["status"] == "fault"
     assert "terminal gone" in meta["traceback"]
     assert robot.state is not LifecycleState.ACTIVE
+
+
+class StuckRobot(NullRobot):
+    """A robot whose motors do not switch off: deactivating raises, as a backend does when
+    its device no longer answers."""
+
+    def _do_deactivate(self):
+        raise HalError("servo off of right_arm not confirmed")
+
+
+@pytest.mark.parametrize("fault", [False, True], ids=["completed", "fault"])
+def test_a_failing_deactivate_at_the_end_records_a_fault(tmp_path, config, gravity, fault):
+    """A robot that cannot be deactivated at the end still lets the recorder close: run.json
+    says `fault` with the reason in plain words (after the run's own fault, if it had one),
+    never `running`."""
+    robot = StuckRobot(config, torque=gravity)
+    robot.connect()
+
+    class Unplug:
+        signals = ()
+
+        def __call__(self, tick):
+            if fault and tick.index == 20:
+                robot.raise_fault("CAN bus off")
+
+    loop = build_loop(config, robot, HoldPlanner(), hooks=[Unplug()], folder=tmp_path / "r")
+    result = loop.run(0.2)
+    failed = "deactivating the robot at the end of the run failed: servo off of right_arm not "
+    failed += "confirmed"
+    expected = f"the robot reported a fault: CAN bus off; then {failed}" if fault else failed
+    assert result.status == "fault"
+    assert result.reason == expected
+    assert result.fault_time is not None
+    meta = load_run(tmp_path / "r").meta
+    assert (meta["status"], meta["reason"]) == ("fault", expected)
+    assert robot.state is LifecycleState.FAULT  # the safe stop, since the motors stay on
+    own = "deactivating failed: servo off of right_arm not confirmed"
+    assert robot.fault.reason == ("CAN bus off" if fault else own)
+    with pytest.raises(HalError, match="servo off of right_arm not confirmed"):
+        robot.close()
+    assert robot.state is LifecycleState.CLOSED  # released all the same
+
+
+def test_a_robot_that_cannot_activate_leaves_a_fault_recorded(tmp_path, config, gravity):
+    """A run that cannot start (the robot refuses to activate) raises to the caller and
+    leaves its folder's status `fault` with the reason, not `running`."""
+
+    class Refusing(NullRobot):
+        def _do_activate(self):
+            raise HalError("left_arm did not confirm servo on")
+
+    robot = Refusing(config, torque=gravity)
+    robot.connect()
+    loop = build_loop(config, robot, HoldPlanner(), folder=tmp_path / "r")
+    with pytest.raises(HalError, match="servo on"):
+        loop.run(0.2)
+    meta = load_run(tmp_path / "r").meta
+    assert meta["status"] == "fault"
+    assert meta["reason"] == "the run could not start: left_arm did not confirm servo on"

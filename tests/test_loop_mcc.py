@@ -8,14 +8,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tests.mcc_tools import mcc_config
+from tests.mcc_tools import DroppableLinks, mcc_config
 from torobo.build import build_loop, build_virtual_master_controllers
 from torobo.config import load_robot_config, override
 from torobo.configs import DEFAULT_ROBOT
 from torobo.controllers.planners.replay import ReplayPlanner
 from torobo.controllers.recording.recorder import load_run
-from torobo.hal.master_controller import MasterControllerRobot
+from torobo.hal.master_controller import MasterControllerRobot, NotConfirmedError
 from torobo.hal.mujoco import MujocoRobot
+from torobo.hal.robot import LifecycleState
 
 POSITION_TOLERANCE = 2e-4  # rad: a few steps of the simulated encoder (4.8e-5 rad)
 TORQUE_TOLERANCE = 0.05  # N m: estimated excess torque, against a deadband of 0.5 N m
@@ -104,3 +105,40 @@ def test_device_side_compliance_with_the_host_at_100_hz(tmp_path):
     q = over.signal("q")
     assert q.shape == (200, 20)
     assert np.abs(q - direct.signal("q")[::10]).max() <= POSITION_TOLERANCE
+
+
+def test_a_link_that_drops_mid_run_records_the_fault(tmp_path):
+    """The TCP link to one controller drops at tick 200: the run ends in a fault naming the
+    controller and the failed send, deactivating at the end fails on the same link and is
+    said after it, run.json holds that status (not `running`), and closing the robot still
+    releases the links and the virtual controllers."""
+    config = mcc_config(tmp_path, transport="tcp")
+    device = build_virtual_master_controllers(config)
+    links = DroppableLinks()
+    robot = MasterControllerRobot(config, device=device, open_link=links)
+    robot.connect()
+
+    class Pull:
+        signals = ()
+
+        def __call__(self, tick):
+            if tick.index == 200:
+                links.drop("left_arm")
+
+    folder = tmp_path / "run"
+    loop = build_loop(config, robot, ReplayPlanner(_trajectory(config)), folder=folder,
+                      hooks=[Pull()])  # fmt: skip
+    result = loop.run(0.5)
+    port = links.links["left_arm"].spec.port
+    dropped = f"left_arm (tcp 127.0.0.1:{port}): send failed: [Errno 32] Broken pipe"
+    assert result.status == "fault"
+    assert result.reason.startswith(dropped)
+    assert f"; then deactivating the robot at the end of the run failed: {dropped}" in (
+        result.reason
+    )
+    meta = load_run(folder).meta
+    assert (meta["status"], meta["reason"]) == ("fault", result.reason)
+    with pytest.raises(NotConfirmedError, match="send failed"):
+        robot.close()
+    assert robot.state is LifecycleState.CLOSED
+    assert device._thread is None  # the virtual controllers stopped

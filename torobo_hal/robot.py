@@ -140,14 +140,18 @@ class Robot(ABC):
                 self.state = LifecycleState.INACTIVE
 
     def close(self) -> None:
-        """Release the device. Safe to call in any state, and more than once."""
+        """Release the device. Safe to call in any state, and more than once. The device is
+        released even when deactivating fails (a link that dropped); that error is raised
+        after."""
         if self.state is LifecycleState.CLOSED:
             return
-        if self.state in (LifecycleState.ACTIVE, LifecycleState.FAULT):
-            self._do_deactivate()
-        if self.state is not LifecycleState.UNCONFIGURED:
-            self._do_close()
-        self.state = LifecycleState.CLOSED
+        try:
+            if self.state in (LifecycleState.ACTIVE, LifecycleState.FAULT):
+                self._do_deactivate()
+        finally:
+            if self.state is not LifecycleState.UNCONFIGURED:
+                self._do_close()
+            self.state = LifecycleState.CLOSED
 
     def clear_fault(self) -> None:
         """Acknowledge a fault: back to INACTIVE (motors off); `activate()` to resume."""

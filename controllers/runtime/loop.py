@@ -59,6 +59,7 @@ from torobo.controllers.runtime.statistics import (
     TickDurations,
     summarize_durations,
 )
+from torobo.errors import ToroboError
 from torobo.estimators.estimator import ExcessTorqueEstimator
 from torobo.hal.robot import Command, CommandMode, JointState, LifecycleState, Robot
 
@@ -163,17 +164,33 @@ class ControlLoop:
         if not (math.isfinite(duration_s) and duration_s > 0):
             raise ControllerError(f"run duration {duration_s} s: must be a positive time")
         periods = max(1, round(duration_s / self.period))
-        self._prepare()
-        status, reason, fault_time = "completed", None, None
+        try:
+            self._prepare()
+        except BaseException as exc:
+            if self.recorder is not None:
+                self.recorder.close(
+                    status="fault", reason=f"the run could not start: {_failure(exc, 'the setup')}"
+                )
+            raise
+        status, reason, fault_time = "fault", "the control loop ended before its run did", None
         try:
             with run_settings(self.clock.realtime, self.request_stop):
                 self.clock.start()  # after run_settings' garbage collection, not before it
                 self._wall0 = time.perf_counter()
                 status, reason, fault_time = self._run_phases(periods, progress, progress_every_s)
+        except KeyboardInterrupt:  # outside the phases (they catch their own): recorded, raised
+            status, reason = "interrupted", "stopped by the user (Ctrl-C)"
+            raise
+        except BaseException as exc:  # recorded below, then raised to the caller
+            self._traceback = traceback.format_exc()
+            reason = f"the control loop ended early: {_failure(exc, 'the control loop')}"
+            raise
         finally:
-            self._schedule.runner.close()
-            if self.robot.state in (LifecycleState.ACTIVE, LifecycleState.FAULT):
-                self.robot.deactivate()
+            failed = self._release()
+            if failed is not None:
+                reason = failed if status != "fault" else f"{reason}; then {failed}"
+                status = "fault"
+                fault_time = fault_time if fault_time is not None else self._last_time
             stats = self.stats()
             if self.recorder is not None:
                 self.recorder.close(
@@ -250,6 +267,31 @@ class ControlLoop:
                 self.recorder, planner_names, getattr(self.planner, "diagnostic_signals", None)
             )
 
+    def _release(self) -> str | None:
+        """Stop the planner's worker and the motors at the end of the run; what failed, in
+        plain words (None: both did). A failure here (a link that dropped, a robot that
+        does not deactivate) must not keep the run's status from being recorded."""
+        failed = []
+        steps = (
+            ("stopping the planner", self._schedule.runner.close),
+            ("deactivating the robot", self._deactivate),
+        )
+        for what, step in steps:
+            try:
+                step()
+            except Exception as exc:
+                failed.append(f"{what} at the end of the run failed: {_failure(exc, what)}")
+        return "; ".join(failed) or None
+
+    def _deactivate(self) -> None:
+        """Switch the motors off; a robot that cannot is put into its safe stop instead."""
+        if self.robot.state in (LifecycleState.ACTIVE, LifecycleState.FAULT):
+            try:
+                self.robot.deactivate()
+            except Exception as exc:
+                self.robot.raise_fault(f"deactivating failed: {_failure(exc, 'deactivate')}")
+                raise
+
     def _hold_periods(self) -> int:
         return round(self.stop_hold_s / self.period)
 
@@ -279,7 +321,7 @@ class ControlLoop:
         except Exception as exc:  # outside the tick's own guard, e.g. the progress callback
             self._traceback = traceback.format_exc()
             status = "fault"
-            reason = f"internal error in the control loop: {type(exc).__name__}: {exc}"
+            reason = _failure(exc, "the control loop")
             self._safe_stop(reason)
             fault_time = self._fault_time
         return status, reason, fault_time
@@ -306,7 +348,7 @@ class ControlLoop:
                 if phase == "fault":
                     return None  # the robot is already in its safe hold; stop observing it
                 self._traceback = traceback.format_exc()
-                fault = f"internal error in the control tick: {type(exc).__name__}: {exc}"
+                fault = _failure(exc, "the control tick")
                 self._safe_stop(fault)
             if fault is not None and phase != "fault":
                 return fault
@@ -427,3 +469,11 @@ class ControlLoop:
             self._fault_time = float(self._last_time)
         if self.robot.state is LifecycleState.ACTIVE:
             self.robot.raise_fault(reason)
+
+
+def _failure(exc: BaseException, where: str) -> str:
+    """An exception in plain words: a torobo error's own message (it says what failed and
+    what to do, e.g. the controller whose link dropped), any other as an internal error."""
+    if isinstance(exc, ToroboError):
+        return str(exc)
+    return f"internal error in {where}: {type(exc).__name__}: {exc}"

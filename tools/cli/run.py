@@ -4,6 +4,7 @@ record everything into a run folder, and report what happened."""
 from __future__ import annotations
 
 import argparse
+import contextlib
 import datetime
 import math
 import sys
@@ -12,6 +13,7 @@ from pathlib import Path
 from torobo.build import MODES
 from torobo.configs import DEFAULT_ROBOT
 from torobo.controllers.planners.registry import PLANNERS, make_planner
+from torobo.errors import ToroboError
 from torobo.hal.errors import ConfigError
 from torobo.tools.cli.inputs import add_record_argument, add_rerun_argument, parse_settings
 
@@ -82,7 +84,8 @@ def run(args: argparse.Namespace) -> int:
     planner = make_planner(config, name, planner_args)
     folder = Path(args.out) if args.out else _default_folder(config.name, name)
     mode = args.mode or default_mode(config)
-    with make_robot(config) as robot:
+    robot = make_robot(config)
+    try:
         robot.connect()
         hooks = []
         if args.rerun:
@@ -109,9 +112,18 @@ def run(args: argparse.Namespace) -> int:
             result = loop.run(args.duration, progress=bar)
             if result.status == "completed":
                 bar.finish()
+    except BaseException:
+        with contextlib.suppress(ToroboError):  # the error that ended the run is the one to tell
+            robot.close()
+        raise
     for hook in hooks:  # the live streams: all sent before the command ends
         hook.rec.flush()
     print(result.summary())
+    try:
+        robot.close()
+    except ToroboError as exc:  # e.g. the link that ended the run in a fault, still down
+        print(f"error: closing the robot failed: {exc}", file=sys.stderr)
+        return max(EXIT[result.status], EXIT["fault"])
     return EXIT[result.status]
 
 
