@@ -5,6 +5,7 @@ reads the controllers without moving them; `torobo check` lists what is unverifi
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 import time
@@ -132,3 +133,29 @@ def test_torobo_device_refuses_controllers_meant_for_the_host_process(tmp_path, 
     path = _on_free_ports(tmp_path, device="virtual")
     assert main(["device", str(path)]) == 2
     assert "for a host in another process set `external`" in capsys.readouterr().err
+
+
+def test_torobo_device_refuses_a_serial_path_that_is_not_its_own(tmp_path, capsys):
+    """`torobo device` on serial links, the second controller's `device:` a user's file: one
+    line naming the path, exit 2; the file is kept and the first controller's link, already
+    made, is removed again."""
+    raw = yaml.safe_load(MCC_ROBOT.read_text())
+    raw["model"] = str(ROBOTS_DIR / "torobo.xml")
+    mc = raw["backend"]["master_controller"]
+    mc["transport"] = "serial"
+    for c in mc["controllers"]:
+        c["device"] = str(tmp_path / f"tty-{c['name']}")
+    theirs = tmp_path / "tty-right_arm"
+    theirs.write_text("not a terminal")
+    path = tmp_path / "mcc.yaml"
+    path.write_text(yaml.safe_dump(raw, sort_keys=False))
+    assert main(["device", str(path), "--duration", "0.1"]) == 2
+    out, err = capsys.readouterr()
+    assert err == (
+        f"error: cannot serve right_arm (serial {theirs} at 3000000 baud): {theirs} exists and "
+        "is not a pseudo-terminal link a device made; the virtual controller does not replace "
+        "it: give its `device:` a free path\n"
+    )
+    assert "Traceback" not in out
+    assert theirs.read_text() == "not a terminal"
+    assert not os.path.lexists(tmp_path / "tty-left_arm")

@@ -4,12 +4,20 @@ truncated or corrupted packet."""
 
 from __future__ import annotations
 
+import os
+
 import pytest
 
 from torobo.hal.master_controller.codec import PacketCodec
 from torobo.hal.master_controller.errors import LinkError
 from torobo.hal.master_controller.messages import CommandPacket, JointCommand, JointOrder
-from torobo.hal.master_controller.transport import Framer, LinkSpec, open_link, serve_link
+from torobo.hal.master_controller.transport import (
+    Framer,
+    Link,
+    LinkSpec,
+    open_link,
+    serve_link,
+)
 
 CODEC = PacketCodec(2)
 
@@ -59,3 +67,47 @@ def test_a_link_that_cannot_open_says_where():
         open_link(LinkSpec("left_arm", "tcp", "127.0.0.1", 1), 10, CODEC.check, timeout=0.5)
     with pytest.raises(LinkError, match=r"cannot open left_arm \(serial /nonexistent/tty"):
         open_link(LinkSpec("left_arm", "serial", device="/nonexistent/tty"), 10, CODEC.check)
+
+
+def _serve_serial(path) -> Link:
+    return serve_link(LinkSpec("left_arm", "serial", device=str(path)), 10, CODEC.check)
+
+
+@pytest.mark.parametrize("kind", ["file", "folder", "link elsewhere"])
+def test_a_device_path_that_is_not_ours_is_refused_and_kept(tmp_path, kind):
+    """Serving a serial line at a path that holds a file, a folder or a link that is not to a
+    pseudo-terminal raises LinkError naming the path, and leaves it as it was."""
+    path = tmp_path / "ttyUSB0"
+    if kind == "file":
+        path.write_text("the user's notes")
+    elif kind == "folder":
+        path.mkdir()
+    else:
+        path.symlink_to(tmp_path / "notes.txt")
+    with pytest.raises(LinkError) as err:
+        _serve_serial(path)
+    assert str(err.value) == (
+        f"cannot serve left_arm (serial {path} at 3000000 baud): {path} exists and is not a "
+        "pseudo-terminal link a device made; the virtual controller does not replace it: give "
+        "its `device:` a free path"
+    )
+    assert os.path.lexists(path)
+    if kind == "file":
+        assert path.read_text() == "the user's notes"
+    elif kind == "link elsewhere":
+        assert os.readlink(path) == str(tmp_path / "notes.txt")
+
+
+def test_a_stale_pty_link_is_replaced_and_only_our_own_link_is_removed(tmp_path):
+    """A link to a pseudo-terminal left by a device that did not close is replaced; at close
+    the device removes its own link, but not a file put at the path since."""
+    path = tmp_path / "pty"
+    first = _serve_serial(path)
+    stale = os.readlink(path)
+    second = _serve_serial(path)  # as after a crash of the first device
+    assert os.readlink(path) != stale
+    second.close()
+    assert not os.path.lexists(path)
+    path.write_text("put here meanwhile")
+    first.close()
+    assert path.read_text() == "put here meanwhile"

@@ -281,17 +281,30 @@ class _SerialClient(_Stream):
 
 class _PtyServer(_Stream):
     """Device side of a serial line: the master end of a pseudo-terminal pair, its slave end
-    (raw mode) linked at `spec.device`."""
+    (raw mode) linked at `spec.device`. Only such a link is ever removed there (this one at
+    close, or one left by a device that did not close): any other file at that path, a real
+    serial port or a user's file, is refused, never replaced."""
 
     def __init__(self, spec: LinkSpec, framer: Framer) -> None:
         super().__init__(spec, framer)
+        self._link = Path(spec.device)
+        if self._link.is_symlink() and _pty_link(self._link):
+            self._link.unlink()  # left by an earlier device: a link to a pseudo-terminal
+        elif os.path.lexists(self._link):
+            raise LinkError(
+                f"cannot serve {spec}: {spec.device} exists and is not a pseudo-terminal link "
+                "a device made; the virtual controller does not replace it: give its `device:` "
+                "a free path"
+            )
         self._master, self._slave = os.openpty()
         tty.setraw(self._slave)
         os.set_blocking(self._master, False)
-        self._link = Path(spec.device)
-        with contextlib.suppress(FileNotFoundError):
-            self._link.unlink()
-        self._link.symlink_to(os.ttyname(self._slave))
+        self._tty = os.ttyname(self._slave)
+        try:
+            self._link.symlink_to(self._tty)
+        except BaseException:
+            self._close_fds()
+            raise
 
     def send(self, data: bytes) -> None:
         view = memoryview(data)
@@ -311,11 +324,20 @@ class _PtyServer(_Stream):
             return b""
 
     def close(self) -> None:
-        with contextlib.suppress(FileNotFoundError):
-            self._link.unlink()
+        with contextlib.suppress(OSError):  # only our own link: not one put there since
+            if os.readlink(self._link) == self._tty:
+                self._link.unlink()
+        self._close_fds()
+
+    def _close_fds(self) -> None:
         for fd in (self._master, self._slave):
             with contextlib.suppress(OSError):
                 os.close(fd)
+
+
+def _pty_link(path: Path) -> bool:
+    """Whether `path` (a symlink) points into /dev/pts, where pseudo-terminals live."""
+    return os.path.dirname(os.readlink(path)) == "/dev/pts"
 
 
 def open_link(
