@@ -13,7 +13,7 @@ from torobo.configs import DEFAULT_ROBOT
 from torobo.controllers.recording.recorder import load_run
 from torobo.tools.cli import main
 from torobo.tools.view.series import series
-from torobo.tools.view.stream import kinematics_of, latent_pca
+from torobo.tools.view.stream import _at, kinematics_of, latent_pca
 
 
 @pytest.fixture(scope="module")
@@ -123,3 +123,34 @@ def test_live_latent_axes_are_fitted_once_then_kept(tmp_path):
     for _ in range(20):
         live._log_latent("d_layer1", 5 + rng.normal(size=60))
     assert live._axes["d_layer1"][1] is axes
+
+
+DEMO_SESSION = ["--steps", "30", "--first", "5", "--every", "20", "--duration", "10"]
+"""A 3 s session of `torobo demo` (the README's), recorded compact as the demo records."""
+
+
+def test_rerun_file_of_a_demo_session_with_the_hands_forces(tmp_path, capsys):
+    """`torobo view SESSION --rerun F.rrd` on a session of `torobo demo` (compact: the hands'
+    forces at the control rate, where the hands are at 100 Hz) writes the file, exit 0."""
+    pytest.importorskip("rerun")
+    out = tmp_path / "demo"
+    assert main(["demo", *DEMO_SESSION, "--w", "0.01", "--no-video", "--out", str(out)]) == 0
+    session = out / "sessions" / "model_w0.01_trained"
+    run = load_run(session)
+    assert run.meta["recording"] == "compact"
+    assert len(series(run, "experimenter.force")[0]) == 10 * len(
+        series(run, "experimenter.hand")[0]
+    )
+    path = tmp_path / "session.rrd"
+    assert main(["view", str(session), "--rerun", str(path)]) == 0
+    assert f"{session} -> {path}" in capsys.readouterr().out
+    assert path.read_bytes()[:4] == b"RRF2"
+
+
+def test_a_series_is_read_at_a_time_on_its_own_times():
+    """A 1 kHz and a 100 Hz series of the same 3 s are each read at their own row for a time;
+    past the end, their last row."""
+    fast = (np.arange(3000) / 1000, np.arange(3000.0))
+    slow = (np.arange(300) / 100, np.arange(300.0))
+    assert (_at(fast, 0.25), _at(slow, 0.25)) == (250.0, 25.0)
+    assert (_at(fast, 2.9995), _at(slow, 2.9995)) == (2999.0, 299.0)

@@ -182,12 +182,19 @@ def log_run(stream: Stream, folder: str | Path) -> None:
         for i in range(0, len(t), step):
             rec.set_time("time", duration=float(t[i]))
             f = h = None
-            if force is not None and hand is not None:
-                k = min(np.searchsorted(force[0], t[i]), len(force[0]) - 1)
-                f, h = force[1][k].reshape(2, 3), hand[1][k].reshape(2, 3)
+            if force is not None and hand is not None:  # each on its own table's times
+                f, h = _at(force, t[i]).reshape(2, 3), _at(hand, t[i]).reshape(2, 3)
             log_robot(rec, kin, q[1][i], f, h)
     _log_latent(rec, run)
     rec.flush()
+
+
+def _at(signal: tuple[np.ndarray, np.ndarray], t: float) -> np.ndarray:
+    """The row of a (time, values) series at time `t` [s]: the first at or after it, the last
+    past its end. A compact run records the hands' forces at the control rate but where the
+    hands are in its decimated table, so each series is looked up on its own times."""
+    times, values = signal
+    return values[min(np.searchsorted(times, t), len(times) - 1)]
 
 
 def latent_pca(d: np.ndarray) -> np.ndarray:
