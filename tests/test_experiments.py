@@ -10,6 +10,7 @@ from dataclasses import replace
 
 from torobo.configs import PAPER_MODELS
 from torobo.tools.cli import main
+from torobo.tools.interaction.induction import Inducer
 from torobo.tools.interaction.metrics import measure
 from torobo.tools.interaction.schedule import Schedule
 from torobo.tools.interaction.session import SessionSettings, run_session
@@ -42,6 +43,33 @@ def test_demo_completes_on_a_reduced_setting(tmp_path, capsys):
     assert (out / "time_development.png").stat().st_size > 10_000
     out_text = capsys.readouterr().out
     assert f"{summary['conditions']['0.01']['succeeded']}/1" in out_text
+    assert f"figures: {out / 'experiment1.png'}, {out / 'time_development.png'};" in out_text
+
+
+def test_demo_whose_sessions_fail_exits_1_saying_which_and_why(tmp_path, capsys, monkeypatch):
+    """Every session of the demo ends in a fault (the experimenter's hook breaks at tick 30):
+    exit 1, each session named with its fault and the recording, and no figure listed, since
+    none was written."""
+
+    def slipping(self, tick):
+        if tick.index == 30:
+            raise RuntimeError("the experimenter's hand slipped")
+        return {}
+
+    monkeypatch.setattr(Inducer, "__call__", slipping)
+    out = tmp_path / "demo"
+    args = ["demo", "--steps", "30", "--first", "5", "--every", "20", "--duration", "10"]
+    assert main([*args, "--w", "0.01", "0.1", "--no-video", "--out", str(out)]) == 1
+    text = capsys.readouterr().out
+    for name in ("model_w0.01_trained", "model_w0.1_trained"):
+        assert (
+            f"failed: session {name}: SessionFaultError: the session ended in a fault at "
+            "t=0.029 s: internal error in the control tick: RuntimeError: the experimenter's "
+            f"hand slipped (recorded in {out / 'sessions' / name})\n"
+        ) in text
+    assert "figures: none (no attempt made a transition)" in text
+    assert ".png" not in text
+    assert not list(out.glob("*.png"))
 
 
 def test_demo_without_opengl_runs_without_video(tmp_path):

@@ -18,7 +18,12 @@ from pathlib import Path
 
 from torobo.configs import DEFAULT_MODEL
 from torobo.hal.errors import RenderingUnavailableError
-from torobo.tools.cli.experiment import add_session_arguments, run_as_sweep
+from torobo.tools.cli.experiment import (
+    add_session_arguments,
+    figures_text,
+    run_as_sweep,
+    tell_failures,
+)
 from torobo.tools.cli.inputs import add_rerun_argument
 from torobo.tools.interaction.errors import InteractionError
 from torobo.tools.interaction.experiments import Condition, stamped
@@ -91,11 +96,11 @@ def run(args: argparse.Namespace) -> int:
     # in this process (the hooks), a missing renderer ending the sweep, not failing a session
     where = {"extra_hooks": hooks, "fatal": (RenderingUnavailableError,), "serial": True}
     try:
-        summary, _ = run_as_sweep(args, 1, conditions, out, **where)
+        summary, report = run_as_sweep(args, 1, conditions, out, **where)
     except RenderingUnavailableError as exc:
         print(f"no video: {exc}\nrunning again without it")
         args.no_video = True
-        summary, _ = run_as_sweep(args, 1, conditions, out, **where)
+        summary, report = run_as_sweep(args, 1, conditions, out, **where)
         recorders.clear()
     print(summary_text(summary, tests=False))
     if recorders and recorders[0].frames:
@@ -106,8 +111,7 @@ def run(args: argparse.Namespace) -> int:
             f"{recorders[0].render_s:.0f} s rendering, {time.perf_counter() - t:.0f} s encoding)"
         )
     print(
-        f"recordings: {out / 'sessions'}; attempts: {out / 'attempts.csv'}; figures: "
-        f"{out / 'experiment1.png'}, {out / 'time_development.png'}; "
-        f"{time.perf_counter() - t0:.0f} s in all"
+        f"recordings: {out / 'sessions'}; attempts: {out / 'attempts.csv'}; "
+        f"{figures_text(summary)}; {time.perf_counter() - t0:.0f} s in all"
     )
-    return 0
+    return tell_failures(report.failed)

@@ -79,8 +79,7 @@ def add_session_arguments(p: argparse.ArgumentParser) -> None:
         "--proposal",
         type=_proposal,
         default=d.proposal,
-        help="error regression's proposal factor r in (0, 1), or `none` for plain error "
-        "regression",
+        help="error regression's proposal factor r in (0, 1), or `none` for plain error regression",
     )
     p.add_argument(
         "--experimenter",
@@ -147,10 +146,19 @@ def run(args: argparse.Namespace) -> int:
     )
     summary, report = run_as_sweep(args, args.number, conditions, out, **where(args))
     print(summary_text(summary))
-    for f in report.failed:
-        print(f"failed: {f['name']}: {f['error']}")
-    print(
-        f"attempts: {out / 'attempts.csv'}; summary: {out / 'summary.json'}; figures: "
-        f"{out / f'experiment{args.number}.png'}, {out / 'time_development.png'}"
-    )
-    return 1 if report.failed else 0
+    files = f"attempts: {out / 'attempts.csv'}; summary: {out / 'summary.json'}"
+    print(f"{files}; {figures_text(summary)}")
+    return tell_failures(report.failed)
+
+
+def figures_text(summary: dict) -> str:
+    """The figures written, or that none was and why."""
+    figures = summary["figures"]
+    return "figures: " + (", ".join(figures) or "none (no attempt made a transition)")
+
+
+def tell_failures(failed: list[dict]) -> int:
+    """Say which sessions failed and why, a line each; the exit code: 1 when one did."""
+    for f in failed:
+        print(f"failed: session {f['name']}: {f['error']}")
+    return 1 if failed else 0

@@ -26,17 +26,18 @@ from torobo.tools.interaction.statistics import (
 
 def comparison(
     rows: list[dict], factor: str, path: Path, title: str, tests: dict | None = None
-) -> None:
+) -> bool:
     """Box plots of each measure per level of `factor` (w^i for Experiment 1, trained /
     untrained for Experiment 2, any parameter of a sweep), every attempt a dot: filled if it
     succeeded, open if not; n under each level, and brackets with the pairwise tests of
     `tests` (the summary's: Mann-Whitney U, Holm-corrected but for `condition`) as stars or
-    n.s., marked illustrative below `MIN_TESTED` attempts per level."""
+    n.s., marked illustrative below `MIN_TESTED` attempts per level. False (nothing written)
+    when no attempt made a transition."""
     made = [r for r in rows if r["transition"]]
     levels = levels_of(made, factor)
     shown = measures(made) if made else []
     if not shown:
-        return
+        return False
     fig, axes = plt.subplots(1, len(shown), figsize=(3.2 * len(shown), 3.8), squeeze=False)
     rng = np.random.default_rng(0)
     counts = [sum(1 for r in made if r[factor] == lv) for lv in levels]
@@ -68,6 +69,7 @@ def comparison(
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
+    return True
 
 
 def _pairs(factor: str, levels: list, tests: dict) -> list[tuple[int, int, float]]:
@@ -103,17 +105,18 @@ def _brackets(ax: plt.Axes, pairs: list[tuple[int, int, float]]) -> None:
 
 def time_development(
     sessions: Path, rows: list[dict], factor: str, path: Path, duration: int
-) -> None:
+) -> bool:
     """One induced transition per level of `factor` (the first that succeeded, else the
     first made), like the paper's figure: observed and predicted angles of the planner
     joints (one row per arm), KL per layer, prediction error and excess torque against
     planner steps, on axes shared across the levels. Shaded: the attempt's transition
     period and the error regression's past window at the release; dashed lines: the onsets
     of the excess torque, prediction error and KL, and the prediction's shift
-    (`torobo.tools.interaction.events`)."""
+    (`torobo.tools.interaction.events`). False (nothing written) when no attempt made a
+    transition."""
     picks = _representatives(rows, factor)
     if not picks:
-        return
+        return False
     fig, axes = plt.subplots(
         5, len(picks), figsize=(4.4 * len(picks), 10.0), squeeze=False, sharex="col", sharey="row"
     )
@@ -176,6 +179,7 @@ def time_development(
     fig.tight_layout(rect=(0, 0.05, 1, 1))
     fig.savefig(path, dpi=110)
     plt.close(fig)
+    return True
 
 
 ONSET_COLORS = {

@@ -89,7 +89,8 @@ def run_experiment(
 def finish_sessions(out: Path, rows: list[dict], factor: str, title: str, figure: str) -> dict:
     """The summary of a sweep's attempts grouped by `factor` (`summary.json`) and its
     figures: the measures per level (`figure`, titled `title`) and one transition per level
-    over time (`time_development.png`).
+    over time (`time_development.png`); the summary's `figures` are the paths of those
+    written (none without an attempt that made a transition).
 
     Raises:
         SweepError: `factor` is not a column of the table.
@@ -98,13 +99,18 @@ def finish_sessions(out: Path, rows: list[dict], factor: str, title: str, figure
         params = [k for k in rows[0] if k not in ("key", "session", "status")]
         raise SweepError(f"--by {factor}: not a parameter of the sweep; use one of {params}")
     summary = summarize(rows, factor)
-    (out / SUMMARY).write_text(json.dumps(summary, indent=2))
+    written = []
     if rows:
         from torobo.tools.interaction.figures import comparison, time_development  # matplotlib
 
-        comparison(rows, factor, out / figure, title, summary["tests"])
+        if comparison(rows, factor, out / figure, title, summary["tests"]):
+            written.append(out / figure)
         duration = max(int(r["duration"]) for r in rows)
-        time_development(out / "sessions", rows, factor, out / "time_development.png", duration)
+        development = out / "time_development.png"
+        if time_development(out / "sessions", rows, factor, development, duration):
+            written.append(development)
+    summary["figures"] = [str(p) for p in written]
+    (out / SUMMARY).write_text(json.dumps(summary, indent=2))
     return summary
 
 

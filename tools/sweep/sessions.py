@@ -15,7 +15,7 @@ from torobo.pvrnn.checkpoint import resolve
 from torobo.tools.interaction.metrics import measure
 from torobo.tools.interaction.schedule import Schedule
 from torobo.tools.interaction.session import SessionSettings, run_session
-from torobo.tools.sweep.errors import TaskInterruptedError
+from torobo.tools.sweep.errors import SessionFaultError, TaskInterruptedError
 from torobo.tools.sweep.tasks import Task, file_digest, task_key
 
 SCHEDULE = tuple(f.name for f in fields(Schedule))
@@ -75,6 +75,7 @@ def run_session_task(task: Task, out: Path, extra_hooks: Callable | None = None)
 
     Raises:
         TaskInterruptedError: a signal stopped the session (not a result).
+        SessionFaultError: the session's run ended in a fault (not a result either).
     """
     settings = settings_of(task.params)
     folder = out / "sessions" / task.name
@@ -83,6 +84,12 @@ def run_session_task(task: Task, out: Path, extra_hooks: Callable | None = None)
     result = run_session(settings, folder, extra_hooks=extra_hooks)
     if result.run.status == "interrupted":
         raise TaskInterruptedError(f"{task.name}: {result.run.reason}")
+    if result.run.status == "fault":
+        at = result.run.fault_time
+        when = f" at t={at:.3f} s" if at is not None else ""
+        raise SessionFaultError(
+            f"the session ended in a fault{when}: {result.run.reason} (recorded in {folder})"
+        )
     head = {**task.params, "key": task.key, "session": task.name, "status": result.run.status}
     attempts = measure(folder, result.attempts, result.spec, settings.schedule.duration)
     return [{**head, **m.as_row()} for m in attempts]
