@@ -90,6 +90,23 @@ def test_registrations_of_dead_processes_are_removed(channel, tmp_path):
         bus.shutdown()
 
 
+def test_files_in_the_bus_folder_that_are_no_registration_are_kept(channel, tmp_path):
+    """Only registrations (a port's name, a process id in it) of ended processes are removed
+    from the bus's folder: a file named like a port that holds no process id, or other text,
+    is left alone."""
+    folder = tmp_path / channel
+    folder.mkdir()
+    (folder / "4242").write_text("")
+    (folder / "4243").write_text("0")
+    (folder / "4244").write_text("the user's notes")
+    bus = LoopbackBus(channel, folder=tmp_path)
+    try:
+        kept = {p.name: p.read_text() for p in folder.iterdir() if p.name != str(bus._port)}
+    finally:
+        bus.shutdown()
+    assert kept == {"4242": "", "4243": "0", "4244": "the user's notes"}
+
+
 def test_malformed_datagrams_are_dropped_and_counted(channel, tmp_path):
     """Datagrams that do not fit the format (short, wrong length, bad flags, an 11-bit id
     past 0x7FF) are dropped; the next good frame still arrives."""

@@ -191,3 +191,24 @@ def test_long_header_table_is_noted_and_loads(tmp_path):
     assert load_run(tmp_path / "run").ticks["q.joint_0599"][0] == 1.0
     with pytest.raises(ValueError, match="max_header_size"):
         np.load(tmp_path / "run" / "ticks.npy")
+
+
+@pytest.mark.parametrize("name", ["ticks.npy", "run.json.reserve"])
+def test_a_file_the_run_did_not_write_is_kept(tmp_path, name):
+    """A folder without a run but with a file of a run's name (a table, the reserve): the
+    recorder refuses it naming the file, and the file is neither overwritten nor removed."""
+    (tmp_path / name).write_text("another run's")
+
+    def record():
+        recorder = Recorder(tmp_path, {})
+        try:
+            recorder.table("ticks", [Signal("time", "s")])
+        finally:
+            recorder.close(status="fault")
+
+    with pytest.raises(RecordingError) as err:
+        record()
+    assert str(err.value) == (
+        f"{tmp_path / name} exists, not written by this run: it is kept; choose another folder"
+    )
+    assert (tmp_path / name).read_text() == "another run's"

@@ -12,11 +12,13 @@ import pytest
 import yaml
 
 from torobo.configs import DEFAULT_MODEL, PAPER_MODELS
+from torobo.controllers.recording.recorder import Recorder
 from torobo.tools.cli import main
 from torobo.tools.sweep import cluster, runner
 from torobo.tools.sweep.errors import SweepError
 from torobo.tools.sweep.results import JOURNAL, Results
 from torobo.tools.sweep.runner import Serial, run_sweep
+from torobo.tools.sweep.sessions import _remove_earlier_try
 from torobo.tools.sweep.spec import load_sweep
 from torobo.tools.sweep.tasks import Task
 
@@ -212,3 +214,25 @@ def test_sweep_options_refused(tmp_path, capsys):
 def test_cluster_addresses_on_loopback_are_told_apart(address, loopback):
     """Only a loopback cluster address is joined as a loopback node (docs/sweep.md)."""
     assert cluster._on_loopback(address) is loopback
+
+
+def test_only_an_earlier_try_of_a_session_is_removed(tmp_path):
+    """Before a session runs again, its folder is removed when it holds a run (an earlier
+    try); a folder there that holds no run, or a link, is refused naming it, and kept."""
+    earlier = tmp_path / "earlier"
+    Recorder(earlier, {}).close(status="fault")
+    _remove_earlier_try(earlier)
+    assert not earlier.exists()
+    theirs = tmp_path / "theirs"
+    theirs.mkdir()
+    (theirs / "notes.txt").write_text("keep me")
+    link = tmp_path / "link"
+    link.symlink_to(theirs)
+    for folder in (theirs, link):
+        with pytest.raises(SweepError) as err:
+            _remove_earlier_try(folder)
+        assert str(err.value) == (
+            f"{folder} exists and is not a session's recording; it is not removed: move it, "
+            "or choose another --out"
+        )
+    assert (theirs / "notes.txt").read_text() == "keep me"

@@ -55,6 +55,9 @@ RESERVE_BYTES = 1 << 20
 run.json is about 30 kB)."""
 
 
+_NOT_OURS = "{path} exists, not written by this run: it is kept; choose another folder"
+
+
 class Signal(NamedTuple):
     """A recorded signal: `labels` name its columns (`name.label`; None for one column
     called `name`), `unit` is stored in run.json."""
@@ -87,7 +90,10 @@ class _NpyFile:
                 break
         self.header_chars = self._header_size - prefix  # what np.load's max_header_size checks
         self.rows = 0
-        self._fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+        try:  # a file of that name in the folder is not ours to overwrite
+            self._fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+        except FileExistsError:
+            raise RecordingError(_NOT_OURS.format(path=path)) from None
         os.write(self._fd, self._header())
 
     def _text(self, rows: int) -> str:
@@ -200,9 +206,11 @@ class Recorder:
         self._reserve = self.folder / "run.json.reserve"
         try:
             self.folder.mkdir(parents=True, exist_ok=True)
-            self._write_metadata()
-            with self._reserve.open("wb") as fh:
+            with self._reserve.open("xb") as fh:  # created here: the only one close() removes
                 os.posix_fallocate(fh.fileno(), 0, RESERVE_BYTES)
+            self._write_metadata()
+        except FileExistsError:
+            raise RecordingError(_NOT_OURS.format(path=self._reserve)) from None
         except OSError as exc:
             raise RecordingError(
                 f"cannot record into {self.folder}: {exc.strerror or exc}; choose another "

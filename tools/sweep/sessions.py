@@ -5,17 +5,19 @@ of the attempts table), its task and key, and running it: the session recorded i
 from __future__ import annotations
 
 import json
+import os
 import shutil
 from collections.abc import Callable
 from dataclasses import fields
 from pathlib import Path
 
 from torobo.configs import INTERACTION
+from torobo.controllers.recording.recorder import FORMAT
 from torobo.pvrnn.checkpoint import resolve
 from torobo.tools.interaction.metrics import measure
 from torobo.tools.interaction.schedule import Schedule
 from torobo.tools.interaction.session import SessionSettings, run_session
-from torobo.tools.sweep.errors import SessionFaultError, TaskInterruptedError
+from torobo.tools.sweep.errors import SessionFaultError, SweepError, TaskInterruptedError
 from torobo.tools.sweep.tasks import Task, file_digest, task_key
 
 SCHEDULE = tuple(f.name for f in fields(Schedule))
@@ -68,6 +70,30 @@ def session_task(settings: SessionSettings, model_name: str, name: str) -> Task:
     return Task("session", name, params, task_key("session", keyed, inputs))
 
 
+def _remove_earlier_try(folder: Path) -> None:
+    """Remove what an earlier try of the session recorded in `folder`, and nothing else: a
+    folder there that is not a run folder (run.json of this format) is not ours to remove.
+
+    Raises:
+        SweepError: `folder` holds something else (or is a link).
+    """
+    if not os.path.lexists(folder):
+        return
+    try:
+        ours = (
+            not folder.is_symlink()
+            and json.loads((folder / "run.json").read_text()).get("format") == FORMAT
+        )
+    except (OSError, ValueError, AttributeError):
+        ours = False
+    if not ours:
+        raise SweepError(
+            f"{folder} exists and is not a session's recording; it is not removed: move it, "
+            "or choose another --out"
+        )
+    shutil.rmtree(folder)
+
+
 def run_session_task(task: Task, out: Path, extra_hooks: Callable | None = None) -> list[dict]:
     """Run the session of `task` (any recording of an earlier try is replaced) and measure
     its attempts: one row per attempt, the task's parameters first, then its key, its
@@ -79,8 +105,7 @@ def run_session_task(task: Task, out: Path, extra_hooks: Callable | None = None)
     """
     settings = settings_of(task.params)
     folder = out / "sessions" / task.name
-    if folder.exists():
-        shutil.rmtree(folder)
+    _remove_earlier_try(folder)
     result = run_session(settings, folder, extra_hooks=extra_hooks)
     if result.run.status == "interrupted":
         raise TaskInterruptedError(f"{task.name}: {result.run.reason}")

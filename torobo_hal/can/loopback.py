@@ -200,7 +200,9 @@ class LoopbackBus(can.BusABC):
             self._scan()
 
     def _scan(self) -> None:
-        """Read the folder: every live participant's port but our own."""
+        """Read the folder: every live participant's port but our own. A registration is
+        removed only when it is one (a port's name holding a process id) of a process that
+        has ended; any other file is left alone."""
         self._dir.mkdir(parents=True, exist_ok=True, mode=0o700)
         self._scanned = self._dir.stat().st_mtime_ns
         peers = set()
@@ -208,9 +210,11 @@ class LoopbackBus(can.BusABC):
             if not entry.name.isdigit() or entry == self._entry:
                 continue
             try:
-                pid = int(entry.read_text() or "0")
+                pid = int(entry.read_text())
             except (OSError, ValueError):
                 continue
+            if pid <= 0:
+                continue  # not a registration: registrations are written whole, with our pid
             if _alive(pid):
                 peers.add(int(entry.name))
             else:
@@ -220,8 +224,7 @@ class LoopbackBus(can.BusABC):
 
 
 def _alive(pid: int) -> bool:
-    if pid <= 0:
-        return False
+    """Whether process `pid` (> 0) runs."""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
