@@ -64,8 +64,9 @@ def test_demo_whose_sessions_fail_exits_1_saying_which_and_why(tmp_path, capsys,
     for name in ("model_w0.01_trained", "model_w0.1_trained"):
         assert (
             f"failed: session {name}: SessionFaultError: the session ended in a fault at "
-            "t=0.029 s: internal error in the control tick: RuntimeError: the experimenter's "
-            f"hand slipped (recorded in {out / 'sessions' / name})\n"
+            "t=0.030 s: internal error in the control tick: RuntimeError: the experimenter's "
+            "hand slipped (at 0.030 s into the run, device time 0.030 s) "
+            f"(recorded in {out / 'sessions' / name})\n"
         ) in text
     assert "figures: none (no attempt made a transition)" in text
     assert ".png" not in text

@@ -433,12 +433,13 @@ def test_a_failing_deactivate_at_the_end_records_a_fault(tmp_path, config, gravi
     result = loop.run(0.2)
     failed = "deactivating the robot at the end of the run failed: servo off of right_arm not "
     failed += "confirmed"
-    expected = f"the robot reported a fault: CAN bus off; then {failed}" if fault else failed
+    when = r" \(at 0\.0\d\d s into the run, device time 0\.0\d\d s\)"
+    expected = rf"the robot reported a fault: CAN bus off{when}; then " if fault else ""
     assert result.status == "fault"
-    assert result.reason == expected
+    assert re.fullmatch(expected + re.escape(failed), result.reason)
     assert result.fault_time is not None
     meta = load_run(tmp_path / "r").meta
-    assert (meta["status"], meta["reason"]) == ("fault", expected)
+    assert (meta["status"], meta["reason"]) == ("fault", result.reason)
     assert robot.state is LifecycleState.FAULT  # the safe stop, since the motors stay on
     own = "deactivating failed: servo off of right_arm not confirmed"
     assert robot.fault.reason == ("CAN bus off" if fault else own)
