@@ -71,8 +71,9 @@ class CanBus(Section):
     )
 
 
-class CanPlausibility(Section):
-    """Bounds past which a status value is taken for a corrupted frame or a broken sensor."""
+class Plausibility(Section):
+    """Bounds past which a status value is taken for a corrupted frame or a broken sensor
+    (the same for every wire backend, torobo_hal/plausibility.py)."""
 
     position_margin: NonNegativeFloat = Field(
         0.1, description="a position further than this outside position_limits [rad]"
@@ -147,8 +148,8 @@ class CanBackend(Section):
         description="device: a node without a fresh command this long holds position, "
         "latched until clear_fault [s of device time]",
     )
-    plausibility: CanPlausibility = Field(
-        default_factory=CanPlausibility, description="bounds of believable status values"
+    plausibility: Plausibility = Field(
+        default_factory=Plausibility, description="bounds of believable status values"
     )
 
     @model_validator(mode="after")
@@ -250,6 +251,9 @@ class MasterControllerBackend(Section):
         0.05,
         description="virtual controller: a servo-on joint without a fresh reference this "
         "long holds, latched until reset [s of device time]",
+    )
+    plausibility: Plausibility = Field(
+        default_factory=Plausibility, description="bounds of believable status values"
     )
 
     def check(self, joints: tuple[str, ...], rate_hz: float) -> None:

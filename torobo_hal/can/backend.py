@@ -19,12 +19,14 @@ Lifecycle and fault semantics are the MuJoCo backend's (docs/hal.md):
 What faults the robot, with the joint and what happened in plain words: a joint's status
 missing for more than `max_missed_status` ticks in a row (timeout; a single late or lost one is
 counted in `stats.lost` and the last value is held), a status that repeats an old counter
-instead (stale), a counter ahead of the host's, a value past the plausibility bounds or a
-position jump no speed explains, a frame that does not decode, a node that holds or is not in
-the state the host put it in (device fault, restart), a boot-up heartbeat while active, a bus
-that is off or refuses frames. No command outside the joint limits leaves the host: every
-value is clipped to `torque_limit` / `position_limits` (and counted in `stats.clamped`) before
-it is encoded, and the codec refuses what its frame cannot carry.
+instead (stale), a counter ahead of the host's, a status the shared plausibility check refuses
+(torobo_hal/plausibility.py: a value past its bounds, a position jump no speed explains,
+device time going backwards or running ahead of the host's clock), a frame that does not
+decode, a node that holds or is not in the state the host put it in (device fault, restart), a
+boot-up heartbeat while active, a bus that is off or refuses frames. No command outside the
+joint limits leaves the host: every value is clipped to `torque_limit` / `position_limits`
+(and counted in `stats.clamped`) before it is encoded, and the codec refuses what its frame
+cannot carry.
 """
 
 from __future__ import annotations
@@ -54,11 +56,10 @@ from torobo.hal.can.messages import (
 from torobo.hal.can.transport import BusSpec, Transport, open_bus
 from torobo.hal.config import HalConfig
 from torobo.hal.errors import ConfigError
+from torobo.hal.plausibility import PlausibilityCheck
 from torobo.hal.robot import Command, CommandMode, JointState, LifecycleState, Robot, RobotStats
 
 CAN_ERR_BUSOFF = 0x40  # error class bit of a bus-off error frame (linux/can/error.h)
-CLOCK_DRIFT = 1e-3
-"""How much faster than the host's clock a device clock may run (0.1%; crystals: 50 ppm)."""
 
 Problem = tuple[str | None, str]  # (joint or None, what happened in plain words)
 
@@ -124,7 +125,6 @@ class CanRobot(Robot):
         self._open_bus = open_bus
         self._codec = codec or Codec()
         n, names = self.n_joints, self.joint_names
-        self._period = 1.0 / config.control.rate_hz
         self._slots = [np.array([names.index(j) for j in b.joints]) for b in self._can.buses]
         self._node = np.array([self._can.node_ids[j] for j in names])
         self._bus_of = np.zeros(n, dtype=np.int64)
@@ -154,9 +154,7 @@ class CanRobot(Robot):
                 self._position_lo, self._position_hi, self._codec, CommandMode.POSITION
             ),
         }
-        p = self._can.plausibility
-        self._speed_bound = p.velocity_factor * config.joint_array("velocity_limit")
-        self._torque_bound = p.torque_factor * self._torque_limit
+        self.plausibility = PlausibilityCheck(config, self._can.plausibility)
         self._time_wrap = self._codec.signal_range("STATUS", "time")[1] + self._codec.resolution(
             "STATUS", "time"
         )
@@ -426,73 +424,15 @@ class CanRobot(Robot):
         if self._clock_raw is not None and s.time < self._clock_raw - self._time_wrap / 2:
             offset += self._time_wrap  # the device clock wrapped around
         t = s.time + offset
-        implausible = self._implausible(j, s, t)
+        requests = self.stats.requests
+        implausible = self.plausibility.check(j, s.position, s.velocity, s.torque, t, requests)
         if implausible:
             problems.append((name, f"the status of {name} {implausible}"))
             return
         self._clock_raw, self._clock_offset = s.time, offset
         self._q[j], self._dq[j], self._tau[j] = s.position, s.velocity, s.torque
-        now, requests = time.perf_counter(), self.stats.requests
-        if not np.isfinite(self._fresh_time[j]):  # the first status: the clocks' origin
-            self._origin_time[j], self._origin_wall[j], self._origin_request[j] = t, now, requests
-        self._fresh_time[j], self._fresh_wall[j], self._fresh_request[j] = t, now, requests
+        self.plausibility.take(j, s.position, t, requests)
         self._time = max(self._time, t)
-
-    def _implausible(self, j: int, s: Status, t: float) -> str | None:
-        """What is unbelievable about a status measured at device time `t` [s], in words."""
-        margin = self._can.plausibility.position_margin
-        lo, hi = self._position_lo[j], self._position_hi[j]
-        if not lo - margin <= s.position <= hi + margin:
-            return (
-                f"reports position {s.position:.4f} rad, more than {margin:g} rad outside its "
-                f"limits [{lo:g}, {hi:g}] rad: a corrupted frame or an encoder fault"
-            )
-        if abs(s.velocity) > self._speed_bound[j]:
-            return (
-                f"reports velocity {s.velocity:.3f} rad/s, beyond the plausible "
-                f"{self._speed_bound[j]:g} rad/s: a corrupted frame or a runaway joint"
-            )
-        if abs(s.torque) > self._torque_bound[j]:
-            return (
-                f"reports torque {s.torque:.2f} N m, beyond the plausible "
-                f"{self._torque_bound[j]:g} N m: a corrupted frame or a torque sensor fault"
-            )
-        if np.isfinite(self._fresh_time[j]):
-            dt = t - self._fresh_time[j]
-            if dt < 0:
-                return (
-                    f"is {-dt:g} s older than its previous one (device time went backwards): "
-                    "a corrupted frame or a restarted device"
-                )
-            # The device's clock may not run ahead of the host's (one period per request in
-            # lockstep, the wall clock in real time) since the joint's first status, by more
-            # than one period, `clock_margin` and CLOCK_DRIFT; it may fall behind and catch up
-            # (a simulated device that stalled). A claimed step never widens the jump bound
-            # beyond what the host's clock allows for it.
-            host = self._host_clock(self._origin_wall[j], self._origin_request[j])
-            device = t - self._origin_time[j]
-            slack = self._period + self._can.plausibility.clock_margin
-            most = host * (1.0 + CLOCK_DRIFT) + slack
-            if device > most:
-                return (
-                    f"claims {device:.6g} s of device time since its first status, while the "
-                    f"host's clock moved {host:.6g} s (at most {most:.6g} s is plausible): a "
-                    "corrupted frame or a device clock jump"
-                )
-            step = self._host_clock(self._fresh_wall[j], self._fresh_request[j])
-            jump = abs(s.position - self._q[j])
-            allowed = self._speed_bound[j] * (min(dt, step + slack) + self._period)
-            if jump > allowed:
-                return (
-                    f"jumps by {jump:.4f} rad in {1e3 * dt:g} ms (more than {allowed:.4f} rad at "
-                    f"{self._speed_bound[j]:g} rad/s): a corrupted frame or an encoder fault"
-                )
-        return None
-
-    def _host_clock(self, wall: float, requests: int) -> float:
-        """Time [s] on the host's clock since wall time `wall`, when `requests` requests had
-        been sent: the wall clock, or one period per request since (lockstep runs faster)."""
-        return max(time.perf_counter() - wall, (self.stats.requests - requests) * self._period)
 
     def _on_heartbeat(self, b: int, hb: Heartbeat, problems: list[Problem]) -> None:
         j = self._joint_at.get((b, hb.node))
@@ -589,12 +529,7 @@ class CanRobot(Robot):
     def _reset_tracking(self) -> None:
         """Forget per-joint history (missed ticks, last fresh status) after a fault is cleared."""
         self._missed = np.zeros(self.n_joints, dtype=np.int64)
-        self._fresh_time = np.full(self.n_joints, np.nan)  # device time of the last status [s]
-        self._fresh_wall = np.zeros(self.n_joints)  # host's wall time when it came [s]
-        self._fresh_request = np.zeros(self.n_joints, dtype=np.int64)  # requests sent by then
-        self._origin_time = np.zeros(self.n_joints)  # the same of the first status
-        self._origin_wall = np.zeros(self.n_joints)
-        self._origin_request = np.zeros(self.n_joints, dtype=np.int64)
+        self.plausibility.reset()
         self._stale_counter: list[int | None] = [None] * self.n_joints
 
     def _where(self, j: int) -> str:
