@@ -5,6 +5,7 @@ ridden out as the vendor's client does (resends, a lost or bad status held over)
 
 from __future__ import annotations
 
+import struct
 import time
 
 import numpy as np
@@ -14,8 +15,13 @@ from tests.can_bench_tools import run_pd
 from tests.mcc_tools import FaultyLink, Script, faulty_host_links, mcc_config
 from torobo.build import build_virtual_master_controllers
 from torobo.hal.master_controller import MasterControllerRobot, NotConfirmedError
+from torobo.hal.master_controller.codec import PacketCodec, layout
 from torobo.hal.master_controller.messages import ControlMode
+from torobo.hal.master_controller.protocol import STATUS_JOINT, STATUS_PREAMBLE, UNVERIFIED
 from torobo.hal.robot import Command, LifecycleState
+
+ARM = PacketCodec(7)  # the left arm's packets
+ELBOW = 3  # left_arm/joint_4 in its controller
 
 
 def _robot(tmp_path, device_faults=None, host_faults=None, **options):
@@ -162,7 +168,12 @@ def test_a_restarted_controller_faults_the_robot(tmp_path):
     run_pd(robot, config, 10)
     assert robot.state is LifecycleState.FAULT
     assert robot.fault.joint == "left_arm/joint_1"
-    assert robot.fault.reason.startswith("the controller left_arm restarted: its clock went back")
+    reason = robot.fault.reason
+    assert reason.startswith("the status of left_arm/joint_1 from the controller left_arm is ")
+    assert reason.endswith(
+        " s older than its previous one (device time went backwards): a corrupted frame or a "
+        "restarted device"
+    )
     robot.clear_fault()
     robot.activate()
     run_pd(robot, config, 50)
@@ -213,4 +224,119 @@ def test_the_realtime_watchdog_holds_when_the_host_stops(tmp_path):
     assert all(m[2] == 1 for m in modes.values())
     robot.deactivate()
     assert np.abs(robot.read().position - q).max() < 0.1  # held, sagging by g/kp (0.07 rad)
+    robot.close()
+
+
+def _on_the_wire(field: str, delta: float, k: int = ELBOW):
+    """A change of one joint's status field as the wire carries it (degrees for angles), the
+    CRC made to match: what a corrupted or forged packet looks like to the host."""
+    order = UNVERIFIED.byte_order
+    names = [f.name for f in STATUS_JOINT]
+    at = struct.calcsize(order + layout(STATUS_PREAMBLE) + layout(STATUS_JOINT) * k)
+    at += struct.calcsize(order + layout(STATUS_JOINT[: names.index(field)]))
+
+    def change(data: bytes) -> list[bytes]:
+        body = bytearray(data[:-2])
+        (value,) = struct.unpack_from(order + "f", body, at)
+        struct.pack_into(order + "f", body, at, value + delta)
+        return [bytes(body) + struct.pack(order + "H", ARM.crc(bytes(body)))]
+
+    return change
+
+
+def _decoded(change):
+    """A change of the decoded status packet (SI), encoded again."""
+    return lambda data: [ARM.encode_status(change(ARM.decode_status(data)))]
+
+
+def _joint(k: int, **values):
+    def change(s):
+        joints = list(s.joints)
+        joints[k] = joints[k]._replace(**values)
+        return s._replace(joints=tuple(joints))
+
+    return _decoded(change)
+
+
+@pytest.mark.parametrize(
+    ("fault", "joint", "message"),
+    [
+        (
+            _on_the_wire("position", 30.0),
+            "left_arm/joint_4",
+            "the status of left_arm/joint_4 from the controller left_arm jumps by 0.52",  # rad
+        ),
+        (
+            _joint(ELBOW, velocity=-12.0),
+            "left_arm/joint_4",
+            "the status of left_arm/joint_4 from the controller left_arm reports velocity "
+            "-12.000 rad/s, beyond the plausible 10 rad/s: a corrupted frame or a runaway joint",
+        ),
+        (
+            _joint(ELBOW, effort=500.0),
+            "left_arm/joint_4",
+            "the status of left_arm/joint_4 from the controller left_arm reports torque 500.00 "
+            "N m, beyond the plausible 90 N m: a corrupted frame or a torque sensor fault",
+        ),
+        (
+            _decoded(lambda s: s._replace(timestamp=s.timestamp + 3_000_000_000)),
+            "left_arm/joint_1",
+            "the status of left_arm/joint_1 from the controller left_arm claims 3000.1",
+        ),
+        (
+            _decoded(lambda s: s._replace(timestamp=s.timestamp - 50_000)),
+            "left_arm/joint_1",
+            "the status of left_arm/joint_1 from the controller left_arm is 0.049 s older than "
+            "its previous one (device time went backwards)",
+        ),
+    ],
+    ids=["position 30 deg", "velocity", "effort 500 N m", "clock +3000 s", "clock backwards"],
+)
+def test_an_implausible_status_faults_at_once_and_the_arm_holds(tmp_path, fault, joint, message):
+    """The probes: one status of the left arm with a position 30 degrees off on the wire, a
+    speed past 4 x velocity_limit, an effort of 500 N m, the clock 3000 s ahead or 50 ms back.
+    The robot faults at that tick naming the controller and the joint; the value is not passed
+    on, and under a saturated torque command afterwards every joint holds."""
+    script = Script()
+    config, device, robot = _robot(tmp_path, device_faults=script)
+    robot.connect()
+    robot.activate()
+    script.arm()
+    script.plan[("left_arm", 120)] = fault
+    q = run_pd(robot, config, 200)
+    assert len(q) == 121
+    assert robot.state is LifecycleState.FAULT
+    assert robot.fault.joint == joint
+    assert message in robot.fault.reason
+    elbow = config.joint_names.index("left_arm/joint_4")
+    assert abs(q[-1][elbow] - q[-2][elbow]) < 0.01
+    saturated = Command.torque(config.joint_array("torque_limit"))
+    for _ in range(200):
+        robot.read()
+        robot.write(saturated)
+    assert np.abs(robot.read().position - q[-1]).max() < 0.06  # held (sags by g/kp at most)
+    assert _held(device, config.joint_names)
+    robot.close()
+
+
+def test_a_status_answering_a_stamp_never_sent_faults(tmp_path):
+    """A status of the left arm echoing a host timestamp ahead of the last this host sent
+    (a second host's answer, or a corrupted packet), beside the right one: FAULT at that
+    tick naming the controller; every controller holds."""
+    script = Script()
+    config, device, robot = _robot(tmp_path, device_faults=script)
+    robot.connect()
+    robot.activate()
+    script.arm()
+    forged = _decoded(lambda s: s._replace(host_timestamp=s.host_timestamp + 7))
+    script.plan[("left_arm", 80)] = lambda data: [*forged(data), data]
+    q = run_pd(robot, config, 200)
+    assert len(q) == 81
+    assert robot.fault.joint == "left_arm/joint_1"
+    assert robot.fault.reason.startswith("the controller left_arm answers host timestamp ")
+    assert "which this host has not sent (it is at " in robot.fault.reason
+    assert "a second host or a corrupted packet" in robot.fault.reason
+    assert robot.stats.ahead.tolist() == [1, 0, 0]
+    run_pd(robot, config, 5, stop_on_fault=False)
+    assert _held(device, config.joint_names)
     robot.close()

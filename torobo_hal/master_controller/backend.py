@@ -53,6 +53,7 @@ from torobo.hal.master_controller.messages import (
 )
 from torobo.hal.master_controller.protocol import UNVERIFIED
 from torobo.hal.master_controller.transport import Link, LinkSpec, link_specs, open_link
+from torobo.hal.plausibility import PlausibilityCheck
 from torobo.hal.robot import Command, CommandMode, JointState, LifecycleState, Robot, RobotStats
 
 _SERVO_ON = UNVERIFIED.system_modes["servo_on"]
@@ -87,6 +88,7 @@ class MasterControllerStats(RobotStats):
         lost: statuses that did not come in time; the controller's last values were held.
         stale: statuses echoing an older command (late), ignored.
         bad: packets that failed the length, header or CRC check.
+        ahead: statuses echoing a host timestamp this host has not sent (a fault).
         resends: commands sent again for want of confirmation.
     """
 
@@ -94,6 +96,7 @@ class MasterControllerStats(RobotStats):
     lost: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     stale: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     bad: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    ahead: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     resends: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
 
 
@@ -142,12 +145,14 @@ class MasterControllerRobot(Robot):
         limits = np.array([j.position_limits for j in config.joints.values()], dtype=float)
         self._lo, self._hi = limits[:, 0], limits[:, 1]
         self._period_us = round(1.0 / config.control.rate_hz / UNVERIFIED.timestamp_s)
+        self.plausibility = PlausibilityCheck(config, mc.plausibility)
         m = len(self._slots)
         self.stats = MasterControllerStats(
             clamped=np.zeros(self.n_joints, dtype=np.int64),
             lost=np.zeros(m, dtype=np.int64),
             stale=np.zeros(m, dtype=np.int64),
             bad=np.zeros(m, dtype=np.int64),
+            ahead=np.zeros(m, dtype=np.int64),
             resends=np.zeros(m, dtype=np.int64),
         )
         self._links: list[Link] = []
@@ -243,6 +248,7 @@ class MasterControllerRobot(Robot):
 
     def _do_clear_fault(self) -> None:
         self._collect(quiet=True)
+        self.plausibility.reset()  # a controller that restarted counts its clock afresh
         self._exchange("error reset", lambda c: self._all(c, JointOrder.RESET))
         self._exchange("servo off", lambda c: self._all(c, JointOrder.SERVO_OFF))
         self._missed[:] = 0
@@ -359,13 +365,14 @@ class MasterControllerRobot(Robot):
         sent = self._send_all([joints_for(c) for c in range(len(self._slots))], stamp)
         self._pending = None
         statuses: list[StatusPacket | None] = [None] * len(self._slots)
+        problems: list[Problem] = []
         for c in range(len(self._slots)):
             for attempt in range(self._mc.max_resends + 1):
                 if attempt:
                     self.stats.resends[c] += 1
                     self._send(c, sent[c], quiet=False)
                 deadline = time.perf_counter() + self._mc.confirm_timeout
-                statuses[c] = self._receive(c, stamp, deadline)
+                statuses[c] = self._receive(c, stamp, deadline, problems)
                 if statuses[c] is not None:
                     break
         silent = [c for c, s in enumerate(statuses) if s is None]
@@ -379,13 +386,21 @@ class MasterControllerRobot(Robot):
                 )
             )
         for c, s in enumerate(statuses):
+            problems += self._implausible(c, s)
+        if problems:
+            raise NotConfirmedError(f"{what}: " + "; ".join(p[1] for p in problems))
+        for c, s in enumerate(statuses):
             self._take(c, s)
         if self._mc.pacing == "lockstep" and self._tick_us is None:
             self._tick_us = int(self._clock.max())
         return statuses
 
-    def _receive(self, c: int, stamp: int, deadline: float) -> StatusPacket | None:
-        """The status of controller `c` that echoes `stamp`, or None by the deadline."""
+    def _receive(
+        self, c: int, stamp: int, deadline: float, problems: list[Problem]
+    ) -> StatusPacket | None:
+        """The status of controller `c` that echoes `stamp`, or None by the deadline. One
+        echoing a stamp this host has not sent yet is a problem (a second host, or a
+        corrupted packet); one echoing an older stamp is stale."""
         while True:
             try:
                 data = self._links[c].recv(deadline - time.perf_counter())
@@ -404,6 +419,17 @@ class MasterControllerRobot(Robot):
                 return status
             if status.host_timestamp < stamp:
                 self.stats.stale[c] += 1
+            elif status.host_timestamp > self._stamp:
+                self.stats.ahead[c] += 1
+                problems.append(
+                    (
+                        self._mc.controllers[c].joints[0],
+                        f"the controller {self.controllers[c]} answers host timestamp "
+                        f"{status.host_timestamp}, which this host has not sent (it is at "
+                        f"{self._stamp}): a second host or a corrupted packet; stop it "
+                        "before clear_fault()",
+                    )
+                )
 
     def _collect(self, quiet: bool = False) -> list[Problem]:
         """Wait for every controller's status of the pending tick; what went wrong."""
@@ -418,7 +444,7 @@ class MasterControllerRobot(Robot):
         deadline = self._sent_at + timeout
         problems: list[Problem] = []
         for c in range(len(self._slots)):
-            status = self._receive(c, stamp, deadline)
+            status = self._receive(c, stamp, deadline, problems)
             if status is None:
                 self.stats.lost[c] += 1
                 self._missed[c] += 1
@@ -436,27 +462,18 @@ class MasterControllerRobot(Robot):
                     )
                 continue
             self._missed[c] = 0
+            implausible = self._implausible(c, status)
             if not quiet:
-                problems += self._check(c, status, servo=self.state is LifecycleState.ACTIVE)
-            if not problems or quiet:
+                active = self.state is LifecycleState.ACTIVE
+                problems += implausible or self._check(c, status, servo=active)
+            if not implausible and (quiet or not problems):
                 self._take(c, status)
-        return problems
+        return [] if quiet else problems
 
     def _check(self, c: int, s: StatusPacket, *, servo: bool) -> list[Problem]:
         """What is wrong in a fresh status of controller `c`, joint by joint."""
         problems: list[Problem] = []
         name = self.controllers[c]
-        if self._clock[c] >= 0 and s.timestamp < self._clock[c]:
-            problems.append(
-                (
-                    self.config.backend.master_controller.controllers[c].joints[0],
-                    f"the controller {name} restarted: its clock went back from "
-                    f"{self._clock[c] * UNVERIFIED.timestamp_s:.3f} s to "
-                    f"{s.timestamp * UNVERIFIED.timestamp_s:.3f} s, so its joints are servo-off "
-                    "and their settings lost; clear_fault(), then activate()",
-                )
-            )
-            return problems
         want = _MODE_CODE[self.mode]
         for k, js in enumerate(s.joints):
             joint = self.joint_names[self._slots[c][k]]
@@ -485,7 +502,30 @@ class MasterControllerRobot(Robot):
                 )
         return problems
 
+    def _implausible(self, c: int, s: StatusPacket) -> list[Problem]:
+        """The first joint of a fresh status of controller `c` that the shared plausibility
+        check refuses, with why (a status is taken whole or not at all)."""
+        t = s.timestamp * UNVERIFIED.timestamp_s
+        for k, js in enumerate(s.joints):
+            j = int(self._slots[c][k])
+            why = self.plausibility.check(
+                j, js.position, js.velocity, js.effort, t, self.stats.requests
+            )
+            if why:
+                joint = self.joint_names[j]
+                return [
+                    (
+                        joint,
+                        f"the status of {joint} from the controller {self.controllers[c]} {why}",
+                    )
+                ]
+        return []
+
     def _take(self, c: int, s: StatusPacket) -> None:
+        """A plausible status of controller `c` becomes its joints' state."""
+        t = s.timestamp * UNVERIFIED.timestamp_s
+        for k, js in enumerate(s.joints):
+            self.plausibility.take(int(self._slots[c][k]), js.position, t, self.stats.requests)
         slots = self._slots[c]
         self._q[slots] = [j.position for j in s.joints]
         self._dq[slots] = [j.velocity for j in s.joints]
