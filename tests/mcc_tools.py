@@ -49,6 +49,14 @@ class FaultyLink(Link):
         self._inner, self._injector = inner, injector
         self.spec = inner.spec
 
+    @property
+    def session(self) -> int:
+        return self._inner.session
+
+    @property
+    def foreign(self) -> int:
+        return self._inner.foreign
+
     def send(self, data: bytes) -> None:
         for out in self._injector(self.spec.name, data):
             self._inner.send(out)

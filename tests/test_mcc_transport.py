@@ -1,15 +1,24 @@
 """The links between host and controller: a packet each way over UDP, TCP and a
-pseudo-terminal (serial, through pyserial), and the stream framer resyncing after a
-truncated or corrupted packet."""
+pseudo-terminal (serial, through pyserial), the stream framer resyncing after a truncated or
+corrupted packet, and each link serving one host."""
 
 from __future__ import annotations
+
+import socket
+import time
 
 import pytest
 
 from torobo.hal.master_controller.codec import PacketCodec
 from torobo.hal.master_controller.errors import LinkError
 from torobo.hal.master_controller.messages import CommandPacket, JointCommand, JointOrder
-from torobo.hal.master_controller.transport import Framer, LinkSpec, open_link, serve_link
+from torobo.hal.master_controller.transport import (
+    HOST_RELEASE_S,
+    Framer,
+    LinkSpec,
+    open_link,
+    serve_link,
+)
 
 CODEC = PacketCodec(2)
 
@@ -59,3 +68,69 @@ def test_a_link_that_cannot_open_says_where():
         open_link(LinkSpec("left_arm", "tcp", "127.0.0.1", 1), 10, CODEC.check, timeout=0.5)
     with pytest.raises(LinkError, match=r"cannot open left_arm \(serial /nonexistent/tty"):
         open_link(LinkSpec("left_arm", "serial", device="/nonexistent/tty"), 10, CODEC.check)
+
+
+def _client(spec: LinkSpec):
+    return open_link(spec, CODEC.command_size, CODEC.check)
+
+
+@pytest.mark.parametrize("transport", ["udp", "tcp"])
+def test_a_served_link_serves_the_first_host_only(transport):
+    """Device side: the first host to send (UDP) or connect (TCP) is served; a second local
+    sender's packets (UDP) or connection (TCP) are refused and counted, and it gets no answer.
+    Once the first host has been silent for HOST_RELEASE_S (or closed its connection), the
+    next host is served in a new session."""
+    server = serve_link(LinkSpec("left_arm", transport), CODEC.command_size, CODEC.check)
+    first = _client(server.spec)
+    try:
+        first.send(_command(1))
+        assert CODEC.decode_command(server.recv(2.0)).timestamp == 1
+        assert server.session == 1
+        second = _client(server.spec)
+        if transport == "tcp":
+            assert server.recv(0.2) is None  # the connection is accepted and closed at once
+            with pytest.raises(LinkError, match="closed the connection"):
+                second.recv(2.0)
+        else:
+            second.send(_command(2))
+        first.send(_command(3))
+        assert CODEC.decode_command(server.recv(2.0)).timestamp == 3  # the second's: dropped
+        assert server.foreign == 1
+        server.send(_command(103))
+        assert CODEC.decode_command(first.recv(2.0)).timestamp == 103  # answers the first
+        if transport == "udp":
+            assert second.recv(0.1) is None
+        second.close()
+        if transport == "tcp":
+            first.close()
+        else:
+            time.sleep(HOST_RELEASE_S + 0.1)  # the first host goes silent
+        third = _client(server.spec)
+        third.send(_command(4))
+        assert CODEC.decode_command(server.recv(2.0)).timestamp == 4
+        assert server.session == 2
+        server.send(_command(104))
+        assert CODEC.decode_command(third.recv(2.0)).timestamp == 104
+        third.close()
+    finally:
+        first.close()
+        server.close()
+
+
+def test_the_hosts_udp_link_takes_the_controllers_datagrams_only():
+    """Host side: a datagram sent to the host's UDP port from another local port than the
+    controller's never reaches the host (its socket is connected to the controller)."""
+    server = serve_link(LinkSpec("left_arm", "udp"), CODEC.command_size, CODEC.check)
+    host = _client(server.spec)
+    other = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        host.send(_command(1))
+        server.recv(2.0)
+        other.sendto(_command(666), host._sock.getsockname())
+        server.send(_command(101))
+        assert CODEC.decode_command(host.recv(2.0)).timestamp == 101
+        assert host.recv(0.1) is None
+    finally:
+        other.close()
+        host.close()
+        server.close()

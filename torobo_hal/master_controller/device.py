@@ -24,9 +24,13 @@ Per joint, every device period (`device_rate_hz`):
 
 The hold: tau = clip(kp (q_hold - q) - kd dq, +-torque_limit) with the joint's YAML gains.
 
-Packets: a packet whose timestamp repeats the last one is a resend (answered again, not
-applied twice); one that fails the length or CRC check is counted in the joint's
-communication status. Every packet taken is answered with one status.
+Packets: each controller serves one host (transport.py: the first to send, until it has been
+silent for HOST_RELEASE_S or its TCP connection closed); packets from anyone else are not read
+(counted in `stats.foreign`). A packet whose timestamp repeats the last one is a resend
+(answered again, not applied twice); one older than the last applied (a replay, or a second
+stream) is dropped unanswered and counted in `stats.replayed`; one that fails the length or CRC
+check is counted in the joint's communication status. Every packet taken is answered with one
+status.
 
 Time. `pacing: lockstep`: the simulation follows the host's timestamps: it runs until a
 packet's timestamp (whole device periods), then answers; a packet that asks for no time (a
@@ -123,6 +127,8 @@ class DeviceStats:
     Args:
         packets: command packets taken (and answered).
         resends: packets repeating the last timestamp (answered again, not applied).
+        replayed: packets with a timestamp older than the last applied, dropped.
+        foreign: packets (UDP) and connections (TCP) from a host other than the one served.
         bad: packets failing the length, header or CRC check, dropped.
         partial_ticks: lockstep: periods run without this controller's packet.
         overruns: realtime: device periods the simulation fell behind the wall clock.
@@ -130,6 +136,8 @@ class DeviceStats:
 
     packets: np.ndarray
     resends: np.ndarray
+    replayed: np.ndarray
+    foreign: np.ndarray
     bad: np.ndarray
     partial_ticks: np.ndarray
     overruns: int = 0
@@ -187,7 +195,7 @@ class VirtualMasterControllers(SimulatedDevice):
             _P["max_acceleration"]: np.full(n, 10.0),
             _P["max_jerk"]: np.full(n, 100.0),
         }
-        self.stats = DeviceStats(*(np.zeros(len(self._slots), dtype=np.int64) for _ in range(4)))
+        self.stats = DeviceStats(*(np.zeros(len(self._slots), dtype=np.int64) for _ in range(6)))
         self.links: list[Link] = []
         self._plant: Robot | None = None
         self._follower: ForceFollowing | None = None
@@ -266,7 +274,8 @@ class VirtualMasterControllers(SimulatedDevice):
         self._last_velocity = self._reading.velocity.copy()
         m = len(self._slots)
         self._boot_us = [self._now_us] * m
-        self._last_ts: list[int | None] = [None] * m
+        self._last_ts: list[int | None] = [None] * m  # of the last packet applied
+        self._session = [0] * m  # the link's session of that packet
         self._bad_since = np.zeros(m, dtype=np.int64)
         self._wants: dict[int, tuple[int, int]] = {}  # lockstep: controller -> (until, echo)
         self._deadline: float | None = None
@@ -298,10 +307,13 @@ class VirtualMasterControllers(SimulatedDevice):
         self._payload[c] = {}
         self._wants.pop(c, None)
 
-    def _read(self, c: int) -> tuple[int, bytes] | None:
-        """The host's next packet on controller `c`'s link, for the inbox."""
-        data = self.links[c].recv(READ_POLL)
-        return None if data is None else (c, data)
+    def _read(self, c: int) -> tuple[int, bytes, int] | None:
+        """The served host's next packet on controller `c`'s link, with its session, for the
+        inbox."""
+        link = self.links[c]
+        data = link.recv(READ_POLL)
+        self.stats.foreign[c] = link.foreign
+        return None if data is None else (c, data, link.session)
 
     # -- loops -----------------------------------------------------------------------------
     def _run_lockstep(self) -> None:
@@ -318,7 +330,7 @@ class VirtualMasterControllers(SimulatedDevice):
             self._actions.get_nowait()()
         if item is None:
             return
-        c, data = item
+        c, data, session = item
         if c in self._silent:
             return
         codec = self._codecs[c]
@@ -328,10 +340,15 @@ class VirtualMasterControllers(SimulatedDevice):
             self.stats.bad[c] += 1
             self._bad_since[c] += 1
             return
+        if session != self._session[c]:  # a new host: its stamps start afresh
+            self._session[c], self._last_ts[c] = session, None
         if packet.timestamp == self._last_ts[c]:
             self.stats.resends[c] += 1
             if c not in self._wants:
                 self._answer(c, packet.timestamp)
+            return
+        if self._last_ts[c] is not None and packet.timestamp < self._last_ts[c]:
+            self.stats.replayed[c] += 1
             return
         self._last_ts[c] = packet.timestamp
         self.stats.packets[c] += 1

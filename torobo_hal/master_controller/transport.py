@@ -2,10 +2,17 @@
 TCP and serial (byte streams, framed by the header and the packet size, resynchronised on a
 failed CRC). Knows nothing of what a packet means (`codec.py`).
 
-Host side: `open_link(spec, ...)` connects to a controller. Device side (the virtual
-controller): `serve_link(spec, ...)` binds the UDP or TCP port on the configured address, or
-makes a pseudo-terminal pair (os.openpty) whose far end is linked at the configured device
-path, so that the host opens it with pyserial as it would a USB serial adapter.
+Host side: `open_link(spec, ...)` connects to a controller. A UDP link is a connected socket:
+the kernel passes on only the controller's datagrams. Device side (the virtual controller):
+`serve_link(spec, ...)` binds the UDP or TCP port on the configured address, or makes a
+pseudo-terminal pair (os.openpty) whose far end is linked at the configured device path, so
+that the host opens it with pyserial as it would a USB serial adapter.
+
+A served link serves one host: the first to send (UDP: its address and port; TCP: the first
+connection, others are closed at once; serial is point to point). Packets and connections from
+anyone else are dropped and counted (`Link.foreign`). A host silent for HOST_RELEASE_S of wall
+clock (or whose TCP connection closed) is let go: the next packet starts a new session
+(`Link.session`), so that `torobo run` can follow `torobo probe` on the same controllers.
 """
 
 from __future__ import annotations
@@ -26,6 +33,8 @@ from torobo.hal.master_controller.errors import LinkError
 from torobo.hal.master_controller.protocol import HEADER
 
 _HEADER = bytes(HEADER)
+HOST_RELEASE_S = 0.5
+"""Device side: a host silent this long [s of wall clock] is no longer the one served."""
 
 
 @dataclass(frozen=True)
@@ -96,6 +105,10 @@ class Link:
     """One connection to a controller (host side) or to the host (device side)."""
 
     spec: LinkSpec
+    session = 0
+    """Device side: the session of the host served; it changes when a new host is served."""
+    foreign = 0
+    """Device side: packets (UDP) and connections (TCP) from other hosts, refused."""
 
     def send(self, data: bytes) -> None:
         """Send one packet.
@@ -118,9 +131,47 @@ class Link:
         """Release the link; safe to call more than once."""
 
 
+class _Served:
+    """Device side: the one host a link serves, and who else tried."""
+
+    def __init__(self) -> None:
+        self.peer: object = None
+        self.heard = -float("inf")  # wall time of its last packet [s]
+        self.session = 0
+        self.foreign = 0
+
+    def admit(self, peer: object) -> bool:
+        """Whether a packet (or connection) from `peer` is the served host's: the first, or
+        any after the host was silent for HOST_RELEASE_S, starts a new session."""
+        now = time.perf_counter()
+        if self.peer is None or now - self.heard > HOST_RELEASE_S:
+            self.peer, self.session = peer, self.session + 1
+        elif peer != self.peer:
+            self.foreign += 1
+            return False
+        self.heard = now
+        return True
+
+    def release(self) -> None:
+        """The host went away (its connection closed)."""
+        self.peer = None
+
+
 class _Datagrams(Link):
-    def __init__(self, spec: LinkSpec, sock: socket.socket, peer) -> None:
+    """A UDP socket: host side connected to the controller (`served` None), device side
+    bound, serving the host `served` admits."""
+
+    def __init__(self, spec: LinkSpec, sock: socket.socket, peer, served=None) -> None:
         self.spec, self._sock, self._peer = spec, sock, peer
+        self._served: _Served | None = served
+
+    @property
+    def session(self) -> int:
+        return self._served.session if self._served else 0
+
+    @property
+    def foreign(self) -> int:
+        return self._served.foreign if self._served else 0
 
     def send(self, data: bytes) -> None:
         if self._peer is None:
@@ -131,18 +182,21 @@ class _Datagrams(Link):
             raise LinkError(f"{self.spec}: send failed: {exc}") from None
 
     def recv(self, timeout: float) -> bytes | None:
-        try:
-            ready, _, _ = select.select([self._sock], [], [], max(timeout, 0.0))
-            if not ready:
-                return None
-            data, peer = self._sock.recvfrom(65536)
-        except (OSError, ValueError) as exc:
-            raise LinkError(f"{self.spec}: receive failed: {exc}") from None
-        if self._serving:
-            self._peer = peer  # answer whoever sent the last packet
-        return data
-
-    _serving = False
+        deadline = time.perf_counter() + max(timeout, 0.0)
+        while True:
+            try:
+                left = max(deadline - time.perf_counter(), 0.0)
+                ready, _, _ = select.select([self._sock], [], [], left)
+                if not ready:
+                    return None
+                data, peer = self._sock.recvfrom(65536)
+            except (OSError, ValueError) as exc:
+                raise LinkError(f"{self.spec}: receive failed: {exc}") from None
+            if self._served is None:
+                return data
+            if self._served.admit(peer):
+                self._peer = peer  # answer the host served
+                return data
 
     def close(self) -> None:
         self._sock.close()
@@ -203,13 +257,23 @@ class _TcpClient(_Stream):
 
 
 class _TcpServer(_Stream):
-    """Device side: one host at a time; a new connection replaces the old one."""
+    """Device side: one host, the first connection; another is closed at once while that
+    host is served."""
 
     def __init__(self, spec: LinkSpec, framer: Framer) -> None:
         super().__init__(spec, framer)
         self._listener = socket.create_server((spec.address, spec.port))
         self.spec = LinkSpec(spec.name, "tcp", spec.address, self._listener.getsockname()[1])
         self._sock: socket.socket | None = None
+        self._served = _Served()
+
+    @property
+    def session(self) -> int:
+        return self._served.session
+
+    @property
+    def foreign(self) -> int:
+        return self._served.foreign
 
     def send(self, data: bytes) -> None:
         if self._sock is None:
@@ -225,12 +289,8 @@ class _TcpServer(_Stream):
             ready, _, _ = select.select(watched, [], [], timeout)
         except (OSError, ValueError):
             return b""
-        if self._listener in ready:
-            conn, _ = self._listener.accept()
-            conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-            self._drop()
-            self._sock = conn
-            return b""
+        # the served connection first: a host that closed it is let go before the next
+        # connection is looked at
         if self._sock is not None and self._sock in ready:
             try:
                 data = self._sock.recv(65536)
@@ -238,10 +298,24 @@ class _TcpServer(_Stream):
                 data = b""
             if not data:
                 self._drop()
+            else:
+                self._served.admit(self._sock)
             return data
+        if self._listener in ready:
+            conn, _ = self._listener.accept()
+            if self._served.admit(conn):
+                conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+                self._close_connection()
+                self._sock = conn
+            else:
+                conn.close()
         return b""
 
     def _drop(self) -> None:
+        self._close_connection()
+        self._served.release()
+
+    def _close_connection(self) -> None:
         if self._sock is not None:
             self._sock.close()
             self._sock = None
@@ -292,6 +366,11 @@ class _PtyServer(_Stream):
         with contextlib.suppress(FileNotFoundError):
             self._link.unlink()
         self._link.symlink_to(os.ttyname(self._slave))
+        self._served = _Served()  # point to point: the line is the host
+
+    @property
+    def session(self) -> int:
+        return self._served.session
 
     def send(self, data: bytes) -> None:
         view = memoryview(data)
@@ -306,9 +385,12 @@ class _PtyServer(_Stream):
     def _read(self, timeout: float) -> bytes:
         try:
             ready, _, _ = select.select([self._master], [], [], timeout)
-            return os.read(self._master, 65536) if ready else b""
+            data = os.read(self._master, 65536) if ready else b""
         except (BlockingIOError, OSError, ValueError):
             return b""
+        if data:
+            self._served.admit(self._link)
+        return data
 
     def close(self) -> None:
         with contextlib.suppress(FileNotFoundError):
@@ -350,9 +432,7 @@ def serve_link(spec: LinkSpec, size: int, check: Callable[[bytes], bool]) -> Lin
             sock = socket.socket(_family(spec.address), socket.SOCK_DGRAM)
             sock.bind((spec.address, spec.port))
             bound = LinkSpec(spec.name, "udp", spec.address, sock.getsockname()[1])
-            link = _Datagrams(bound, sock, None)
-            link._serving = True
-            return link
+            return _Datagrams(bound, sock, None, _Served())
         if spec.transport == "tcp":
             return _TcpServer(spec, Framer(size, check))
         return _PtyServer(spec, Framer(size, check))
