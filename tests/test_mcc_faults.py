@@ -5,6 +5,7 @@ ridden out as the vendor's client does (resends, a lost or bad status held over)
 
 from __future__ import annotations
 
+import contextlib
 import struct
 import time
 
@@ -16,8 +17,15 @@ from tests.mcc_tools import FaultyLink, Script, faulty_host_links, mcc_config
 from torobo.build import build_virtual_master_controllers
 from torobo.hal.master_controller import MasterControllerRobot, NotConfirmedError
 from torobo.hal.master_controller.codec import PacketCodec, layout
-from torobo.hal.master_controller.messages import ControlMode
+from torobo.hal.master_controller.errors import LinkError
+from torobo.hal.master_controller.messages import (
+    CommandPacket,
+    ControlMode,
+    JointCommand,
+    JointOrder,
+)
 from torobo.hal.master_controller.protocol import STATUS_JOINT, STATUS_PREAMBLE, UNVERIFIED
+from torobo.hal.master_controller.transport import open_link
 from torobo.hal.robot import Command, LifecycleState
 
 ARM = PacketCodec(7)  # the left arm's packets
@@ -339,4 +347,64 @@ def test_a_status_answering_a_stamp_never_sent_faults(tmp_path):
     assert robot.stats.ahead.tolist() == [1, 0, 0]
     run_pd(robot, config, 5, stop_on_fault=False)
     assert _held(device, config.joint_names)
+    robot.close()
+
+
+@pytest.mark.parametrize("transport", ["udp", "tcp"])
+def test_a_second_sender_is_ignored_and_the_arm_keeps_holding(tmp_path, transport):
+    """A second local sender on the left arm's port sends current references of 50 A to
+    every joint each tick, between the host's packet to the left arm and the others (so that,
+    taken, they would drive that tick's physics). The controller serves the host only: it
+    counts the other's packets (UDP) or refuses its connection (TCP); the arm moves as it does
+    undisturbed and the robot stays active."""
+    config, device, robot = _robot(tmp_path, transport=transport)
+    _, _, undisturbed = _robot(tmp_path, transport=transport)
+    undisturbed.connect()
+    undisturbed.activate()
+    expected = run_pd(undisturbed, config, 150)[100:]
+    undisturbed.close()
+    kick = ARM.encode_command(
+        CommandPacket(10**12, tuple(JointCommand(JointOrder.CURRENT, (50.0,)) for _ in range(7)))
+    )
+    robot.connect()
+    robot.activate()
+    run_pd(robot, config, 100)
+    other = open_link(device.links[0].spec, ARM.status_size, ARM.check)
+    sent = 0
+
+    def attack(name: str, data: bytes) -> list[bytes]:
+        nonlocal sent
+        if name == "right_arm":  # the host's packet to the left arm is out
+            with contextlib.suppress(LinkError):  # TCP: the controller closed the connection
+                other.send(kick)
+                sent += 1
+        return [data]
+
+    robot._links = [FaultyLink(link, attack) for link in robot._links]
+    q = run_pd(robot, config, 50)
+    robot._links = [link._inner for link in robot._links]
+    run_pd(robot, config, 2)  # a packet of the host answered: every other's was read before
+    other.close()
+    assert robot.state is LifecycleState.ACTIVE
+    assert sent >= 1
+    assert device.stats.foreign.tolist() == [sent if transport == "udp" else 1, 0, 0]
+    assert np.abs(q - expected).max() < 1e-3  # the undisturbed motion
+    robot.close()
+
+
+def test_a_replayed_packet_is_ignored(tmp_path):
+    """An old packet of the host sent again on its own link (a replay) after a newer one: the
+    controller drops it unanswered and counts it; the robot runs on."""
+    script = Script()
+    config, device, robot = _robot(tmp_path, host_faults=script)
+    robot.connect()
+    robot.activate()
+    script.arm()
+    kept = {}
+    script.plan[("left_arm", 10)] = lambda d: (kept.setdefault("old", d), [d])[1]
+    script.plan[("left_arm", 60)] = lambda d: [d, kept["old"]]
+    run_pd(robot, config, 100)
+    assert robot.state is LifecycleState.ACTIVE
+    assert device.stats.replayed.tolist() == [1, 0, 0]
+    assert robot.stats.stale.tolist() == [0, 0, 0]  # not answered
     robot.close()
