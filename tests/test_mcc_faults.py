@@ -6,15 +6,17 @@ ridden out as the vendor's client does (resends, a lost or bad status held over)
 from __future__ import annotations
 
 import contextlib
+import math
 import struct
 import time
 
 import numpy as np
 import pytest
 
-from tests.can_bench_tools import run_pd
+from tests.can_bench_tools import private_config, run_pd
 from tests.mcc_tools import FaultyLink, Script, faulty_host_links, mcc_config
 from torobo.build import build_virtual_master_controllers
+from torobo.hal.can import CanRobot
 from torobo.hal.master_controller import MasterControllerRobot, NotConfirmedError
 from torobo.hal.master_controller.codec import PacketCodec, layout
 from torobo.hal.master_controller.errors import LinkError
@@ -26,6 +28,7 @@ from torobo.hal.master_controller.messages import (
 )
 from torobo.hal.master_controller.protocol import STATUS_JOINT, STATUS_PREAMBLE, UNVERIFIED
 from torobo.hal.master_controller.transport import open_link
+from torobo.hal.plausibility import PlausibilityCheck
 from torobo.hal.robot import Command, LifecycleState
 
 ARM = PacketCodec(7)  # the left arm's packets
@@ -275,6 +278,12 @@ def _joint(k: int, **values):
             "the status of left_arm/joint_4 from the controller left_arm jumps by 0.52",  # rad
         ),
         (
+            _joint(ELBOW, position=3.0),
+            "left_arm/joint_4",
+            "the status of left_arm/joint_4 from the controller left_arm reports position 3.0000 "
+            "rad, more than 0.1 rad outside its limits [-0.0872665, 2.35619] rad",
+        ),
+        (
             _joint(ELBOW, velocity=-12.0),
             "left_arm/joint_4",
             "the status of left_arm/joint_4 from the controller left_arm reports velocity "
@@ -298,13 +307,21 @@ def _joint(k: int, **values):
             "its previous one (device time went backwards)",
         ),
     ],
-    ids=["position 30 deg", "velocity", "effort 500 N m", "clock +3000 s", "clock backwards"],
+    ids=[
+        "position 30 deg",
+        "position outside",
+        "velocity",
+        "effort 500 N m",
+        "clock +3000 s",
+        "clock backwards",
+    ],
 )
 def test_an_implausible_status_faults_at_once_and_the_arm_holds(tmp_path, fault, joint, message):
-    """The probes: one status of the left arm with a position 30 degrees off on the wire, a
-    speed past 4 x velocity_limit, an effort of 500 N m, the clock 3000 s ahead or 50 ms back.
-    The robot faults at that tick naming the controller and the joint; the value is not passed
-    on, and under a saturated torque command afterwards every joint holds."""
+    """The probes: one status of the left arm with a position 30 degrees off on the wire (or
+    past the limits), a speed past 4 x velocity_limit, an effort of 500 N m, the clock 3000 s
+    ahead or 50 ms back. The robot faults at that tick naming the controller and the joint;
+    the value is not passed on, and under a saturated torque command afterwards every joint
+    holds."""
     script = Script()
     config, device, robot = _robot(tmp_path, device_faults=script)
     robot.connect()
@@ -408,3 +425,17 @@ def test_a_replayed_packet_is_ignored(tmp_path):
     assert device.stats.replayed.tolist() == [1, 0, 0]
     assert robot.stats.stale.tolist() == [0, 0, 0]  # not answered
     robot.close()
+
+
+def test_both_wire_hosts_use_the_one_plausibility_check(tmp_path):
+    """The CAN host and the master-controller host check every status with the same class
+    and the same default bounds: the same 30 degree glitch is refused in the same words."""
+    hosts = (MasterControllerRobot(mcc_config(tmp_path)), CanRobot(private_config(tmp_path)))
+    assert {type(h.plausibility) for h in hosts} == {PlausibilityCheck}
+    words = []
+    for host in hosts:
+        j = host.joint_names.index("left_arm/joint_4")
+        host.plausibility.take(j, 1.2, 0.0, 0)
+        words.append(host.plausibility.check(j, 1.2 + math.radians(30), 0.0, 0.0, 0.001, 1))
+    assert words[0] == words[1]
+    assert words[0].startswith("jumps by 0.5236 rad in 1 ms (more than 0.0200 rad at 10 rad/s)")
