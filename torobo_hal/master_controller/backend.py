@@ -23,12 +23,16 @@ Commands that change a controller's state are confirmed as the vendor's client d
 again when no status echoes them within `confirm_timeout`, at most `max_resends` times. The
 per-tick references are not: a lost status is counted and the last value held, up to
 `max_missed_status` ticks in a row. What faults the robot, naming the controller, the joint
-and the cause: a controller silent for longer, error bits a joint reports, a joint that is
-not in the mode or servo state the host set (a restart, or someone else), a controller clock
-that runs backwards (a restart). Packets that fail the length, header or CRC check are
-counted in `stats.bad` and count as missing. No reference outside the joint limits leaves
-the host: positions are clipped to `position_limits`, currents to `torque_limit` over the
-torque constant (counted in `stats.clamped`).
+and the cause: a controller silent for longer; a status the shared plausibility check
+(torobo_hal/plausibility.py, the CAN host's) refuses: a position past the limits or a jump no
+speed explains, a speed or effort past its bound, a controller clock that runs backwards (a
+restart) or ahead of the host's own; such a status is not taken, also in FAULT; a status
+echoing a host timestamp not yet sent (a second host, or a corrupted packet); error bits a
+joint reports; a joint that is not in the mode or servo state the host set (a restart, or
+someone else). Packets that fail the length, header or CRC check are counted in `stats.bad`
+and count as missing; statuses echoing an older stamp in `stats.stale`. No reference outside
+the joint limits leaves the host: positions are clipped to `position_limits`, currents to
+`torque_limit` over the torque constant (counted in `stats.clamped`).
 """
 
 from __future__ import annotations
