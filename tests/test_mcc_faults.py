@@ -5,17 +5,34 @@ ridden out as the vendor's client does (resends, a lost or bad status held over)
 
 from __future__ import annotations
 
+import contextlib
+import math
+import struct
 import time
 
 import numpy as np
 import pytest
 
-from tests.can_bench_tools import run_pd
+from tests.can_bench_tools import private_config, run_pd
 from tests.mcc_tools import FaultyLink, Script, faulty_host_links, mcc_config
 from torobo.build import build_virtual_master_controllers
+from torobo.hal.can import CanRobot
 from torobo.hal.master_controller import MasterControllerRobot, NotConfirmedError
-from torobo.hal.master_controller.messages import ControlMode
+from torobo.hal.master_controller.codec import PacketCodec, layout
+from torobo.hal.master_controller.errors import LinkError
+from torobo.hal.master_controller.messages import (
+    CommandPacket,
+    ControlMode,
+    JointCommand,
+    JointOrder,
+)
+from torobo.hal.master_controller.protocol import STATUS_JOINT, STATUS_PREAMBLE, UNVERIFIED
+from torobo.hal.master_controller.transport import open_link
+from torobo.hal.plausibility import PlausibilityCheck
 from torobo.hal.robot import Command, LifecycleState
+
+ARM = PacketCodec(7)  # the left arm's packets
+ELBOW = 3  # left_arm/joint_4 in its controller
 
 
 def _robot(tmp_path, device_faults=None, host_faults=None, **options):
@@ -162,7 +179,12 @@ def test_a_restarted_controller_faults_the_robot(tmp_path):
     run_pd(robot, config, 10)
     assert robot.state is LifecycleState.FAULT
     assert robot.fault.joint == "left_arm/joint_1"
-    assert robot.fault.reason.startswith("the controller left_arm restarted: its clock went back")
+    reason = robot.fault.reason
+    assert reason.startswith("the status of left_arm/joint_1 from the controller left_arm is ")
+    assert reason.endswith(
+        " s older than its previous one (device time went backwards): a corrupted frame or a "
+        "restarted device"
+    )
     robot.clear_fault()
     robot.activate()
     run_pd(robot, config, 50)
@@ -214,3 +236,206 @@ def test_the_realtime_watchdog_holds_when_the_host_stops(tmp_path):
     robot.deactivate()
     assert np.abs(robot.read().position - q).max() < 0.1  # held, sagging by g/kp (0.07 rad)
     robot.close()
+
+
+def _on_the_wire(field: str, delta: float, k: int = ELBOW):
+    """A change of one joint's status field as the wire carries it (degrees for angles), the
+    CRC made to match: what a corrupted or forged packet looks like to the host."""
+    order = UNVERIFIED.byte_order
+    names = [f.name for f in STATUS_JOINT]
+    at = struct.calcsize(order + layout(STATUS_PREAMBLE) + layout(STATUS_JOINT) * k)
+    at += struct.calcsize(order + layout(STATUS_JOINT[: names.index(field)]))
+
+    def change(data: bytes) -> list[bytes]:
+        body = bytearray(data[:-2])
+        (value,) = struct.unpack_from(order + "f", body, at)
+        struct.pack_into(order + "f", body, at, value + delta)
+        return [bytes(body) + struct.pack(order + "H", ARM.crc(bytes(body)))]
+
+    return change
+
+
+def _decoded(change):
+    """A change of the decoded status packet (SI), encoded again."""
+    return lambda data: [ARM.encode_status(change(ARM.decode_status(data)))]
+
+
+def _joint(k: int, **values):
+    def change(s):
+        joints = list(s.joints)
+        joints[k] = joints[k]._replace(**values)
+        return s._replace(joints=tuple(joints))
+
+    return _decoded(change)
+
+
+@pytest.mark.parametrize(
+    ("fault", "joint", "message"),
+    [
+        (
+            _on_the_wire("position", 30.0),
+            "left_arm/joint_4",
+            "the status of left_arm/joint_4 from the controller left_arm jumps by 0.52",  # rad
+        ),
+        (
+            _joint(ELBOW, position=3.0),
+            "left_arm/joint_4",
+            "the status of left_arm/joint_4 from the controller left_arm reports position 3.0000 "
+            "rad, more than 0.1 rad outside its limits [-0.0872665, 2.35619] rad",
+        ),
+        (
+            _joint(ELBOW, velocity=-12.0),
+            "left_arm/joint_4",
+            "the status of left_arm/joint_4 from the controller left_arm reports velocity "
+            "-12.000 rad/s, beyond the plausible 10 rad/s: a corrupted frame or a runaway joint",
+        ),
+        (
+            _joint(ELBOW, effort=500.0),
+            "left_arm/joint_4",
+            "the status of left_arm/joint_4 from the controller left_arm reports torque 500.00 "
+            "N m, beyond the plausible 90 N m: a corrupted frame or a torque sensor fault",
+        ),
+        (
+            _decoded(lambda s: s._replace(timestamp=s.timestamp + 3_000_000_000)),
+            "left_arm/joint_1",
+            "the status of left_arm/joint_1 from the controller left_arm claims 3000.1",
+        ),
+        (
+            _decoded(lambda s: s._replace(timestamp=s.timestamp - 50_000)),
+            "left_arm/joint_1",
+            "the status of left_arm/joint_1 from the controller left_arm is 0.049 s older than "
+            "its previous one (device time went backwards)",
+        ),
+    ],
+    ids=[
+        "position 30 deg",
+        "position outside",
+        "velocity",
+        "effort 500 N m",
+        "clock +3000 s",
+        "clock backwards",
+    ],
+)
+def test_an_implausible_status_faults_at_once_and_the_arm_holds(tmp_path, fault, joint, message):
+    """The probes: one status of the left arm with a position 30 degrees off on the wire (or
+    past the limits), a speed past 4 x velocity_limit, an effort of 500 N m, the clock 3000 s
+    ahead or 50 ms back. The robot faults at that tick naming the controller and the joint;
+    the value is not passed on, and under a saturated torque command afterwards every joint
+    holds."""
+    script = Script()
+    config, device, robot = _robot(tmp_path, device_faults=script)
+    robot.connect()
+    robot.activate()
+    script.arm()
+    script.plan[("left_arm", 120)] = fault
+    q = run_pd(robot, config, 200)
+    assert len(q) == 121
+    assert robot.state is LifecycleState.FAULT
+    assert robot.fault.joint == joint
+    assert message in robot.fault.reason
+    elbow = config.joint_names.index("left_arm/joint_4")
+    assert abs(q[-1][elbow] - q[-2][elbow]) < 0.01
+    saturated = Command.torque(config.joint_array("torque_limit"))
+    for _ in range(200):
+        robot.read()
+        robot.write(saturated)
+    assert np.abs(robot.read().position - q[-1]).max() < 0.06  # held (sags by g/kp at most)
+    assert _held(device, config.joint_names)
+    robot.close()
+
+
+def test_a_status_answering_a_stamp_never_sent_faults(tmp_path):
+    """A status of the left arm echoing a host timestamp ahead of the last this host sent
+    (a second host's answer, or a corrupted packet), beside the right one: FAULT at that
+    tick naming the controller; every controller holds."""
+    script = Script()
+    config, device, robot = _robot(tmp_path, device_faults=script)
+    robot.connect()
+    robot.activate()
+    script.arm()
+    forged = _decoded(lambda s: s._replace(host_timestamp=s.host_timestamp + 7))
+    script.plan[("left_arm", 80)] = lambda data: [*forged(data), data]
+    q = run_pd(robot, config, 200)
+    assert len(q) == 81
+    assert robot.fault.joint == "left_arm/joint_1"
+    assert robot.fault.reason.startswith("the controller left_arm answers host timestamp ")
+    assert "which this host has not sent (it is at " in robot.fault.reason
+    assert "a second host or a corrupted packet" in robot.fault.reason
+    assert robot.stats.ahead.tolist() == [1, 0, 0]
+    run_pd(robot, config, 5, stop_on_fault=False)
+    assert _held(device, config.joint_names)
+    robot.close()
+
+
+@pytest.mark.parametrize("transport", ["udp", "tcp"])
+def test_a_second_sender_is_ignored_and_the_arm_keeps_holding(tmp_path, transport):
+    """A second local sender on the left arm's port sends current references of 50 A to
+    every joint each tick, between the host's packet to the left arm and the others (so that,
+    taken, they would drive that tick's physics). The controller serves the host only: it
+    counts the other's packets (UDP) or refuses its connection (TCP); the arm moves as it does
+    undisturbed and the robot stays active."""
+    config, device, robot = _robot(tmp_path, transport=transport)
+    _, _, undisturbed = _robot(tmp_path, transport=transport)
+    undisturbed.connect()
+    undisturbed.activate()
+    expected = run_pd(undisturbed, config, 150)[100:]
+    undisturbed.close()
+    kick = ARM.encode_command(
+        CommandPacket(10**12, tuple(JointCommand(JointOrder.CURRENT, (50.0,)) for _ in range(7)))
+    )
+    robot.connect()
+    robot.activate()
+    run_pd(robot, config, 100)
+    other = open_link(device.links[0].spec, ARM.status_size, ARM.check)
+    sent = 0
+
+    def attack(name: str, data: bytes) -> list[bytes]:
+        nonlocal sent
+        if name == "right_arm":  # the host's packet to the left arm is out
+            with contextlib.suppress(LinkError):  # TCP: the controller closed the connection
+                other.send(kick)
+                sent += 1
+        return [data]
+
+    robot._links = [FaultyLink(link, attack) for link in robot._links]
+    q = run_pd(robot, config, 50)
+    robot._links = [link._inner for link in robot._links]
+    run_pd(robot, config, 2)  # a packet of the host answered: every other's was read before
+    other.close()
+    assert robot.state is LifecycleState.ACTIVE
+    assert sent >= 1
+    assert device.stats.foreign.tolist() == [sent if transport == "udp" else 1, 0, 0]
+    assert np.abs(q - expected).max() < 1e-3  # the undisturbed motion
+    robot.close()
+
+
+def test_a_replayed_packet_is_ignored(tmp_path):
+    """An old packet of the host sent again on its own link (a replay) after a newer one: the
+    controller drops it unanswered and counts it; the robot runs on."""
+    script = Script()
+    config, device, robot = _robot(tmp_path, host_faults=script)
+    robot.connect()
+    robot.activate()
+    script.arm()
+    kept = {}
+    script.plan[("left_arm", 10)] = lambda d: (kept.setdefault("old", d), [d])[1]
+    script.plan[("left_arm", 60)] = lambda d: [d, kept["old"]]
+    run_pd(robot, config, 100)
+    assert robot.state is LifecycleState.ACTIVE
+    assert device.stats.replayed.tolist() == [1, 0, 0]
+    assert robot.stats.stale.tolist() == [0, 0, 0]  # not answered
+    robot.close()
+
+
+def test_both_wire_hosts_use_the_one_plausibility_check(tmp_path):
+    """The CAN host and the master-controller host check every status with the same class
+    and the same default bounds: the same 30 degree glitch is refused in the same words."""
+    hosts = (MasterControllerRobot(mcc_config(tmp_path)), CanRobot(private_config(tmp_path)))
+    assert {type(h.plausibility) for h in hosts} == {PlausibilityCheck}
+    words = []
+    for host in hosts:
+        j = host.joint_names.index("left_arm/joint_4")
+        host.plausibility.take(j, 1.2, 0.0, 0)
+        words.append(host.plausibility.check(j, 1.2 + math.radians(30), 0.0, 0.0, 0.001, 1))
+    assert words[0] == words[1]
+    assert words[0].startswith("jumps by 0.5236 rad in 1 ms (more than 0.0200 rad at 10 rad/s)")

@@ -120,8 +120,9 @@ class CanBus(Section):
     )
 
 
-class CanPlausibility(Section):
-    """Bounds past which a status value is taken for a corrupted frame or a broken sensor."""
+class Plausibility(Section):
+    """Bounds past which a status value is taken for a corrupted frame or a broken sensor
+    (the same for every wire backend, torobo_hal/plausibility.py)."""
 
     position_margin: NonNegativeFloat = Field(
         0.1,
@@ -224,8 +225,8 @@ class CanBackend(Section):
         "latched until clear_fault [s of device time]; at least two control periods, at most "
         "0.5 s: the joint runs on its last command meanwhile",
     )
-    plausibility: CanPlausibility = Field(
-        default_factory=CanPlausibility, description="bounds of believable status values"
+    plausibility: Plausibility = Field(
+        default_factory=Plausibility, description="bounds of believable status values"
     )
 
     @model_validator(mode="after")
@@ -350,6 +351,9 @@ class MasterControllerBackend(Section):
         description="virtual controller: a servo-on joint without a fresh reference this "
         "long holds, latched until reset [s of device time]; at least two control periods, "
         "at most 0.5 s: the joint runs on its last reference meanwhile",
+    )
+    plausibility: Plausibility = Field(
+        default_factory=Plausibility, description="bounds of believable status values"
     )
 
     def check(self, joints: tuple[str, ...], rate_hz: float) -> None:
