@@ -17,7 +17,7 @@ import math
 import subprocess
 import time
 import tomllib
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import replace
 from importlib import metadata
 from pathlib import Path
@@ -36,6 +36,9 @@ from torobo.pvrnn.errors import CheckpointError, TrainingError
 from torobo.pvrnn.training import EpochLog, Trainer, TrainSettings
 
 LOG_FILE = "log.csv"
+RUN_OPTIONS = ("layers", "w", "beta", "n_soft", "soft_sigma", "lr", "seed", "dtype", "engine")
+"""The settings of a run a resume keeps (`torobo train`'s options): the network and its
+training; `--threads` may change (the result does not depend on it)."""
 EXPORT_LOG_ROWS = 2000  # rows of the training log an export keeps (evenly spaced epochs)
 
 
@@ -98,7 +101,8 @@ class TrainingRun:
     ) -> TrainingRun:
         """The run in `out`, continued on `data` (read from `data_path`, the data it was
         trained on) with the settings of its card (`engine` where the card names none) on
-        `threads` threads; log rows after its model's epoch are dropped.
+        `threads` threads; nothing is written until it trains (`train` drops the log's rows
+        after its model's epoch).
 
         Raises:
             CheckpointError: no model to resume, or other data than it was trained on.
@@ -128,7 +132,6 @@ class TrainingRun:
             threads=threads,
         )
         trainer = Trainer(ckpt.cfg, data, settings, resume=ckpt)
-        _truncate_log(out / LOG_FILE, trainer.epoch)
         return cls(out, trainer, data_path, float(card.get("wall_seconds", 0.0)))
 
     @classmethod
@@ -150,17 +153,36 @@ class TrainingRun:
         if not (Path(out) / MODEL_FILE).exists():
             return cls.start(out, data, data_path, cfg, settings)
         run = cls.resume(out, data, data_path, settings.engine)
-        held, s = run.trainer, run.trainer.settings
-        if held.cfg.to_dict() != cfg.to_dict() or (s.lr, s.seed, s.dtype) != (
-            settings.lr,
-            settings.seed,
-            settings.dtype,
-        ):
-            raise CheckpointError(
-                f"{out} holds another run (lr {s.lr:g}, seed {s.seed}, {s.dtype}, layers "
-                f"{held.cfg.to_dict()['layers']}); give this one another folder"
-            )
+        run.check_settings(cfg, settings, RUN_OPTIONS, "give this one another folder")
         return run
+
+    def check_settings(
+        self,
+        cfg: PvrnnConfig,
+        settings: TrainSettings,
+        names: Iterable[str],
+        advice: str,
+        prefix: str = "",
+    ) -> None:
+        """Refuse a resume asked with settings `names` (of `RUN_OPTIONS`) of `cfg` and
+        `settings` other than the run's: the run keeps its own, so a silently ignored
+        `--lr` would train on with one the user did not mean.
+
+        Raises:
+            CheckpointError: naming each such option (after `prefix`), the value given and
+                the run's, then `advice`.
+        """
+        held = run_options(self.trainer.cfg, self.trainer.settings)
+        given = run_options(cfg, settings)
+        differ = [
+            f"{prefix}{n.replace('_', '-') if prefix else n} {given[n]} given, the run's {held[n]}"
+            for n in names
+            if given[n] != held[n]
+        ]
+        if differ:
+            raise CheckpointError(
+                f"{self.out} holds a run of other settings ({'; '.join(differ)}); {advice}"
+            )
 
     def train(
         self,
@@ -181,6 +203,7 @@ class TrainingRun:
         """
         trainer, out = self.trainer, self.out
         self.out.mkdir(parents=True, exist_ok=True)
+        _truncate_log(out / LOG_FILE, trainer.epoch)  # rows written after the saved model
         t_start = time.perf_counter()
         last = None
         diverged = timed_out = False
@@ -258,6 +281,29 @@ def model_card(trainer: Trainer, source: dict, wall_seconds: float, last: EpochL
         "code_version": code_version(),
         "written": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
     }
+
+
+def run_options(cfg: PvrnnConfig, settings: TrainSettings) -> dict[str, str]:
+    """The `RUN_OPTIONS` of a network and its training as `torobo train` takes them (w and
+    beta one per layer), each number exact."""
+    layers = cfg.layers
+    return {
+        "layers": ",".join(f"{la.d}:{la.z}:{_number(la.tau)}" for la in layers),
+        "w": ",".join(_number(la.w) for la in layers),
+        "beta": ",".join(_number(la.beta) for la in layers),
+        "n_soft": str(cfg.n_soft),
+        "soft_sigma": _number(cfg.soft_sigma),
+        "lr": _number(settings.lr),
+        "seed": str(settings.seed),
+        "dtype": settings.dtype,
+        "engine": settings.engine,
+    }
+
+
+def _number(x: float) -> str:
+    """`x` as short as it stays exact (3 for 3.0, 0.001)."""
+    short = f"{x:g}"
+    return short if float(short) == x else repr(float(x))
 
 
 def log_header(n_layers: int) -> list[str]:

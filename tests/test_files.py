@@ -1,17 +1,22 @@
 """torobo.files: the bounded readers of the files users hand the stack. Every refusal is one
 line naming the file; hostile files (alias bombs, deep nesting, huge or lying headers, zip
-bombs) are refused at once, before anything is built or inflated."""
+bombs) are refused at once, before anything is built or inflated. A folder one process
+writes is refused to a second."""
 
 from __future__ import annotations
 
+import os
 import zipfile
 
 import numpy as np
 import pytest
 
+from tests.folder_holder import held_by_another_process
 from torobo.files import (
+    LOCK_FILE,
     MAX_YAML_DEPTH,
     FileFormatError,
+    hold_folder,
     parse_yaml,
     quote,
     read_npy,
@@ -158,3 +163,21 @@ def test_npz_refusals(tmp_path):
     assert "not a readable .npz file" in _refused(read_npz, tmp_path / "cut.npz")
     np.savez(tmp_path / "obj.npz", a=np.array([None], dtype=object))
     assert "obj.npz: a: holds object values" in _refused(read_npz, tmp_path / "obj.npz")
+
+
+def test_a_held_folder_is_refused_to_a_second_process_until_it_ends(tmp_path):
+    """While another process holds a folder, holding it is refused naming the folder, the
+    holder's pid and what it does; once the holder has ended, the folder is free again."""
+    folder = tmp_path / "out"
+    with (
+        held_by_another_process(folder, "sweep") as pid,
+        pytest.raises(FileFormatError) as refused,
+        hold_folder(folder, "sweep", FileFormatError),
+    ):
+        pass
+    assert str(refused.value) == (
+        f"{folder} is in use by process {pid} (another sweep writing there); wait for it to "
+        "end or choose another --out"
+    )
+    with hold_folder(folder, "sweep", FileFormatError) as held:
+        assert (held / LOCK_FILE).read_text() == f"{os.getpid()}\n"

@@ -11,6 +11,7 @@ import shutil
 import pytest
 import yaml
 
+from tests.folder_holder import held_by_another_process
 from torobo.configs import DEFAULT_MODEL, PAPER_MODELS
 from torobo.tools.cli import main
 from torobo.tools.sweep import cluster, runner
@@ -129,7 +130,8 @@ def test_a_failed_task_runs_once_more_then_is_reported(tmp_path, monkeypatch):
 
 def test_an_interrupted_sweep_resumes_where_it_stopped(tmp_path, monkeypatch):
     """Ctrl-C keeps every finished task; the rerun runs only the others, and a torn last
-    journal line (a kill while writing) is ignored; the table is in the sweep's order."""
+    journal line (a kill while writing) is cut off and said so, the next entry on a line of
+    its own, no entry lost; the table is in the sweep's order."""
     ran = []
 
     def stop_at_t2(task, out, hooks=None):
@@ -142,9 +144,17 @@ def test_an_interrupted_sweep_resumes_where_it_stopped(tmp_path, monkeypatch):
     tasks = fake_tasks(4)
     with pytest.raises(KeyboardInterrupt):
         run_sweep(tasks, tmp_path, "rows", Serial(tmp_path))
-    with (tmp_path / JOURNAL).open("a") as fh:
+    journal = tmp_path / JOURNAL
+    whole = journal.read_text()
+    with journal.open("a") as fh:
         fh.write('{"key": "k3", "na')
-    assert [e for e in Results(tmp_path, "rows", tasks).entries] == ["k0", "k1"]
+    said = []
+    assert [e for e in Results(tmp_path, "rows", tasks, said.append).entries] == ["k0", "k1"]
+    assert said == [
+        f"{journal}: its last line was torn (17 bytes, a sweep killed while writing it): cut "
+        "off; its task runs again"
+    ]
+    assert journal.read_text() == whole
 
     def run_all(task, out, hooks=None):
         ran.append(task.name)
@@ -154,6 +164,8 @@ def test_an_interrupted_sweep_resumes_where_it_stopped(tmp_path, monkeypatch):
     report = run_sweep(tasks, tmp_path, "rows", Serial(tmp_path))
     assert ran == ["t0", "t1", "t2", "t3"]
     assert report.skipped == 2
+    lines = journal.read_text().splitlines()
+    assert [json.loads(line)["key"] for line in lines] == ["k0", "k1", "k2", "k3"]
     table = list(csv.DictReader((tmp_path / "rows.csv").open()))
     assert [r["x"] for r in table] == ["v0", "v1", "v2", "v3"]
     pq = pytest.importorskip("pyarrow.parquet")
@@ -212,3 +224,78 @@ def test_sweep_options_refused(tmp_path, capsys):
 def test_cluster_addresses_on_loopback_are_told_apart(address, loopback):
     """Only a loopback cluster address is joined as a loopback node (docs/sweep.md)."""
     assert cluster._on_loopback(address) is loopback
+
+
+@pytest.mark.parametrize(
+    ("line", "problem"),
+    [
+        ("not json", "not JSON"),
+        ("[1, 2]", "not a mapping"),
+        ('{"name": "t0", "status": "done", "rows": []}', "`key` is not text"),
+        ('{"key": "k0", "name": "t0", "status": "maybe"}', "status 'maybe', not done or failed"),
+        ('{"key": "k0", "name": "t0", "status": "done", "rows": {"x": 1}}', "`rows` is not a"),
+        ('{"key": "k0", "name": "t0", "status": "done", "rows": [{"x": [1]}]}', "holds a list"),
+        ('{"key": "k0", "name": "t0", "status": "failed", "error": 3}', "`error` is not text"),
+        ("\xff\xfe", "not JSON"),
+    ],
+)
+def test_an_edited_journal_line_is_refused_with_its_number(tmp_path, line, problem):
+    """A whole journal line that is no task's entry is refused before any task runs, naming
+    the line and what is wrong: never a traceback, never skipped."""
+    tasks = fake_tasks(2)
+    good = {"key": "k1", "name": "t1", "status": "done", "rows": [{"x": "v1"}]}
+    (tmp_path / JOURNAL).write_bytes((json.dumps(good) + "\n" + line + "\n").encode("latin1"))
+    with pytest.raises(SweepError) as refused:
+        run_sweep(tasks, tmp_path, "rows", Serial(tmp_path), quiet=True)
+    assert str(refused.value).startswith(f"{tmp_path / JOURNAL}: line 2 is no task's entry (")
+    assert problem in str(refused.value)
+    assert "\n" not in str(refused.value)
+
+
+def test_journal_rows_of_two_types_in_a_column_are_refused(tmp_path):
+    """A value of the journal edited to another type (text for a number) is refused before
+    any task runs, rather than failing the table after the first."""
+    pytest.importorskip("pyarrow")
+    tasks = fake_tasks(3)
+    rows = [{"x": 1.5}, {"x": "a"}]
+    (tmp_path / JOURNAL).write_text(
+        "".join(
+            json.dumps({"key": f"k{i}", "name": f"t{i}", "status": "done", "rows": [r]}) + "\n"
+            for i, r in enumerate(rows)
+        )
+    )
+    with pytest.raises(SweepError, match=r"rows of journal\.jsonl give a column values of two"):
+        run_sweep(tasks, tmp_path, "rows", Serial(tmp_path), quiet=True)
+
+
+def test_a_grid_larger_than_the_limit_is_refused_unless_allowed(tmp_path, capsys):
+    """A grid of a million sessions is refused at once with its size; `--max-tasks` (or
+    `max_tasks`) lets a larger grid than the default through."""
+    lists = {k: list(range(1, 11)) for k in ("seed", "every", "duration", "steps", "window")}
+    huge = write(tmp_path, {"sessions": {"models": [str(DEFAULT_MODEL)], "w": [0.1] , **lists,
+                                         "iterations": list(range(1, 11))}})  # fmt: skip
+    assert main(["sweep", str(huge), "--serial", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err == (
+        f"error: {huge}: its grid makes 1,000,000 tasks, more than 10,000; shorten its lists, "
+        "or give --max-tasks 1000000 to run them all\n"
+    )
+    assert not (tmp_path / "o").exists()
+    small = write(tmp_path, {"sessions": {"models": [str(DEFAULT_MODEL)], "seed": [0, 1, 2]}})
+    with pytest.raises(SweepError, match="makes 3 tasks, more than 2;"):
+        load_sweep(small, max_tasks=2)
+    assert len(load_sweep(small, max_tasks=3)[1]) == 3
+
+
+def test_a_second_sweep_on_one_folder_is_refused(tmp_path, capsys):
+    """While a sweep holds its folder, a second `torobo sweep` on it is refused in one line
+    naming the folder and the first's pid, and writes nothing there."""
+    sweep = write(tmp_path, {"sessions": {"models": [str(DEFAULT_MODEL)], **TINY}})
+    out = tmp_path / "out"
+    with held_by_another_process(out, "sweep") as pid:
+        assert main(["sweep", str(sweep), "--serial", "--out", str(out)]) == 2
+    assert capsys.readouterr().err == (
+        f"error: {out} is in use by process {pid} (another sweep writing there); wait for it "
+        "to end or choose another --out\n"
+    )
+    assert not (out / JOURNAL).exists()

@@ -92,7 +92,7 @@ def test_training_sweep_refuses_a_folder_of_another_run(data, tmp_path, capsys):
     assert main(["sweep", str(sweep), "--serial", "--out", str(out)]) == 1
     text = capsys.readouterr().out
     assert "failed: run" in text
-    assert "holds another run (lr 0.01, seed 5" in text
+    assert "holds a run of other settings (seed 6 given, the run's 5); give this" in text
     failed = list(csv.DictReader((out / "failed.csv").open()))
     assert failed[0]["name"] == "run"
     assert json.loads((out / "run" / "model.json").read_text())["training"]["epochs"] == 1

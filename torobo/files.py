@@ -14,15 +14,21 @@ file. This module imports nothing of ours but the error root, so every layer may
   directory, so a zip bomb is refused before it is inflated.
 - `quote(value)`, `clip(text)`: short values and texts for error messages, however large or
   deep the value.
+- `hold_folder(folder)`: a folder one process writes into (a sweep, a training run): a second
+  process is refused while the first holds it.
 """
 
 from __future__ import annotations
 
+import fcntl
+import os
 import re
 import reprlib
 import tokenize
 import zipfile
 import zlib
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import IO
 
@@ -41,6 +47,8 @@ MAX_ARRAY_BYTES = 1 << 30
 """Largest array (or sum of a .npz's arrays) read into memory [bytes]."""
 QUOTE_CHARS = 80
 """Longest value quoted in an error message [characters]."""
+LOCK_FILE = ".torobo.lock"
+"""The file in a folder being written whose lock (`hold_folder`) marks it as taken."""
 
 
 class FileFormatError(ToroboError, ValueError):
@@ -287,3 +295,38 @@ def _numeric(dtype: np.dtype) -> bool:
     if dtype.subdtype is not None:
         return _numeric(dtype.subdtype[0])
     return dtype.kind in "biufcSU"
+
+
+# -- folders one process writes -----------------------------------------------------------
+@contextmanager
+def hold_folder(folder: str | Path, what: str, error: type[Exception]) -> Iterator[Path]:
+    """Hold `folder` (created) for this process while the block runs: an exclusive `flock` on
+    its `LOCK_FILE`, which holds the holder's pid. Two processes appending to one sweep's
+    journal or one run's log would interleave their lines past resuming; the kernel drops
+    the lock with the process, so a killed holder leaves no stale lock.
+
+    Raises:
+        error: another process holds the folder (its pid named when it has written it), or
+            the folder cannot be created.
+    """
+    folder = Path(folder)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        fd = os.open(folder / LOCK_FILE, os.O_RDWR | os.O_CREAT, 0o644)
+    except OSError as exc:
+        raise error(f"{folder}: cannot hold it for the {what}: {exc.strerror or exc}") from None
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            pid = os.pread(fd, 20, 0).decode("ascii", "replace").strip()
+            holder = f"process {pid}" if pid.isdigit() else "another process"
+            raise error(
+                f"{folder} is in use by {holder} (another {what} writing there); wait for it "
+                "to end or choose another --out"
+            ) from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        yield folder
+    finally:
+        os.close(fd)  # closing drops the lock

@@ -18,7 +18,7 @@ from torobo.tools.interaction.statistics import summary_text
 from torobo.tools.sweep.errors import SweepError
 from torobo.tools.sweep.experiments import brief, check_sessions, finish_sessions
 from torobo.tools.sweep.runner import backend, run_sweep
-from torobo.tools.sweep.spec import load_sweep
+from torobo.tools.sweep.spec import MAX_TASKS, load_sweep
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -30,6 +30,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("file", help="the sweep's YAML (docs/sweep.md)")
     add_where_arguments(p)
     p.add_argument("--out", default=None, help="output folder (default out/sweep-<file name>)")
+    p.add_argument(
+        "--max-tasks",
+        type=int,
+        default=MAX_TASKS,
+        help="run a grid of up to this many tasks (larger ones are refused: a list too many "
+        "multiplies the grid)",
+    )
     p.add_argument(
         "--by",
         default=None,
@@ -64,7 +71,7 @@ def where(args: argparse.Namespace) -> dict:
 
 
 def run(args: argparse.Namespace) -> int:
-    table, tasks = load_sweep(args.file)
+    table, tasks = load_sweep(args.file, args.max_tasks)
     out = Path(args.out) if args.out else Path("out") / f"sweep-{Path(args.file).stem}"
     if table == "attempts":
         check_sessions(tasks)

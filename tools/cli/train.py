@@ -13,8 +13,10 @@ import argparse
 import sys
 from pathlib import Path
 
-from torobo.pvrnn.errors import ModelConfigError
-from torobo.pvrnn.run import LOG_FILE, TrainingRun, read_log
+from torobo.files import hold_folder
+from torobo.pvrnn.config import PvrnnConfig
+from torobo.pvrnn.errors import CheckpointError, ModelConfigError
+from torobo.pvrnn.run import LOG_FILE, RUN_OPTIONS, TrainingRun, read_log, run_options
 from torobo.pvrnn.training import ENGINES, EpochLog, TrainSettings
 
 PLOT_FILE = "training.png"
@@ -30,17 +32,23 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", required=True, help="run directory")
     p.add_argument(
         "--layers",
+        action=Given,
         default="60:6:3,30:3:9",
         help="d:z:tau per layer, bottom (layer 1) first (the paper's network)",
     )
-    p.add_argument("--w", default="0.01", help="meta-prior w: one value or one per layer")
+    p.add_argument(
+        "--w", action=Given, default="0.01", help="meta-prior w: one value or one per layer"
+    )
     p.add_argument(
         "--beta",
+        action=Given,
         default="1.0",
         help="meta-prior beta at t = 1: one value or one per layer",
     )
-    p.add_argument("--n-soft", type=int, default=10, help="softmax units per joint")
-    p.add_argument("--soft-sigma", type=float, default=0.05, help="softmax encoding width [1]")
+    p.add_argument("--n-soft", action=Given, type=int, default=10, help="softmax units per joint")
+    p.add_argument(
+        "--soft-sigma", action=Given, type=float, default=0.05, help="softmax encoding width [1]"
+    )
     p.add_argument("--epochs", type=int, default=50000, help="train until this epoch")
     p.add_argument(
         "--minutes",
@@ -48,16 +56,20 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=None,
         help="stop after this wall time [min], saving the model",
     )
-    p.add_argument("--lr", type=float, default=1e-3, help="Adam learning rate")
-    p.add_argument("--seed", type=int, default=0, help="seed of the weights and the noise")
+    p.add_argument("--lr", action=Given, type=float, default=1e-3, help="Adam learning rate")
+    p.add_argument(
+        "--seed", action=Given, type=int, default=0, help="seed of the weights and the noise"
+    )
     p.add_argument(
         "--dtype",
+        action=Given,
         choices=["float32", "float64"],
         default="float32",
         help="floating-point type of the weights and the computation",
     )
     p.add_argument(
         "--engine",
+        action=Given,
         choices=list(ENGINES),
         default="fast",
         help="fast: compiled kernels; reference: torch autograd (same numbers, slower)",
@@ -84,7 +96,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--resume", action="store_true", help="continue the run in --out (settings from its card)"
     )
-    p.set_defaults(func=run)
+    p.set_defaults(func=run, given=frozenset())
+
+
+class Given(argparse.Action):
+    """Store an option's value and note that it was typed: `--resume` refuses a typed run
+    setting other than the run's, and takes the run's for the others."""
+
+    def __call__(self, parser, namespace, values, option_string=None) -> None:
+        setattr(namespace, self.dest, values)
+        namespace.given = namespace.given | {self.dest}
 
 
 def run(args: argparse.Namespace) -> int:
@@ -96,8 +117,6 @@ def run(args: argparse.Namespace) -> int:
 
 def _train(args: argparse.Namespace) -> int:
     from torobo.pvrnn import dataset
-    from torobo.tools.cli.progress import bars
-    from torobo.tools.sweep.training import model_config
 
     for option in ("epochs", "checkpoint_every", "print_every"):
         if getattr(args, option) < 1:
@@ -105,16 +124,34 @@ def _train(args: argparse.Namespace) -> int:
                 f"--{option.replace('_', '-')} {getattr(args, option)}: must be at least 1"
             )
     data = dataset.load(args.data)
-    if args.resume:
-        run = TrainingRun.resume(args.out, data, args.data, args.engine, args.threads)
-    else:
-        cfg = model_config(
-            data, args.layers, args.w, args.beta, args.n_soft, args.soft_sigma, prefix="--"
-        )
-        settings = TrainSettings(
-            lr=args.lr, seed=args.seed, dtype=args.dtype, engine=args.engine, threads=args.threads
-        )
-        run = TrainingRun.start(args.out, data, args.data, cfg, settings)
+    with hold_folder(args.out, "training", CheckpointError):
+        if args.resume:
+            run = TrainingRun.resume(args.out, data, args.data, args.engine, args.threads)
+            held = run_options(run.trainer.cfg, run.trainer.settings)
+            given = [k for k in RUN_OPTIONS if k in args.given]
+            if given:
+                layers = args.layers if "layers" in args.given else held["layers"]
+                cfg, settings = _network(args, data, layers)
+                advice = "resume without them (the run keeps its own) or train into another --out"
+                run.check_settings(cfg, settings, given, advice, prefix="--")
+        else:
+            run = TrainingRun.start(args.out, data, args.data, *_network(args, data, args.layers))
+        return _train_run(args, run)
+
+
+def _network(args: argparse.Namespace, data, layers: str) -> tuple[PvrnnConfig, TrainSettings]:
+    """The network and training settings of the options, with the layers `layers`."""
+    from torobo.tools.sweep.training import model_config
+
+    cfg = model_config(data, layers, args.w, args.beta, args.n_soft, args.soft_sigma, prefix="--")
+    settings = TrainSettings(
+        lr=args.lr, seed=args.seed, dtype=args.dtype, engine=args.engine, threads=args.threads
+    )
+    return cfg, settings
+
+
+def _train_run(args: argparse.Namespace, run: TrainingRun) -> int:
+    from torobo.tools.cli.progress import bars
 
     with bars(quiet=args.quiet) as bar:
         limit = f" (stops at {args.minutes:g} min)" if args.minutes else ""

@@ -3,9 +3,12 @@ rows as CSV and Parquet, rewritten from the journal after every task.
 
     OUT/journal.jsonl   one line per finished task: key, name, status (`done` or `failed`),
                         its rows or its error, the tries and seconds; appended and synced, so
-                        a kill loses at most the line being written (a torn last line is
-                        ignored). The source of resuming: a task whose key is `done` here is
-                        skipped by a rerun.
+                        a kill loses at most the line being written: a torn last line (no
+                        line end) is cut off when the journal is opened, and said so, so
+                        that the next entry starts on a line of its own. Any other line
+                        that is not an entry is refused (a journal edited by hand). The
+                        source of resuming: a task whose key is `done` here is skipped by a
+                        rerun.
     OUT/NAME.csv        every row of the sweep's done tasks, in the sweep's order (so a serial
                         and a parallel run write the same table); each row carries all its
                         task's parameters
@@ -21,8 +24,11 @@ import csv
 import json
 import os
 import time
+from collections.abc import Callable
 from pathlib import Path
 
+from torobo.files import clip, quote
+from torobo.tools.sweep.errors import SweepError
 from torobo.tools.sweep.tasks import Task
 
 JOURNAL = "journal.jsonl"
@@ -38,18 +44,13 @@ class Results:
         tasks: the sweep's tasks, in its order.
     """
 
-    def __init__(self, out: Path, table: str, tasks: list[Task]) -> None:
+    def __init__(
+        self, out: Path, table: str, tasks: list[Task], say: Callable[[str], None] = print
+    ) -> None:
         self.out, self.table, self.tasks = out, table, tasks
         out.mkdir(parents=True, exist_ok=True)
         self.path = out / JOURNAL
-        self.entries: dict[str, dict] = {}
-        if self.path.is_file():
-            for line in self.path.read_text().splitlines():
-                try:
-                    entry = json.loads(line)
-                except json.JSONDecodeError:
-                    continue  # the torn last line of a killed run
-                self.entries[entry["key"]] = entry
+        self.entries = read_journal(self.path, say) if self.path.is_file() else {}
 
     def done(self, task: Task) -> bool:
         entry = self.entries.get(task.key)
@@ -105,6 +106,60 @@ class Results:
             (self.out / FAILED).unlink(missing_ok=True)
 
 
+def read_journal(path: Path, say: Callable[[str], None]) -> dict[str, dict]:
+    """The entries of the journal `path` by key, the last of a key winning; a torn last line
+    (a sweep killed while writing it) is cut off the file, and `say` tells so. Its folder is
+    held by this sweep (`runner.backend`), so no other process is appending to it.
+
+    Raises:
+        SweepError: a line that is not an entry of a finished task (the line's number and
+            what is wrong with it).
+    """
+    data = path.read_bytes()
+    if data and not data.endswith(b"\n"):
+        whole = data.rfind(b"\n") + 1
+        os.truncate(path, whole)
+        say(
+            f"{path}: its last line was torn ({len(data) - whole} bytes, a sweep killed while "
+            "writing it): cut off; its task runs again"
+        )
+        data = data[:whole]
+    entries = {}
+    for number, line in enumerate(data.split(b"\n")[:-1], 1):
+        try:
+            entry = json.loads(line)
+            problem = _not_an_entry(entry)
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+            problem = f"not JSON ({clip(str(exc), 60)})"
+        if problem:
+            raise SweepError(
+                f"{path}: line {number} is no task's entry ({problem}); restore the journal, "
+                "or move it away to run every task again"
+            )
+        entries[entry["key"]] = entry
+    return entries
+
+
+def _not_an_entry(entry: object) -> str | None:
+    """What keeps `entry` from being a journal entry, or None."""
+    if not isinstance(entry, dict):
+        return "not a mapping"
+    for key in ("key", "name"):
+        if not isinstance(entry.get(key), str):
+            return f"`{key}` is not text"
+    status = entry.get("status")
+    if status == "failed":
+        return None if isinstance(entry.get("error"), str) else "`error` is not text"
+    if status != "done":
+        return f"status {quote(status)}, not done or failed"
+    rows = entry.get("rows")
+    if not isinstance(rows, list) or not all(isinstance(r, dict) for r in rows):
+        return "`rows` is not a list of mappings"
+    if any(isinstance(v, dict | list) for r in rows for v in r.values()):
+        return "a row holds a list or a mapping, not a value"
+    return None
+
+
 def write_csv(rows: list[dict], path: Path) -> None:
     """`rows` as CSV (the columns of every row, in the order first seen), atomically."""
     columns = list(dict.fromkeys(k for r in rows for k in r))
@@ -125,7 +180,14 @@ def write_parquet(rows: list[dict], path: Path) -> bool:
     except ImportError:
         return False
     columns = dict.fromkeys(k for r in rows for k in r)
-    table = pa.table({c: pa.array([r.get(c) for r in rows]) for c in columns})
+    try:
+        table = pa.table({c: pa.array([r.get(c) for r in rows]) for c in columns})
+    except pa.ArrowException as exc:  # rows of our tasks give each column one type
+        raise SweepError(
+            f"{path}: the rows of {JOURNAL} give a column values of two types "
+            f"({clip(str(exc), 120)}); restore the journal, or move it away to run every task "
+            "again"
+        ) from None
     tmp = path.with_name(path.name + ".tmp")
     pq.write_table(table, tmp)
     os.replace(tmp, path)

@@ -26,7 +26,7 @@ from rich.progress import (
     TimeRemainingColumn,
 )
 
-from torobo.files import clip
+from torobo.files import clip, hold_folder
 from torobo.tools.sweep.cluster import ray_cluster, ray_installed
 from torobo.tools.sweep.errors import SweepError, TaskInterruptedError
 from torobo.tools.sweep.results import Results
@@ -143,23 +143,27 @@ def backend(
 ) -> Iterator[Serial | OnRay]:
     """Where the tasks run: in this process (`serial`, or Ray not installed), else on Ray:
     a local Ray of `workers` CPUs on loopback (default), or the cluster at `address`.
-    `extra_hooks` (sessions' loop hooks, e.g. a video) work in this process only.
+    `extra_hooks` (sessions' loop hooks, e.g. a video) work in this process only. The
+    sweep's folder `out` is held for this process as long as the backend lives
+    (`hold_folder`): a second sweep on it would interleave its journal and its tasks' logs.
 
     Raises:
-        SweepError: an address or hooks without Ray to honour them.
+        SweepError: an address or hooks without Ray to honour them; another process holds
+            `out`.
     """
     if not serial and address is None and not ray_installed():
         say("Ray is not installed (pip install -e '.[sweep]'): running the tasks one by one here")
         serial = True
-    if serial:
-        if address is not None:
-            raise SweepError("--address joins a Ray cluster; it cannot go with --serial")
-        yield Serial(out, extra_hooks)
-        return
-    if extra_hooks is not None:
+    if serial and address is not None:
+        raise SweepError("--address joins a Ray cluster; it cannot go with --serial")
+    if not serial and extra_hooks is not None:
         raise SweepError("loop hooks (a video) run in this process only: run with --serial")
-    with ray_cluster(address, workers) as ray:
-        yield OnRay(ray, out)
+    with hold_folder(out, "sweep", SweepError):
+        if serial:
+            yield Serial(out, extra_hooks)
+            return
+        with ray_cluster(address, workers) as ray:
+            yield OnRay(ray, out)
 
 
 @dataclass
@@ -197,10 +201,11 @@ def run_sweep(
             e.g. no rendering for a video); the other tasks are cancelled.
     """
     t0 = time.perf_counter()
-    results = Results(out, table, tasks)
+    console = console or Console(stderr=True)
+    results = Results(out, table, tasks, lambda text: console.print(text, markup=False))
+    results.write_tables()  # a journal that cannot be tabled is refused before any task runs
     todo = [t for t in tasks if not results.done(t)]
     tries: Counter[str] = Counter()
-    console = console or Console(stderr=True)
     bar = Progress(
         TextColumn("{task.description}"),
         BarColumn(),

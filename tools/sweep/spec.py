@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import math
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -90,6 +91,11 @@ TRAINING_PARAMS: dict[str, tuple[object, object]] = {
     "generate_seed": (Index, DEFAULTS["generate_seed"]),
 }
 """A training's parameters a sweep may vary: type and default (`torobo train`'s)."""
+MAX_TASKS = 10_000
+"""Most tasks of a grid run without `--max-tasks`: a grid is the product of its lists, so a
+few lists too many make millions of tasks (a session is seconds of a core, a training hours),
+and the tables are rewritten from the journal after each task, so the bookkeeping alone
+grows with the square of the tasks (a million would be 10^12 rows written)."""
 
 
 def _listed(value: object) -> object:
@@ -149,13 +155,14 @@ class SweepFile(BaseModel):
         return self
 
 
-def load_sweep(path: str | Path) -> tuple[str, list[Task]]:
+def load_sweep(path: str | Path, max_tasks: int = MAX_TASKS) -> tuple[str, list[Task]]:
     """The tasks of the sweep file `path` and their table's name (`attempts` for sessions,
     `trainings`); relative paths in it are taken from the file's folder.
 
     Raises:
-        SweepError: the file is not a valid sweep (each problem with its key path), a
-            combination is not a valid session, a name repeats, or an input file is missing.
+        SweepError: the file is not a valid sweep (each problem with its key path), its grid
+            makes more than `max_tasks` tasks (counted before any is made), a combination is
+            not a valid session, a name repeats, or an input file is missing.
     """
     path = Path(path)
     raw = read_yaml(path, SweepError)
@@ -165,12 +172,27 @@ def load_sweep(path: str | Path) -> tuple[str, list[Task]]:
         sweep = SweepFile.model_validate(raw)
     except ValidationError as exc:
         raise SweepError(_format_validation_error(path, exc)) from None
+    size = grid_size(sweep)
+    if size > max_tasks:
+        raise SweepError(
+            f"{path}: its grid makes {size:,} tasks, more than {max_tasks:,}; shorten its lists, "
+            f"or give --max-tasks {size} to run them all"
+        )
     try:
         if sweep.sessions is not None:
             return "attempts", session_tasks(sweep.sessions, sweep.name, path.parent)
         return "trainings", training_tasks(sweep.trainings, sweep.name, path.parent)
     except (ToroboError, OSError) as exc:
         raise SweepError(f"{path}: {exc}") from None
+
+
+def grid_size(sweep: SweepFile) -> int:
+    """The number of tasks of the sweep's grid: the product of its lists' lengths (and of
+    the models, for sessions)."""
+    if sweep.sessions is not None:
+        grid = sweep.sessions
+        return len(grid.models) * math.prod(len(getattr(grid, k)) for k in SESSION_PARAMS)
+    return math.prod(len(getattr(sweep.trainings, k)) for k in TRAINING_PARAMS)
 
 
 def combinations(grid: BaseModel, params: dict) -> tuple[list[dict], list[str]]:

@@ -13,12 +13,13 @@ from statistics import median
 
 from threadpoolctl import threadpool_limits
 
+from torobo.files import hold_folder
 from torobo.pvrnn import dataset
 from torobo.pvrnn.analysis import analyze
 from torobo.pvrnn.checkpoint import load_model
 from torobo.pvrnn.config import PvrnnConfig, parse_layers
 from torobo.pvrnn.dataset import TeachingData
-from torobo.pvrnn.errors import ModelConfigError
+from torobo.pvrnn.errors import CheckpointError, ModelConfigError
 from torobo.pvrnn.generation import generate
 from torobo.pvrnn.run import LOG_FILE, TrainingRun, read_log
 from torobo.pvrnn.spec import TeachingSpec
@@ -118,7 +119,7 @@ def run_training_task(task: Task, out: Path) -> list[dict]:
     settings = TrainSettings(
         lr=p["lr"], seed=p["seed"], dtype=p["dtype"], engine=p["engine"], threads=p["threads"]
     )
-    with training_threads(p["threads"]):
+    with training_threads(p["threads"]), hold_folder(folder, "training", CheckpointError):
         run = TrainingRun.open(folder, data, p["data"], cfg, settings)
         run.train(p["epochs"], checkpoint_every=p["checkpoint_every"])
     card = json.loads(run.model_path.with_suffix(".json").read_text())
