@@ -13,6 +13,7 @@ settings, code version and results.
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -20,6 +21,7 @@ import numpy as np
 from safetensors import SafetensorError, safe_open
 from safetensors.numpy import save_file
 
+from torobo.files import quote, read_text
 from torobo.pvrnn.adam import AdamState
 from torobo.pvrnn.config import PvrnnConfig
 from torobo.pvrnn.encoding import SoftmaxEncoding
@@ -29,6 +31,8 @@ from torobo.pvrnn.params import Params, check_params, param_shapes
 FORMAT_NAME = "torobo-pvrnn-checkpoint"
 FORMAT_VERSION = 1
 MODEL_FILE = "model.safetensors"
+MAX_CARD_BYTES = 1 << 20
+"""Largest model card read [bytes]; one is about 2 kB."""
 
 
 @dataclass
@@ -199,6 +203,65 @@ def _count(meta: dict[str, str], key: str, path: Path) -> int:
     if not (text.isascii() and text.isdigit()):
         raise CheckpointError(f"{path}: metadata {key} is {text[:40]!r}, not a whole number")
     return int(text)
+
+
+def read_card(path: str | Path) -> dict:
+    """The model card of the checkpoint `path` (`<checkpoint>.json`), its entries that
+    resuming, exporting and a sweep's table read checked: `training` (lr > 0, a seed >= 0,
+    dtype and engine as text), `data` (its path text) and `last_epoch` (numbers) mappings,
+    `wall_seconds` a number >= 0; {} when the checkpoint has no card.
+
+    Raises:
+        CheckpointError: the card is not UTF-8 JSON (cut short, say) or an entry is not what
+            the code writes; the message names the card and the entry.
+    """
+    card_path = Path(path).with_suffix(".json")
+    if not card_path.is_file():
+        return {}
+    text = read_text(card_path, CheckpointError, MAX_CARD_BYTES)
+    try:
+        card = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise CheckpointError(f"{card_path}: not a model card ({exc})") from None
+    problem = _card_problem(card)
+    if problem:
+        raise CheckpointError(f"{card_path}: {problem}; restore the card or retrain")
+    return card
+
+
+def _card_problem(card: object) -> str | None:
+    """What keeps `card` from being a model card, or None."""
+    if not isinstance(card, dict):
+        return "not a JSON mapping"
+    t = card.get("training")
+    if not isinstance(t, dict):
+        return "`training` is not a mapping"
+    if not (_number(t.get("lr")) and t["lr"] > 0):
+        return f"training.lr is {quote(t.get('lr'))}, not a number > 0"
+    if not (isinstance(t.get("seed"), int) and not isinstance(t["seed"], bool) and t["seed"] >= 0):
+        return f"training.seed is {quote(t.get('seed'))}, not a whole number >= 0"
+    for key in ("dtype", "engine"):
+        if key in t and not isinstance(t[key], str):
+            return f"training.{key} is {quote(t[key])}, not text"
+    if "dtype" not in t:
+        return "training.dtype is missing"
+    data = card.get("data", {})
+    if not isinstance(data, dict):
+        return "`data` is not a mapping"
+    if not isinstance(data.get("path", ""), str):
+        return f"data.path is {quote(data['path'])}, not text"
+    last = card.get("last_epoch")
+    if last is not None and not (isinstance(last, dict) and all(map(_number, last.values()))):
+        return "`last_epoch` is not a mapping of numbers"
+    wall = card.get("wall_seconds", 0.0)
+    if not (_number(wall) and wall >= 0):
+        return f"wall_seconds is {quote(wall)}, not a number >= 0"
+    return None
+
+
+def _number(value: object) -> bool:
+    """A finite JSON number (not a bool)."""
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
 
 
 def load_model(path: str | Path, dtype=np.float64) -> PvrnnModel:

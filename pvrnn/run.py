@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import csv
 import datetime as dt
-import json
 import math
 import subprocess
 import time
@@ -22,11 +21,13 @@ from dataclasses import replace
 from importlib import metadata
 from pathlib import Path
 
+from torobo.files import clip
 from torobo.pvrnn.checkpoint import (
     FORMAT_NAME,
     FORMAT_VERSION,
     MODEL_FILE,
     load_checkpoint,
+    read_card,
     resolve,
     save_checkpoint,
 )
@@ -109,13 +110,12 @@ class TrainingRun:
         """
         out = Path(out)
         model_path = out / MODEL_FILE
-        card = (
-            json.loads(model_path.with_suffix(".json").read_text())
-            if model_path.is_file()
-            else None
-        )
-        if card is None:
-            raise CheckpointError(f"{out}: no {MODEL_FILE} to resume; train without --resume first")
+        card = read_card(model_path) if model_path.is_file() else {}
+        if not card:
+            raise CheckpointError(
+                f"{out}: no {MODEL_FILE} with its model.json to resume; train without --resume "
+                "first"
+            )
         ckpt = load_checkpoint(model_path)
         if ckpt.fingerprint != data.fingerprint():
             raise CheckpointError(
@@ -327,10 +327,43 @@ def log_row(log: EpochLog) -> list[str]:
 
 
 def read_log(path: Path) -> dict[str, list[float]]:
-    """The columns of a training log by name."""
-    with path.open(newline="") as fh:
-        rows = list(csv.DictReader(fh))
-    return {k: [float(r[k]) for r in rows] for k in (rows[0].keys() if rows else [])}
+    """The columns of a training log by name.
+
+    Raises:
+        CheckpointError: the log is not one `torobo train` writes (`log_rows`).
+    """
+    header, rows = log_rows(path)
+    return {k: [float(r[i]) for r in rows] for i, k in enumerate(header)}
+
+
+def log_rows(path: Path) -> tuple[list[str], list[list[str]]]:
+    """The header and rows of a training log, checked: the header begins with `epoch`, each
+    row has its columns, a whole epoch and numbers; a log of no rows may be empty.
+
+    Raises:
+        CheckpointError: a line that breaks this (cut short, edited), by its number.
+    """
+    try:
+        with path.open(newline="", encoding="utf-8") as fh:
+            lines = list(csv.reader(fh))
+    except (UnicodeDecodeError, csv.Error) as exc:
+        raise CheckpointError(f"{path}: not a training log ({exc})") from None
+    if not lines:
+        return [], []
+    header, rows = lines[0], lines[1:]
+    if header[:1] != ["epoch"]:
+        raise CheckpointError(f"{path}: not a training log (its first column is not `epoch`)")
+    for number, row in enumerate(rows, 2):
+        try:
+            if len(row) != len(header):
+                raise ValueError(f"{len(row)} columns, the header {len(header)}")
+            int(row[0]), [float(x) for x in row[1:]]
+        except ValueError as exc:
+            raise CheckpointError(
+                f"{path}: line {number} is not a row of the log ({clip(str(exc), 60)}); "
+                "restore it, or delete the log to keep training without it"
+            ) from None
+    return header, rows
 
 
 def export(run: str | Path, out: str | Path) -> tuple[Path, int]:
@@ -347,8 +380,7 @@ def export(run: str | Path, out: str | Path) -> tuple[Path, int]:
             f"{out} holds a training run's model (with the training state --resume needs); "
             "exporting over it would lose that state: choose another --out"
         )
-    card_path = src.with_suffix(".json")
-    card = json.loads(card_path.read_text()) if card_path.is_file() else {}
+    card = read_card(src)
     if "path" in card.get("data", {}):  # where the data lay on the training machine: its name
         card["data"]["path"] = Path(card["data"]["path"]).name
     card["exported_from"] = {
@@ -398,18 +430,16 @@ def _truncate_log(path: Path, epoch: int) -> None:
     """Drop log rows after `epoch` (written after the checkpoint a run resumes from)."""
     if not path.is_file():
         return
-    with path.open(newline="") as fh:
-        rows = list(csv.reader(fh))
-    keep = [rows[0]] + [r for r in rows[1:] if int(r[0]) <= epoch] if rows else []
+    header, rows = log_rows(path)
+    keep = [header, *(r for r in rows if int(r[0]) <= epoch)] if header else []
     with path.open("w", newline="") as fh:
         csv.writer(fh).writerows(keep)
 
 
 def _thin_log(src: Path, dst: Path, last_epoch: int) -> None:
     """The log up to `last_epoch`, every k-th epoch so that at most EXPORT_LOG_ROWS remain."""
-    with src.open(newline="") as fh:
-        rows = list(csv.reader(fh))
-    header, body = rows[0], [r for r in rows[1:] if int(r[0]) <= last_epoch]
+    header, rows = log_rows(src)
+    body = [r for r in rows if int(r[0]) <= last_epoch]
     step = max(1, -(-len(body) // EXPORT_LOG_ROWS))
     kept = body[::step] + ([body[-1]] if body and (len(body) - 1) % step else [])
     with dst.open("w", newline="") as fh:

@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import shutil
 import subprocess
 import sys
 
@@ -14,6 +15,7 @@ import pytest
 import torch
 import yaml
 
+from tests.folder_holder import held_by_another_process
 from tests.pvrnn_helpers import own_spec
 from torobo.tools.cli import main
 
@@ -414,3 +416,75 @@ def test_generate_and_regress_default_to_the_bundled_model(tmp_path):
     args = ["regress", str(data), "--steps", "20", "--window", "10", "--iterations", "3"]
     assert main([*args, "--out", str(tmp_path / "r.npz")]) == 0
     assert np.load(tmp_path / "r.npz")["prediction"].shape == (20, 4)
+
+
+def test_resume_refuses_other_settings_and_a_folder_in_use(run_dir, tmp_path, capsys):
+    """--resume with a --lr or --layers other than the run's is refused naming each, the
+    value given and the run's (the run's own are kept otherwise); the run's own values are
+    accepted; a run folder another process trains in is refused with its pid."""
+    run = tmp_path / "run"
+    shutil.copytree(run_dir / "run", run)
+    base = ["train", str(run_dir / "d.npz"), "--out", str(run), "--epochs", "7", "--resume"]
+    assert main([*base, "--lr", "0.02", "--layers", "8:2:2", "--seed", "0"]) == 2
+    assert capsys.readouterr().err == (
+        f"error: {run} holds a run of other settings (--layers 8:2:2 given, the run's "
+        "8:2:2,4:1:4; --lr 0.02 given, the run's 0.01); resume without them (the run keeps its "
+        "own) or train into another --out\n"
+    )
+    assert json.loads((run / "model.json").read_text())["training"]["epochs"] == 6
+    with held_by_another_process(run, "training") as pid:
+        assert main([*base, "--quiet"]) == 2
+    assert capsys.readouterr().err == (
+        f"error: {run} is in use by process {pid} (another training writing there); wait for "
+        "it to end or choose another --out\n"
+    )
+    assert main([*base, "--lr", "1e-2", "--layers", "8:2:2,4:1:4", "--quiet"]) == 0
+    assert json.loads((run / "model.json").read_text())["training"]["epochs"] == 7
+
+
+def _cut(text: str) -> str:
+    return text[: len(text) // 2]
+
+
+def _card_edit(key: str, value: object):
+    def edit(text: str) -> str:
+        card = json.loads(text)
+        section, _, name = key.partition(".")
+        card[section][name] = value
+        return json.dumps(card)
+
+    return edit
+
+
+@pytest.mark.parametrize(
+    ("file", "edit", "message"),
+    [
+        ("model.json", _cut, "model.json: not a model card (Expecting"),
+        ("model.json", _card_edit("training.lr", "fast"), "training.lr is 'fast', not a number"),
+        ("model.json", _card_edit("training.seed", -1), "training.seed is -1, not a whole"),
+        ("model.json", _card_edit("data.path", [1]), "data.path is [1], not text"),
+        ("log.csv", lambda t: t + "7,1\n", "log.csv: line 8 is not a row of the log (2 columns"),
+        ("log.csv", lambda t: t + "x,1,1,1,1,1\n", "log.csv: line 8 is not a row of the log"),
+        ("model.safetensors", lambda t: t[:100], "not a readable safetensors file"),
+    ],
+)
+def test_a_tampered_run_is_one_line_to_resume_and_export(
+    run_dir, tmp_path, capsys, file, edit, message
+):
+    """A run whose model card is cut short or holds a value of another type, whose log has an
+    edited line, or whose model is truncated: `train --resume` and `export` exit 2 with one
+    line naming the file and what is wrong, and change nothing."""
+    run = tmp_path / "run"
+    shutil.copytree(run_dir / "run", run)
+    path = run / file
+    path.write_bytes(edit(path.read_bytes().decode("latin1")).encode("latin1"))
+    before = path.read_bytes()
+    resume = ["train", str(run_dir / "d.npz"), "--out", str(run), "--epochs", "7", "--resume"]
+    for args in ([*resume, "--quiet"], ["export", str(run), "--out", str(tmp_path / "e")]):
+        assert main(args) == 2
+        err = capsys.readouterr().err
+        assert err.startswith("error: ")
+        assert err.count("\n") == 1, err
+        assert message in err
+        assert str(path) in err or file == "model.safetensors"
+    assert path.read_bytes() == before

@@ -206,19 +206,29 @@ def read_npy(
     error: type[Exception] = FileFormatError,
     *,
     max_bytes: int = MAX_ARRAY_BYTES,
+    mmap: bool = False,
 ) -> np.ndarray:
-    """The array in the .npy file `path`, its header checked before the data is read.
+    """The array in the .npy file `path`, its header checked before the data is read;
+    `mmap`: memory-mapped read only instead (any size: a long run's table), data beyond the
+    header's shape ignored (a file still being appended to).
 
     Raises:
         error: not an .npy file (e.g. an .npz renamed), an array of Python objects, a shape
-            the file does not hold, or an array larger than `max_bytes`.
+            the file does not hold, or (unless `mmap`) an array larger than `max_bytes`.
     """
     path = Path(path)
     if not path.is_file():
         raise error(f"{path}: no such file")
     try:
         with path.open("rb") as fh:
-            return _read_array(fh, path.stat().st_size, str(path), error, max_bytes)
+            size = path.stat().st_size
+            if not mmap:
+                return _read_array(fh, size, str(path), error, max_bytes)
+            shape, fortran, dtype = _read_header(fh, size, str(path), error, size)
+            if not np.prod(shape):  # no rows yet: nothing to map
+                return np.empty(shape, dtype)
+            order = "F" if fortran else "C"
+            return np.memmap(path, dtype, "r", offset=fh.tell(), shape=shape, order=order)
     except OSError as exc:
         raise error(f"{path}: cannot read: {exc.strerror or exc}") from None
 
@@ -260,6 +270,15 @@ def read_npz(
 
 def _read_array(fh: IO[bytes], size: int, where: str, error: type[Exception], max_bytes: int):
     """Check the .npy header at the start of `fh` (`size` bytes in all), then read the data."""
+    shape, fortran, dtype = _read_header(fh, size, where, error, max_bytes)
+    need = int(np.prod(shape, dtype=object)) * dtype.itemsize
+    data = np.frombuffer(fh.read(need), dtype=dtype, count=int(np.prod(shape)))
+    return data.reshape(shape, order="F" if fortran else "C").copy()
+
+
+def _read_header(fh: IO[bytes], size: int, where: str, error: type[Exception], max_bytes: int):
+    """The shape, order and dtype of the .npy header at the start of `fh` (`size` bytes in
+    all), checked: plain numbers, data that fit in the file and in `max_bytes`."""
     try:
         version = np.lib.format.read_magic(fh)
         read_header = {
@@ -285,8 +304,7 @@ def _read_array(fh: IO[bytes], size: int, where: str, error: type[Exception], ma
         )
     if need > have:
         raise error(f"{where}: its header claims {need} bytes of data, the file holds {have}")
-    data = np.frombuffer(fh.read(need), dtype=dtype, count=int(np.prod(shape)))
-    return data.reshape(shape, order="F" if fortran else "C").copy()
+    return shape, fortran, dtype
 
 
 def _numeric(dtype: np.dtype) -> bool:

@@ -45,11 +45,17 @@ from typing import NamedTuple
 import numpy as np
 
 from torobo.controllers.errors import RecordingError
+from torobo.files import quote, read_npy, read_text
 
 FORMAT = "torobo-run/1"
 NUMPY_MAX_HEADER = 10000  # np.load refuses longer .npy headers unless told (numpy >= 1.24)
 _MAGIC = b"\x93NUMPY"
 _ROW_DIGITS = 20  # room reserved in the header for the row count
+CONTROL_FACTS = ("joint_names", "planner_joints", "control_period_s", "planner_every_ticks")
+"""The facts of run.json a run of the control loop holds (`torobo.build`) and its figures
+read."""
+MAX_RUN_JSON_BYTES = 64 << 20
+"""Largest run.json read [bytes]; a session's is about 30 kB, a long run's stats more."""
 RESERVE_BYTES = 1 << 20
 """Space kept for the last run.json when the disk fills [bytes] (the bundled robot's final
 run.json is about 30 kB)."""
@@ -353,16 +359,86 @@ class Run:
         return np.column_stack([data[c] for c in columns]).astype(float, copy=False)
 
 
-def load_run(folder: str | Path) -> Run:
+def load_run(folder: str | Path, control: bool = False) -> Run:
     """Open a run folder, also one still being written or cut off by a crash. The tables are
     memory-mapped (read only), so a long run (an interaction session's ticks.npy is about
-    400 MB) is read only as far as it is used."""
+    400 MB) is read only as far as it is used. What readers rely on is checked first
+    (`_meta_problem`, `_table_problem`): a run.json or table cut short or edited is refused
+    here, not met as a traceback in a figure. `control`: the run must be one of the control
+    loop (its `CONTROL_FACTS` given), as a figure of it needs.
+
+    Raises:
+        RecordingError: run.json is missing, not JSON, or not a run's; a table is not an
+            .npy file of float columns holding the columns run.json lists.
+    """
     folder = Path(folder)
-    meta = json.loads((folder / "run.json").read_text())
+    path = folder / "run.json"
+    try:
+        meta = json.loads(read_text(path, RecordingError, MAX_RUN_JSON_BYTES))
+    except json.JSONDecodeError as exc:
+        raise RecordingError(f"{path}: not a run's run.json ({exc})") from None
+    problem = _meta_problem(meta, control)
+    if problem:
+        raise RecordingError(f"{path}: {problem}; not a run's run.json")
     tables = {}
     for name, info in meta["tables"].items():
-        path = folder / info["file"]
-        tables[name] = (
-            np.load(path, mmap_mode="r", max_header_size=1 << 24) if path.is_file() else None
-        )
+        table = folder / info["file"]
+        if not table.is_file():
+            tables[name] = None
+            continue
+        tables[name] = read_npy(table, RecordingError, mmap=True)
+        problem = _table_problem(tables[name], info)
+        if problem:
+            raise RecordingError(f"{table}: {problem}, not the table run.json describes")
     return Run(folder, meta, tables)
+
+
+def _meta_problem(meta: object, control: bool) -> str | None:
+    """What keeps `meta` from being a run's metadata, or None: the tables (each its file, a
+    plain name, and its signals' columns) must be there; the joints and rates of
+    `CONTROL_FACTS` valid where given, and given if `control`."""
+    if not isinstance(meta, dict):
+        return "not a JSON mapping"
+    missing = [k for k in CONTROL_FACTS if k not in meta] if control else []
+    if missing:
+        return f"{', '.join(missing)} missing (not a run of the control loop)"
+    for key in ("joint_names", "planner_joints"):
+        names = meta.get(key, [])
+        if not (isinstance(names, list) and all(isinstance(n, str) for n in names)):
+            return f"`{key}` is not a list of names"
+    for key in ("control_period_s", "planner_every_ticks"):
+        value = meta.get(key, 1)
+        if not (isinstance(value, int | float) and not isinstance(value, bool) and value > 0):
+            return f"{key} is {quote(value)}, not a number > 0"
+        if not math.isfinite(value):
+            return f"{key} is {quote(value)}, not a finite number"
+    tables = meta.get("tables")
+    if not isinstance(tables, dict):
+        return "`tables` is not a mapping"
+    for name, info in tables.items():
+        if not isinstance(info, dict) or not isinstance(info.get("signals"), dict):
+            return f"table {quote(name)} has no mapping of signals"
+        file = info.get("file")
+        if not isinstance(file, str) or Path(file).name != file or file in ("", ".", ".."):
+            return f"table {quote(name)}'s file {quote(file)} is not a file name"
+        for signal, facts in info["signals"].items():
+            columns = facts.get("columns") if isinstance(facts, dict) else None
+            if not (
+                isinstance(columns, list) and columns and all(isinstance(c, str) for c in columns)
+            ):
+                return f"signal {quote(signal)} of table {quote(name)} lists no columns"
+    return None
+
+
+def _table_problem(data: np.ndarray, info: dict) -> str | None:
+    """What keeps `data` from being the table `info` (of run.json) describes, or None."""
+    fields = data.dtype.names or ()
+    if data.ndim != 1 or not fields:
+        return f"holds a {data.ndim}-D array of {data.dtype}, not rows of named columns"
+    if any(data.dtype[f].kind != "f" or data.dtype[f].shape for f in fields):
+        return "has columns that are not floats"
+    listed = [c for facts in info["signals"].values() for c in facts["columns"]]
+    missing = [c for c in listed if c not in fields]
+    if missing:
+        return f"lacks the columns {quote(missing)}"
+    return None

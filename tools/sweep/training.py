@@ -16,7 +16,7 @@ from threadpoolctl import threadpool_limits
 from torobo.files import hold_folder
 from torobo.pvrnn import dataset
 from torobo.pvrnn.analysis import analyze
-from torobo.pvrnn.checkpoint import load_model
+from torobo.pvrnn.checkpoint import load_model, read_card
 from torobo.pvrnn.config import PvrnnConfig, parse_layers
 from torobo.pvrnn.dataset import TeachingData
 from torobo.pvrnn.errors import CheckpointError, ModelConfigError
@@ -122,7 +122,7 @@ def run_training_task(task: Task, out: Path) -> list[dict]:
     with training_threads(p["threads"]), hold_folder(folder, "training", CheckpointError):
         run = TrainingRun.open(folder, data, p["data"], cfg, settings)
         run.train(p["epochs"], checkpoint_every=p["checkpoint_every"])
-    card = json.loads(run.model_path.with_suffix(".json").read_text())
+    card = read_card(run.model_path)
     log = read_log(folder / LOG_FILE)
     row = {
         **p,

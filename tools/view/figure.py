@@ -27,7 +27,7 @@ BANDS = {
 
 def run_figure(folder: str | Path, path: str | Path) -> Path:
     """Draw the run in `folder` into `path` (PNG, or any format matplotlib writes)."""
-    run = load_run(folder)
+    run = load_run(folder, control=True)
     joints = list(run.meta["planner_joints"])
     layers = planner_layers(run, "kl_layer")
     pvrnn = bool(layers) and run.has("prediction_error", "planner")
@@ -154,7 +154,7 @@ def space_figure(folder: str | Path, path: str | Path, frames: int = 6) -> Path:
     (the paper's appendix), coloured by time, the guided stretches drawn thick."""
     from torobo.tools.view.stream import ARROW_M_PER_N, kinematics_of, latent_pca
 
-    run = load_run(folder)
+    run = load_run(folder, control=True)
     layers = planner_layers(run, "d_layer")
     fig = plt.figure(figsize=(4.6 * (1 + len(layers)), 4.6))
     ax = fig.add_subplot(1, 1 + len(layers), 1, projection="3d")

@@ -147,7 +147,7 @@ def log_run(stream: Stream, folder: str | Path) -> None:
     """Send the run recorded in `folder`: its signals, the robot in 3D, the PV-RNN's d."""
     import rerun as rr
 
-    rec, run = stream.rec, load_run(folder)
+    rec, run = stream.rec, load_run(folder, control=True)
     for table in ("ticks", "decimated", "planner"):
         data = run.tables.get(table)
         if (
