@@ -1,9 +1,9 @@
 """Property-based tests (hypothesis) of the loaders of users' files: the robot YAML, teaching
-specs, teaching data, replay trajectories and checkpoints. Each gets FUZZ_EXAMPLES generated
-inputs, derived from a valid file by random edits (values replaced by odd ones: NaN, inf,
-huge, negative, wrong types; keys dropped, added or repeated; bytes cut or flipped). Every
-input must load into something valid or be refused with the loader's own error: never a
-traceback, never a hang, never an accepted value the stack cannot use.
+specs, teaching data, replay trajectories, checkpoints, model cards and run folders. Each gets
+FUZZ_EXAMPLES generated inputs, derived from a valid file by random edits (values replaced by
+odd ones: NaN, inf, huge, negative, wrong types; keys dropped, added or repeated; bytes cut or
+flipped). Every input must load into something valid or be refused with the loader's own
+error: never a traceback, never a hang, never an accepted value the stack cannot use.
 
 Deterministic: hypothesis derives its examples from a fixed seed (`derandomize`)."""
 
@@ -13,6 +13,7 @@ import contextlib
 import copy
 import json
 import math
+import shutil
 
 import numpy as np
 import pytest
@@ -24,13 +25,14 @@ from safetensors.torch import save_file
 
 from tests.pvrnn_helpers import own_spec, tiny_training_config
 from torobo.config import RobotConfig, load_robot_config
-from torobo.configs import DEFAULT_ROBOT
-from torobo.controllers.errors import PlannerError
+from torobo.configs import DEFAULT_MODEL, DEFAULT_ROBOT
+from torobo.controllers.errors import PlannerError, RecordingError
 from torobo.controllers.planners.replay import ReplayPlanner
+from torobo.controllers.recording.recorder import Recorder, Signal, load_run
 from torobo.errors import ToroboError
 from torobo.hal.errors import ConfigError
 from torobo.pvrnn import dataset
-from torobo.pvrnn.checkpoint import Checkpoint, load_checkpoint, save_checkpoint
+from torobo.pvrnn.checkpoint import Checkpoint, load_checkpoint, read_card, save_checkpoint
 from torobo.pvrnn.errors import CheckpointError, DataError
 from torobo.pvrnn.params import init_params
 from torobo.pvrnn.spec import TeachingSpec
@@ -418,3 +420,83 @@ def test_fuzz_checkpoint(checkpoint_parts, tmp_path_factory, tensor_edits, meta_
     assert ckpt.epoch >= 0
     for t in ckpt.params.values():
         assert np.isfinite(t).all()
+
+
+# -- model cards and run folders ----------------------------------------------------------
+CARD_TEXT = (DEFAULT_MODEL / "model.json").read_text()
+CARD = json.loads(CARD_TEXT)
+
+
+@FUZZ
+@given(st.one_of(edited(CARD).map(json.dumps), text_edited(CARD_TEXT)))
+def test_fuzz_model_card(tmp_path_factory, text):
+    """A bundled model's card with values replaced, keys dropped or added, text cut or
+    replaced: a card whose entries resuming, exporting and a sweep read are of their types,
+    or CheckpointError."""
+    path = tmp_path_factory.mktemp("card") / "model.safetensors"
+    path.with_suffix(".json").write_text(text)
+    try:
+        card = read_card(path)
+    except CheckpointError as exc:
+        _refusal(exc)
+        return
+    t = card["training"]
+    assert t["lr"] > 0
+    assert isinstance(t["seed"], int)
+    assert t["seed"] >= 0
+    assert isinstance(t["dtype"], str)
+    assert isinstance(card.get("data", {}).get("path", ""), str)
+    assert card.get("wall_seconds", 0) >= 0
+
+
+@pytest.fixture(scope="module")
+def run_folder(tmp_path_factory):
+    """A run folder as the control loop writes it (the recorder, its facts), 5 ticks of the
+    planner joints and 2 planner steps."""
+    folder = tmp_path_factory.mktemp("run") / "run"
+    facts = {"joint_names": ["a", "b"], "planner_joints": ["b"], "control_period_s": 0.001,
+             "planner_every_ticks": 40}  # fmt: skip
+    rec = Recorder(folder, facts, block_rows=2)
+    ticks = rec.table("ticks", [Signal("time", "s"), Signal("q", "rad", ("a", "b"))])
+    planner = rec.table("planner", [Signal("time", "s"), Signal("kl_layer1", "nats")])
+    for i in range(5):
+        ticks.row()[:] = [i * 0.001, 0.1 * i, -0.1 * i]
+    for i in range(2):
+        planner.row()[:] = [i * 0.04, 0.5]
+    rec.close(status="completed")
+    return folder
+
+
+RUN_FILES = st.sampled_from(["run.json", "ticks.npy", "planner.npy"])
+
+
+@FUZZ
+@given(RUN_FILES, st.integers(0, 10**6), st.sampled_from(["cut", "flip", "edit"]), st.data())
+def test_fuzz_run_folder(run_folder, tmp_path_factory, name, at, how, data):
+    """A run folder with run.json or a table cut at any byte, a byte flipped, or run.json's
+    values replaced and keys dropped: a run whose tables hold the columns run.json lists
+    and whose facts a figure reads are of their types, or RecordingError."""
+    folder = tmp_path_factory.mktemp("r") / "run"
+    shutil.copytree(run_folder, folder)
+    path = folder / name
+    raw = path.read_bytes()
+    if how == "cut":
+        raw = raw[: at % len(raw)]
+    elif how == "flip":
+        flipped = bytearray(raw)
+        flipped[at % len(raw)] ^= 0x5A
+        raw = bytes(flipped)
+    elif name == "run.json":
+        raw = json.dumps(data.draw(edited(json.loads(raw)))).encode()
+    path.write_bytes(raw)
+    try:
+        run = load_run(folder, control=True)
+    except RecordingError as exc:
+        _refusal(exc)
+        return
+    assert all(isinstance(j, str) for j in run.meta["planner_joints"])
+    assert run.meta["control_period_s"] > 0
+    for table, info in run.meta["tables"].items():
+        if run.tables[table] is not None:
+            for signal in info["signals"]:
+                assert run.signal(signal, table).shape[0] == len(run.tables[table])
