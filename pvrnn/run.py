@@ -12,21 +12,22 @@ from __future__ import annotations
 
 import csv
 import datetime as dt
-import json
 import math
 import subprocess
 import time
 import tomllib
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import replace
 from importlib import metadata
 from pathlib import Path
 
+from torobo.files import clip
 from torobo.pvrnn.checkpoint import (
     FORMAT_NAME,
     FORMAT_VERSION,
     MODEL_FILE,
     load_checkpoint,
+    read_card,
     resolve,
     save_checkpoint,
 )
@@ -36,6 +37,9 @@ from torobo.pvrnn.errors import CheckpointError, TrainingError
 from torobo.pvrnn.training import EpochLog, Trainer, TrainSettings
 
 LOG_FILE = "log.csv"
+RUN_OPTIONS = ("layers", "w", "beta", "n_soft", "soft_sigma", "lr", "seed", "dtype", "engine")
+"""The settings of a run a resume keeps (`torobo train`'s options): the network and its
+training; `--threads` may change (the result does not depend on it)."""
 EXPORT_LOG_ROWS = 2000  # rows of the training log an export keeps (evenly spaced epochs)
 
 
@@ -98,20 +102,20 @@ class TrainingRun:
     ) -> TrainingRun:
         """The run in `out`, continued on `data` (read from `data_path`, the data it was
         trained on) with the settings of its card (`engine` where the card names none) on
-        `threads` threads; log rows after its model's epoch are dropped.
+        `threads` threads; nothing is written until it trains (`train` drops the log's rows
+        after its model's epoch).
 
         Raises:
             CheckpointError: no model to resume, or other data than it was trained on.
         """
         out = Path(out)
         model_path = out / MODEL_FILE
-        card = (
-            json.loads(model_path.with_suffix(".json").read_text())
-            if model_path.is_file()
-            else None
-        )
-        if card is None:
-            raise CheckpointError(f"{out}: no {MODEL_FILE} to resume; train without --resume first")
+        card = read_card(model_path) if model_path.is_file() else {}
+        if not card:
+            raise CheckpointError(
+                f"{out}: no {MODEL_FILE} with its model.json to resume; train without --resume "
+                "first"
+            )
         ckpt = load_checkpoint(model_path)
         if ckpt.fingerprint != data.fingerprint():
             raise CheckpointError(
@@ -128,7 +132,6 @@ class TrainingRun:
             threads=threads,
         )
         trainer = Trainer(ckpt.cfg, data, settings, resume=ckpt)
-        _truncate_log(out / LOG_FILE, trainer.epoch)
         return cls(out, trainer, data_path, float(card.get("wall_seconds", 0.0)))
 
     @classmethod
@@ -150,17 +153,36 @@ class TrainingRun:
         if not (Path(out) / MODEL_FILE).exists():
             return cls.start(out, data, data_path, cfg, settings)
         run = cls.resume(out, data, data_path, settings.engine)
-        held, s = run.trainer, run.trainer.settings
-        if held.cfg.to_dict() != cfg.to_dict() or (s.lr, s.seed, s.dtype) != (
-            settings.lr,
-            settings.seed,
-            settings.dtype,
-        ):
-            raise CheckpointError(
-                f"{out} holds another run (lr {s.lr:g}, seed {s.seed}, {s.dtype}, layers "
-                f"{held.cfg.to_dict()['layers']}); give this one another folder"
-            )
+        run.check_settings(cfg, settings, RUN_OPTIONS, "give this one another folder")
         return run
+
+    def check_settings(
+        self,
+        cfg: PvrnnConfig,
+        settings: TrainSettings,
+        names: Iterable[str],
+        advice: str,
+        prefix: str = "",
+    ) -> None:
+        """Refuse a resume asked with settings `names` (of `RUN_OPTIONS`) of `cfg` and
+        `settings` other than the run's: the run keeps its own, so a silently ignored
+        `--lr` would train on with one the user did not mean.
+
+        Raises:
+            CheckpointError: naming each such option (after `prefix`), the value given and
+                the run's, then `advice`.
+        """
+        held = run_options(self.trainer.cfg, self.trainer.settings)
+        given = run_options(cfg, settings)
+        differ = [
+            f"{prefix}{n.replace('_', '-') if prefix else n} {given[n]} given, the run's {held[n]}"
+            for n in names
+            if given[n] != held[n]
+        ]
+        if differ:
+            raise CheckpointError(
+                f"{self.out} holds a run of other settings ({'; '.join(differ)}); {advice}"
+            )
 
     def train(
         self,
@@ -181,6 +203,7 @@ class TrainingRun:
         """
         trainer, out = self.trainer, self.out
         self.out.mkdir(parents=True, exist_ok=True)
+        _truncate_log(out / LOG_FILE, trainer.epoch)  # rows written after the saved model
         t_start = time.perf_counter()
         last = None
         diverged = timed_out = False
@@ -260,6 +283,29 @@ def model_card(trainer: Trainer, source: dict, wall_seconds: float, last: EpochL
     }
 
 
+def run_options(cfg: PvrnnConfig, settings: TrainSettings) -> dict[str, str]:
+    """The `RUN_OPTIONS` of a network and its training as `torobo train` takes them (w and
+    beta one per layer), each number exact."""
+    layers = cfg.layers
+    return {
+        "layers": ",".join(f"{la.d}:{la.z}:{_number(la.tau)}" for la in layers),
+        "w": ",".join(_number(la.w) for la in layers),
+        "beta": ",".join(_number(la.beta) for la in layers),
+        "n_soft": str(cfg.n_soft),
+        "soft_sigma": _number(cfg.soft_sigma),
+        "lr": _number(settings.lr),
+        "seed": str(settings.seed),
+        "dtype": settings.dtype,
+        "engine": settings.engine,
+    }
+
+
+def _number(x: float) -> str:
+    """`x` as short as it stays exact (3 for 3.0, 0.001)."""
+    short = f"{x:g}"
+    return short if float(short) == x else repr(float(x))
+
+
 def log_header(n_layers: int) -> list[str]:
     return [
         "epoch",
@@ -281,10 +327,43 @@ def log_row(log: EpochLog) -> list[str]:
 
 
 def read_log(path: Path) -> dict[str, list[float]]:
-    """The columns of a training log by name."""
-    with path.open(newline="") as fh:
-        rows = list(csv.DictReader(fh))
-    return {k: [float(r[k]) for r in rows] for k in (rows[0].keys() if rows else [])}
+    """The columns of a training log by name.
+
+    Raises:
+        CheckpointError: the log is not one `torobo train` writes (`log_rows`).
+    """
+    header, rows = log_rows(path)
+    return {k: [float(r[i]) for r in rows] for i, k in enumerate(header)}
+
+
+def log_rows(path: Path) -> tuple[list[str], list[list[str]]]:
+    """The header and rows of a training log, checked: the header begins with `epoch`, each
+    row has its columns, a whole epoch and numbers; a log of no rows may be empty.
+
+    Raises:
+        CheckpointError: a line that breaks this (cut short, edited), by its number.
+    """
+    try:
+        with path.open(newline="", encoding="utf-8") as fh:
+            lines = list(csv.reader(fh))
+    except (UnicodeDecodeError, csv.Error) as exc:
+        raise CheckpointError(f"{path}: not a training log ({exc})") from None
+    if not lines:
+        return [], []
+    header, rows = lines[0], lines[1:]
+    if header[:1] != ["epoch"]:
+        raise CheckpointError(f"{path}: not a training log (its first column is not `epoch`)")
+    for number, row in enumerate(rows, 2):
+        try:
+            if len(row) != len(header):
+                raise ValueError(f"{len(row)} columns, the header {len(header)}")
+            int(row[0]), [float(x) for x in row[1:]]
+        except ValueError as exc:
+            raise CheckpointError(
+                f"{path}: line {number} is not a row of the log ({clip(str(exc), 60)}); "
+                "restore it, or delete the log to keep training without it"
+            ) from None
+    return header, rows
 
 
 def export(run: str | Path, out: str | Path) -> tuple[Path, int]:
@@ -301,8 +380,7 @@ def export(run: str | Path, out: str | Path) -> tuple[Path, int]:
             f"{out} holds a training run's model (with the training state --resume needs); "
             "exporting over it would lose that state: choose another --out"
         )
-    card_path = src.with_suffix(".json")
-    card = json.loads(card_path.read_text()) if card_path.is_file() else {}
+    card = read_card(src)
     if "path" in card.get("data", {}):  # where the data lay on the training machine: its name
         card["data"]["path"] = Path(card["data"]["path"]).name
     card["exported_from"] = {
@@ -352,18 +430,16 @@ def _truncate_log(path: Path, epoch: int) -> None:
     """Drop log rows after `epoch` (written after the checkpoint a run resumes from)."""
     if not path.is_file():
         return
-    with path.open(newline="") as fh:
-        rows = list(csv.reader(fh))
-    keep = [rows[0]] + [r for r in rows[1:] if int(r[0]) <= epoch] if rows else []
+    header, rows = log_rows(path)
+    keep = [header, *(r for r in rows if int(r[0]) <= epoch)] if header else []
     with path.open("w", newline="") as fh:
         csv.writer(fh).writerows(keep)
 
 
 def _thin_log(src: Path, dst: Path, last_epoch: int) -> None:
     """The log up to `last_epoch`, every k-th epoch so that at most EXPORT_LOG_ROWS remain."""
-    with src.open(newline="") as fh:
-        rows = list(csv.reader(fh))
-    header, body = rows[0], [r for r in rows[1:] if int(r[0]) <= last_epoch]
+    header, rows = log_rows(src)
+    body = [r for r in rows if int(r[0]) <= last_epoch]
     step = max(1, -(-len(body) // EXPORT_LOG_ROWS))
     kept = body[::step] + ([body[-1]] if body and (len(body) - 1) % step else [])
     with dst.open("w", newline="") as fh:

@@ -18,15 +18,21 @@ file. This module imports nothing of ours but the error root, so every layer may
   directory, so a zip bomb is refused before it is inflated.
 - `quote(value)`, `clip(text)`: short values and texts for error messages, however large or
   deep the value.
+- `hold_folder(folder)`: a folder one process writes into (a sweep, a training run): a second
+  process is refused while the first holds it.
 """
 
 from __future__ import annotations
 
+import fcntl
+import os
 import re
 import reprlib
 import tokenize
 import zipfile
 import zlib
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import IO, ClassVar
 
@@ -45,6 +51,8 @@ MAX_ARRAY_BYTES = 1 << 30
 """Largest array (or sum of a .npz's arrays) read into memory [bytes]."""
 QUOTE_CHARS = 80
 """Longest value quoted in an error message [characters]."""
+LOCK_FILE = ".torobo.lock"
+"""The file in a folder being written whose lock (`hold_folder`) marks it as taken."""
 
 
 class FileFormatError(ToroboError, ValueError):
@@ -273,19 +281,29 @@ def read_npy(
     error: type[Exception] = FileFormatError,
     *,
     max_bytes: int = MAX_ARRAY_BYTES,
+    mmap: bool = False,
 ) -> np.ndarray:
-    """The array in the .npy file `path`, its header checked before the data is read.
+    """The array in the .npy file `path`, its header checked before the data is read;
+    `mmap`: memory-mapped read only instead (any size: a long run's table), data beyond the
+    header's shape ignored (a file still being appended to).
 
     Raises:
         error: not an .npy file (e.g. an .npz renamed), an array of Python objects, a shape
-            the file does not hold, or an array larger than `max_bytes`.
+            the file does not hold, or (unless `mmap`) an array larger than `max_bytes`.
     """
     path = Path(path)
     if not path.is_file():
         raise error(f"{path}: no such file")
     try:
         with path.open("rb") as fh:
-            return _read_array(fh, path.stat().st_size, str(path), error, max_bytes)
+            size = path.stat().st_size
+            if not mmap:
+                return _read_array(fh, size, str(path), error, max_bytes)
+            shape, fortran, dtype = _read_header(fh, size, str(path), error, size)
+            if not np.prod(shape):  # no rows yet: nothing to map
+                return np.empty(shape, dtype)
+            order = "F" if fortran else "C"
+            return np.memmap(path, dtype, "r", offset=fh.tell(), shape=shape, order=order)
     except OSError as exc:
         raise error(f"{path}: cannot read: {exc.strerror or exc}") from None
 
@@ -327,6 +345,15 @@ def read_npz(
 
 def _read_array(fh: IO[bytes], size: int, where: str, error: type[Exception], max_bytes: int):
     """Check the .npy header at the start of `fh` (`size` bytes in all), then read the data."""
+    shape, fortran, dtype = _read_header(fh, size, where, error, max_bytes)
+    need = int(np.prod(shape, dtype=object)) * dtype.itemsize
+    data = np.frombuffer(fh.read(need), dtype=dtype, count=int(np.prod(shape)))
+    return data.reshape(shape, order="F" if fortran else "C").copy()
+
+
+def _read_header(fh: IO[bytes], size: int, where: str, error: type[Exception], max_bytes: int):
+    """The shape, order and dtype of the .npy header at the start of `fh` (`size` bytes in
+    all), checked: plain numbers, data that fit in the file and in `max_bytes`."""
     try:
         version = np.lib.format.read_magic(fh)
         read_header = {
@@ -352,8 +379,7 @@ def _read_array(fh: IO[bytes], size: int, where: str, error: type[Exception], ma
         )
     if need > have:
         raise error(f"{where}: its header claims {need} bytes of data, the file holds {have}")
-    data = np.frombuffer(fh.read(need), dtype=dtype, count=int(np.prod(shape)))
-    return data.reshape(shape, order="F" if fortran else "C").copy()
+    return shape, fortran, dtype
 
 
 def _numeric(dtype: np.dtype) -> bool:
@@ -362,3 +388,38 @@ def _numeric(dtype: np.dtype) -> bool:
     if dtype.subdtype is not None:
         return _numeric(dtype.subdtype[0])
     return dtype.kind in "biufcSU"
+
+
+# -- folders one process writes -----------------------------------------------------------
+@contextmanager
+def hold_folder(folder: str | Path, what: str, error: type[Exception]) -> Iterator[Path]:
+    """Hold `folder` (created) for this process while the block runs: an exclusive `flock` on
+    its `LOCK_FILE`, which holds the holder's pid. Two processes appending to one sweep's
+    journal or one run's log would interleave their lines past resuming; the kernel drops
+    the lock with the process, so a killed holder leaves no stale lock.
+
+    Raises:
+        error: another process holds the folder (its pid named when it has written it), or
+            the folder cannot be created.
+    """
+    folder = Path(folder)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        fd = os.open(folder / LOCK_FILE, os.O_RDWR | os.O_CREAT, 0o644)
+    except OSError as exc:
+        raise error(f"{folder}: cannot hold it for the {what}: {exc.strerror or exc}") from None
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            pid = os.pread(fd, 20, 0).decode("ascii", "replace").strip()
+            holder = f"process {pid}" if pid.isdigit() else "another process"
+            raise error(
+                f"{folder} is in use by {holder} (another {what} writing there); wait for it "
+                "to end or choose another --out"
+            ) from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        yield folder
+    finally:
+        os.close(fd)  # closing drops the lock
