@@ -1,10 +1,16 @@
 """The running of a simulated device (the virtual Torobo on CAN, the virtual master
 controllers): a background thread that opens the device, serves what its readers put in the
 inbox, steps the simulation in lockstep or paced to the wall clock, and closes; one reader
-thread per bus or link. The devices say what a frame or packet means; this is how they run."""
+thread per bus or link. The devices say what a frame or packet means; this is how they run.
+
+A device still running when the interpreter exits is stopped at exit: its thread is a daemon
+(a host that forgets `stop()` must not hang its process), and a daemon thread left stepping
+MuJoCo while the interpreter finalizes crashed the process (a segmentation fault at exit).
+"""
 
 from __future__ import annotations
 
+import atexit
 import queue
 import threading
 import time
@@ -51,10 +57,12 @@ class SimulatedDevice:
         self._failure = None
         self._thread = threading.Thread(target=self.run, name=self._name, daemon=True)
         self._thread.start()
+        _RUNNING.add(self)
         self._ready.wait()
         if self._failure is not None:
             self._thread.join()
             self._thread = None
+            _RUNNING.discard(self)
             raise self._failure
 
     def stop(self) -> None:
@@ -64,6 +72,7 @@ class SimulatedDevice:
         self._inbox.put(STOP)
         self._thread.join()
         self._thread = None
+        _RUNNING.discard(self)
 
     def run(self) -> None:
         """Serve in this thread until `stop()` (`torobo device` runs this)."""
@@ -145,3 +154,14 @@ class SimulatedDevice:
             for _ in range(missed + 1):
                 self._step()
             pacer.wait_until(self._reading.time)
+
+
+_RUNNING: set[SimulatedDevice] = set()  # started in a background thread and not yet stopped
+
+
+@atexit.register
+def _stop_running() -> None:
+    """At interpreter exit (after the non-daemon threads ended), stop every device left
+    running, before finalization tears down what their threads use."""
+    for device in list(_RUNNING):
+        device.stop()
