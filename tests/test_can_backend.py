@@ -4,7 +4,10 @@ MuJoCo backend, closed loops that track the direct MuJoCo backend, limits on eve
 
 from __future__ import annotations
 
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -24,6 +27,7 @@ from torobo.hal.factory import make_robot, make_virtual_torobo
 from torobo.hal.mujoco import MujocoRobot
 from torobo.hal.robot import Command, LifecycleState
 
+ROOT = Path(__file__).resolve().parents[1]
 TORQUE_TOLERANCE = 1e-4  # rad: two encoder steps of the simulated 17-bit encoder (4.8e-5 rad)
 POSITION_TOLERANCE = 2e-3  # rad: the device's servo runs once per period, MuJoCo's implicitly
 
@@ -254,3 +258,35 @@ def test_realtime_device_follows_the_wall_clock_and_its_watchdog_holds(tmp_path)
     assert robot.state is LifecycleState.FAULT
     assert "holds: its watchdog fired" in robot.fault.reason
     robot.close()
+
+# A host that leaves its real-time virtual Torobo running as the interpreter exits. Its first
+# exit hook (the last to run) lists the device threads still alive by then.
+LEFT_RUNNING = """
+import atexit, pathlib, sys, threading
+atexit.register(lambda: print("alive at exit:", [t.name for t in threading.enumerate()
+                                                 if t.name.startswith("virtual-torobo")]))
+from tests.can_bench_tools import private_config
+from torobo.hal.can import CanRobot
+from torobo.hal.factory import make_virtual_torobo
+config = private_config(pathlib.Path(sys.argv[1]), pacing="realtime", status_timeout=1.0)
+robot = CanRobot(config, device=make_virtual_torobo(config))
+robot.connect()
+robot.activate()
+print("running", robot.read().time >= 0, flush=True)
+"""
+
+
+def test_a_device_left_running_is_stopped_at_exit(tmp_path):
+    """A host that never closes its real-time virtual Torobo (a test that failed before its
+    close) exits cleanly: the device's daemon thread is stopped at exit, before finalization
+    (left stepping MuJoCo, it crashed pytest with a segmentation fault at exit). Load-proof:
+    the exit hooks run in a fixed order, and only a hang is bounded (120 s)."""
+    run = subprocess.run(
+        [sys.executable, "-c", LEFT_RUNNING, str(tmp_path)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.splitlines() == ["running True", "alive at exit: []"]
