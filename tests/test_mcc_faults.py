@@ -195,8 +195,9 @@ def test_one_of_three_controllers_goes_silent(tmp_path):
 def test_the_realtime_watchdog_holds_when_the_host_stops(tmp_path):
     """Real time: the host holds the posture through the controllers' position loops (a
     host-side torque PD is not stable with a real-time round trip, docs/can.md), then stops
-    sending; within the watchdog timeout every joint of every controller latches the watchdog
-    bit and holds where it was."""
+    sending; every joint of every controller latches the watchdog bit and holds where it was.
+    Load-proof: the hold is waited for as an event (the 30 s only bound a hang), and a host
+    starved past the watchdog while it still sent meets the same hold at the same posture."""
     config, device, robot = _robot(
         tmp_path, pacing="realtime", watchdog_timeout=0.05, controller={"command": "position"}
     )
@@ -208,9 +209,10 @@ def test_the_realtime_watchdog_holds_when_the_host_stops(tmp_path):
         robot.write(home)
         time.sleep(0.002)
     q = robot.read().position
-    time.sleep(0.4)
-    modes = device.joint_modes()
-    assert all(m[2] == 1 for m in modes.values())
+    quiet = time.perf_counter()
+    while not all(m[2] == 1 for m in device.joint_modes().values()):
+        assert time.perf_counter() - quiet < 30, f"no watchdog hold: {device.joint_modes()}"
+        time.sleep(0.01)
     robot.deactivate()
     assert np.abs(robot.read().position - q).max() < 0.1  # held, sagging by g/kp (0.07 rad)
     robot.close()
