@@ -435,22 +435,30 @@ def test_same_seed_same_readings_and_repeated_reads_agree():
 
 # -- pacing ----------------------------------------------------------------------------------
 def test_realtime_pacing_tracks_the_wall_clock_and_catches_up():
-    """Realtime: over 0.3 s sim time stays within 30 ms behind the wall clock and never ahead;
-    after a 30 ms stall the next write() runs the missed periods with the held command."""
+    """Realtime: after every write() sim time has caught up with the wall clock since the
+    anchor and is not ahead of it; after a 30 ms stall the next write() runs the missed periods
+    with the held command. Load-proof: each write is bracketed by wall clock read before and
+    after it (sim time within [before - anchor, after - anchor]), which holds at any pace; a
+    busy machine only widens the bracket."""
     r = MujocoRobot(with_mujoco(QUIET, pacing="realtime"))
     r.connect()
     r.activate()
     u = np.zeros(r.n_joints)
     wall0 = time.perf_counter()  # at or before the anchor of sim time 0 (in the next write)
-    for _ in range(300):
+    r.write(Command.torque(u))
+    wall1 = time.perf_counter()  # at or after the anchor
+
+    def write_bracketed() -> None:
+        before = time.perf_counter()
         r.write(Command.torque(u))
-        assert r.time <= time.perf_counter() - wall0  # the step's end time has passed
-    assert abs((time.perf_counter() - wall0) - r.time) < 0.03
+        assert before - wall1 - 1e-9 <= r.time <= time.perf_counter() - wall0 + 1e-9
+
+    for _ in range(300):
+        write_bracketed()
     late = r.stats.late_periods
     time.sleep(0.03)
-    r.write(Command.torque(u))
-    assert r.stats.late_periods - late >= 25
-    assert abs((time.perf_counter() - wall0) - r.time) < 0.03
+    write_bracketed()
+    assert r.stats.late_periods - late >= 29  # the stall's whole periods, at any pace
     r.close()
 
 
