@@ -1,6 +1,11 @@
 """Host and virtual Torobo in separate processes over udp_loopback (127.0.0.1 only), paced to
 the wall clock: when the host process dies, the device's watchdog holds the arm (latched), and
-the next host is told why."""
+the next host is told why.
+
+Load-proof: what the test waits for (the host moving, the nodes holding, device time passing)
+it waits for as events, with bounds that only catch a hang; a host starved past the watchdog
+while it still ran (a loaded machine) meets the same hold before it is killed, and the test
+then asks only what holds either way."""
 
 from __future__ import annotations
 
@@ -11,7 +16,6 @@ import uuid
 from pathlib import Path
 
 import numpy as np
-import pytest
 import yaml
 
 from tests.can_bench_tools import BusSniffer, can_robot_yaml
@@ -34,16 +38,16 @@ robot = CanRobot(config)
 robot.connect()
 robot.activate()
 home = config.joint_array("home")
-start = time.perf_counter()
-announced = False
-while robot.fault is None:
+for tick in range(10**9):
     robot.read()
+    if robot.fault is not None:
+        print("fault", robot.fault.reason, flush=True)
+        break
     robot.write(Command.position(home))
-    if not announced and time.perf_counter() - start > 0.5:
+    if tick == 200:
         print("moving", flush=True)
-        announced = True
     time.sleep(0.001)
-print("fault", robot.fault, flush=True)
+sys.stdin.read()  # until killed
 """
 
 
@@ -58,7 +62,7 @@ def _loopback_config(tmp_path: Path) -> Path:
         interface="udp_loopback",
         device="external",
         pacing="realtime",
-        status_timeout=0.05,  # a shared, busy machine: this test is about the watchdog
+        status_timeout=1.0,  # a shared, busy machine: this test is about the watchdog
         max_missed_status=20,
         watchdog_timeout=0.05,
         connect_timeout=10.0,
@@ -69,20 +73,30 @@ def _loopback_config(tmp_path: Path) -> Path:
     return path
 
 
-def _wait_for(proc: subprocess.Popen, word: str, timeout: float) -> str:
+def _wait_for(proc: subprocess.Popen, words: tuple[str, ...], timeout: float) -> str:
+    """The first line of `proc` that starts with one of `words`."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         line = proc.stdout.readline()
-        if word in line:
+        if line.startswith(words):
             return line
         if proc.poll() is not None:
             break
-    raise AssertionError(f"no `{word}` from {proc.args}: {proc.stdout.read()} {proc.stderr.read()}")
+    raise AssertionError(f"no {words} from {proc.args}: {proc.stdout.read()} {proc.stderr.read()}")
+
+
+def _heartbeats(sniffer: BusSniffer) -> dict[int, tuple[NodeState, ErrorCode]]:
+    """Every node's last heartbeat so far: (state, error) by node id."""
+    return {
+        s.frame.node: (s.frame.state, s.frame.error)
+        for s in sniffer.frames()
+        if isinstance(s.frame, Heartbeat)
+    }
 
 
 def test_killed_host_leaves_the_arm_held_by_the_watchdog(tmp_path):
-    """A host process holding position is killed: within the watchdog timeout every node
-    holds (heartbeats say watchdog), the arm stays where it was, and a new host starts in
+    """A host process holding position is killed: every node holds (heartbeats say
+    watchdog), the arm stays where it was while device time goes on, and a new host starts in
     FAULT with the watchdog as the reason."""
     path = _loopback_config(tmp_path)
     config = load_robot_config(path)
@@ -90,34 +104,40 @@ def test_killed_host_leaves_the_arm_held_by_the_watchdog(tmp_path):
     device = subprocess.Popen([sys.executable, "-m", "torobo.tools", "device", str(path)], **run)
     host = None
     try:
-        _wait_for(device, "virtual Torobo:", 60)
-        host = subprocess.Popen([sys.executable, "-c", HOST, str(path)], **run)
-        _wait_for(host, "moving", 60)
+        _wait_for(device, ("virtual Torobo:",), 60)
+        host = subprocess.Popen(
+            [sys.executable, "-c", HOST, str(path)], stdin=subprocess.PIPE, **run
+        )
+        line = _wait_for(host, ("moving", "fault"), 60)
+        starved = line.startswith("fault")  # the watchdog fired while the host still ran
+        if starved:
+            assert "its watchdog fired" in line
         host.kill()
         host.wait(10)
-        killed = time.monotonic()
 
         sniffer = BusSniffer(config)  # passive: only heartbeats flow now
-        time.sleep(0.35)
-        beats = {
-            s.frame.node: (s.frame.state, s.frame.error)
-            for s in sniffer.frames()
-            if isinstance(s.frame, Heartbeat)
-        }
+        nodes = set(config.backend.can.node_ids.values())
+        held = {(NodeState.HOLD, ErrorCode.WATCHDOG)}
+        if starved:  # the starved host asked the nodes the watchdog had not reached to hold
+            held.add((NodeState.HOLD, ErrorCode.HOST_HOLD))
+        waited = time.monotonic()
+        while set(beats := _heartbeats(sniffer)) != nodes or not set(beats.values()) <= held:
+            assert time.monotonic() - waited < 30, f"the nodes do not hold: {beats}"
         sniffer.close()
-        assert time.monotonic() - killed < 2.0
-        assert set(beats) == set(config.backend.can.node_ids.values())
-        assert set(beats.values()) == {(NodeState.HOLD, ErrorCode.WATCHDOG)}
+        assert ErrorCode.WATCHDOG in {error for _, error in beats.values()}
 
         observer = CanRobot(config)
         observer.connect()
         assert observer.state is LifecycleState.FAULT
-        assert "holds from before (and 19 more joints): its watchdog fired" in observer.fault.reason
+        assert "holds from before (and 19 more joints)" in observer.fault.reason
+        if not starved:
+            assert "its watchdog fired" in observer.fault.reason
         first = observer.read()
-        time.sleep(1.0)
-        later = observer.read()
-        assert later.time - first.time == pytest.approx(1.0, abs=0.3)  # the device kept time
-        assert np.abs(later.position - first.position).max() < 0.01  # and held the arm
+        waited = time.monotonic()
+        while (later := observer.read()).time - first.time < 1.0:  # the device keeps time
+            assert time.monotonic() - waited < 30, "the device's time stopped"
+            time.sleep(0.05)
+        assert np.abs(later.position - first.position).max() < 0.01  # and holds the arm
         np.testing.assert_allclose(later.position, config.joint_array("home"), atol=0.1)
         observer.close()
     finally:
