@@ -196,10 +196,18 @@ def test_the_realtime_watchdog_holds_when_the_host_stops(tmp_path):
     """Real time: the host holds the posture through the controllers' position loops (a
     host-side torque PD is not stable with a real-time round trip, docs/can.md), then stops
     sending; every joint of every controller latches the watchdog bit and holds where it was.
-    Load-proof: the hold is waited for as an event (the 30 s only bound a hang), and a host
-    starved past the watchdog while it still sent meets the same hold at the same posture."""
+    Load-proof: the status and confirmation timeouts are ones a busy machine does not exceed
+    (the vendor's 5 ms and 100 ms are for a real-time host), the hold is waited for as an event
+    (the 30 s only bound a hang), and a host starved past the watchdog while it still sent
+    meets the same hold at the same posture."""
     config, device, robot = _robot(
-        tmp_path, pacing="realtime", watchdog_timeout=0.05, controller={"command": "position"}
+        tmp_path,
+        pacing="realtime",
+        watchdog_timeout=0.05,
+        status_timeout=0.5,
+        max_missed_status=20,
+        confirm_timeout=1.0,
+        controller={"command": "position"},
     )
     robot.connect()
     robot.activate()
