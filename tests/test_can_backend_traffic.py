@@ -32,14 +32,15 @@ def test_every_frame_within_limits_and_traffic_as_designed(tmp_path):
     """600 ticks (torque PD, over-limit torques every 50 ticks, position targets past the
     limits in ticks 300-400): all frames FD with bit-rate switch and their message's length;
     every commanded value inside its joint's limits; per bus and tick one command frame and
-    one status per joint, whose wire time is the design's; heartbeats at heartbeat_hz."""
+    one status per joint, whose wire time is the design's; heartbeats at heartbeat_hz.
+    Load-proof: lockstep, and the heartbeats are bounded by the wall time the device ran."""
     config = private_config(tmp_path)
     codec = Codec()
     sniffer = BusSniffer(config)
+    wall0 = time.perf_counter()  # before the device opens: its heartbeats fit in the wall time
     robot = CanRobot(config, device=make_virtual_torobo(config))
     robot.connect()
     robot.activate()
-    wall0 = time.perf_counter()
     kp, kd = gains(config)
     limit = config.joint_array("torque_limit")
     for k in range(TICKS):
@@ -54,10 +55,10 @@ def test_every_frame_within_limits_and_traffic_as_designed(tmp_path):
             command = Command.torque(kp * (target - s.position) - kd * s.velocity)
         robot.write(command)
     robot.read()
-    wall = time.perf_counter() - wall0
     assert robot.fault is None
     requests = robot.stats.requests
     robot.close()
+    wall = time.perf_counter() - wall0  # the device has stopped
     seen = sniffer.frames()
     sniffer.close()
 
@@ -113,5 +114,6 @@ def test_every_frame_within_limits_and_traffic_as_designed(tmp_path):
             design.frames_per_s - len(bus.joints) * can.heartbeat_hz
         )
         beats = Counter(s.frame.node for s in on_bus if isinstance(s.frame, Heartbeat))
-        for j in bus.joints:  # one boot-up heartbeat, then heartbeat_hz of wall time
-            assert 1 <= beats[can.node_ids[j]] <= 2 + (wall + 0.5) * can.heartbeat_hz
+        for j in bus.joints:  # one boot-up heartbeat, then heartbeat_hz of wall time (plus
+            # one at each end, and one due at once after a stall): holds at any pace
+            assert 1 <= beats[can.node_ids[j]] <= 4 + wall * can.heartbeat_hz
