@@ -42,6 +42,7 @@ class SimulatedDevice:
         self._thread: threading.Thread | None = None
         self._readers: list[threading.Thread] = []
         self._ready = threading.Event()
+        self._stopping = threading.Event()  # stop() was called: cut a catch-up short
         self._failure: BaseException | None = None
         self._running = False
 
@@ -54,6 +55,7 @@ class SimulatedDevice:
         if self._thread is not None:
             return
         self._ready.clear()
+        self._stopping.clear()
         self._failure = None
         self._thread = threading.Thread(target=self.run, name=self._name, daemon=True)
         self._thread.start()
@@ -69,7 +71,8 @@ class SimulatedDevice:
         """Close the device and stop the simulation (from another thread). Safe twice."""
         if self._thread is None:
             return
-        self._inbox.put(STOP)
+        self._inbox.put(STOP)  # first: a device that returns on the event drains it on close
+        self._stopping.set()
         self._thread.join()
         self._thread = None
         _RUNNING.discard(self)
@@ -151,7 +154,9 @@ class SimulatedDevice:
             serve_until(0.0)
             missed = pacer.missed_periods(self._reading.time)
             self.stats.overruns += missed
-            for _ in range(missed + 1):
+            for _ in range(missed + 1):  # a device slower than real time falls ever further
+                if self._stopping.is_set():  # behind: stop() must not wait for the catch-up
+                    return
                 self._step()
             pacer.wait_until(self._reading.time)
 
