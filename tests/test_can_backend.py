@@ -238,8 +238,8 @@ def test_realtime_device_follows_the_wall_clock_and_its_watchdog_holds(tmp_path)
     it. Load-proof: the host holds home through the device's position loop (a host-side torque
     PD is not stable with a real-time round trip, docs/can.md), every bound on time holds at
     any pace (nothing asks how far behind a starved thread may fall), a host starved past the
-    watchdog may only meet that same hold, and the quiet host waits for the hold as an event
-    (the 30 s only bound a hang)."""
+    watchdog may only meet that same hold, and the quiet host waits for the hold and for a
+    read that reports it as events (the 30 s only bound a hang)."""
     config = private_config(
         tmp_path, pacing="realtime", status_timeout=0.5, max_missed_status=20, watchdog_timeout=0.1
     )
@@ -266,6 +266,9 @@ def test_realtime_device_follows_the_wall_clock_and_its_watchdog_holds(tmp_path)
     if not starved:
         assert _states(device) == {(NodeState.HOLD, ErrorCode.WATCHDOG)}
     robot.read()
+    while robot.fault is None:  # a late status is held over (tolerated), not yet a report
+        assert time.perf_counter() - quiet < 30, "the host's reads never report the hold"
+        robot.read()
     assert robot.state is LifecycleState.FAULT
     assert "holds: its watchdog fired" in robot.fault.reason
     robot.close()
