@@ -90,9 +90,11 @@ def test_a_stale_status_is_ignored(tmp_path):
 
 def test_a_lost_command_is_resent_until_confirmed(tmp_path):
     """The servo-on packet to the torso lost twice: the host resends it after the confirm
-    timeout, as the vendor's client does, and the robot activates."""
+    timeout, as the vendor's client does, and the robot activates. Load-proof: the confirm
+    timeout (250 ms) is one that a status which does come does not exceed on a busy machine,
+    so that only the lost packets are resent."""
     script = Script()
-    _, device, robot = _robot(tmp_path, host_faults=script, confirm_timeout=0.05)
+    _, device, robot = _robot(tmp_path, host_faults=script, confirm_timeout=0.25)
     robot.connect()
     script.arm()
     # activation: 4 gain packets, the control mode, then servo on (the 6th packet)
@@ -106,9 +108,11 @@ def test_a_lost_command_is_resent_until_confirmed(tmp_path):
 
 def test_a_command_never_confirmed_gives_up_after_five_resends(tmp_path):
     """Every servo-on packet to the torso lost: after five resends activate() raises naming
-    the controller and its link, and the robot stays inactive."""
+    the controller and its link, and the robot stays inactive. Load-proof: the controllers
+    that get the packet confirm within the confirm timeout also on a busy machine (250 ms; a
+    thread there may wait tens of ms for a core, which 20 ms did not allow for)."""
     script = Script()
-    _, _, robot = _robot(tmp_path, host_faults=script, confirm_timeout=0.02)
+    _, _, robot = _robot(tmp_path, host_faults=script, confirm_timeout=0.25)
     robot.connect()
     script.arm()
     for n in range(5, 11):
@@ -116,7 +120,7 @@ def test_a_command_never_confirmed_gives_up_after_five_resends(tmp_path):
     with pytest.raises(NotConfirmedError) as err:
         robot.activate()
     assert "torso_head (udp 127.0.0.1:" in str(err.value)
-    assert "did not confirm servo on after 5 resends (20 ms each)" in str(err.value)
+    assert "did not confirm servo on after 5 resends (250 ms each)" in str(err.value)
     assert robot.state is LifecycleState.INACTIVE
     assert robot.stats.resends.tolist() == [0, 0, 5]
     robot.close()
