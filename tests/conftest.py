@@ -19,6 +19,7 @@ import yaml
 from tests.loopback_only import sitecustomize as loopback_only
 from torobo.configs import DEFAULT_ROBOT, ROBOTS_DIR
 from torobo.hal.gl import prefer_headless_gl
+from torobo.hal.simulated_device import running_devices
 
 prefer_headless_gl()  # offscreen rendering in tests on a headless machine
 
@@ -40,6 +41,19 @@ def _loopback_only():
     refused = loopback_only.VIOLATIONS[before:]
     if refused:
         pytest.fail(f"a socket call left this machine: {'; '.join(refused)}")
+
+
+@pytest.fixture(autouse=True)
+def _no_device_left_running():
+    """Stop a simulated device the test left running, and fail the test for it: a real-time
+    one would step MuJoCo through the later tests, a load that changes their pace."""
+    before = set(running_devices())
+    yield
+    left = [d for d in running_devices() if d not in before]
+    for device in left:
+        device.stop()
+    if left:
+        pytest.fail(f"the test left {len(left)} simulated device(s) running: close the robot")
 
 
 @pytest.fixture

@@ -164,9 +164,14 @@ class SimulatedDevice:
 _RUNNING: set[SimulatedDevice] = set()  # started in a background thread and not yet stopped
 
 
+def running_devices() -> list[SimulatedDevice]:
+    """The devices started in a background thread of this process and not yet stopped."""
+    return list(_RUNNING)
+
+
 @atexit.register
 def _stop_running() -> None:
     """At interpreter exit (after the non-daemon threads ended), stop every device left
     running, before finalization tears down what their threads use."""
-    for device in list(_RUNNING):
+    for device in running_devices():
         device.stop()
