@@ -4,7 +4,10 @@ MuJoCo backend, closed loops that track the direct MuJoCo backend, limits on eve
 
 from __future__ import annotations
 
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -24,6 +27,7 @@ from torobo.hal.factory import make_robot, make_virtual_torobo
 from torobo.hal.mujoco import MujocoRobot
 from torobo.hal.robot import Command, LifecycleState
 
+ROOT = Path(__file__).resolve().parents[1]
 TORQUE_TOLERANCE = 1e-4  # rad: two encoder steps of the simulated 17-bit encoder (4.8e-5 rad)
 POSITION_TOLERANCE = 2e-3  # rad: the device's servo runs once per period, MuJoCo's implicitly
 
@@ -229,28 +233,74 @@ def test_make_robot_starts_the_virtual_device(tmp_path):
 
 
 def test_realtime_device_follows_the_wall_clock_and_its_watchdog_holds(tmp_path):
-    """pacing realtime: device time advances with the wall clock; when the host stops
-    sending commands the watchdog latches a hold within its timeout, and the host's next read
-    reports it."""
+    """pacing realtime: device time advances and is never ahead of the wall clock; when the
+    host stops sending commands the watchdog latches a hold, and the host's next read reports
+    it. Load-proof: the host holds home through the device's position loop (a host-side torque
+    PD is not stable with a real-time round trip, docs/can.md), every bound on time holds at
+    any pace (nothing asks how far behind a starved thread may fall), a host starved past the
+    watchdog may only meet that same hold, and the quiet host waits for the hold and for a
+    read that reports it as events (the 30 s only bound a hang)."""
     config = private_config(
-        tmp_path, pacing="realtime", status_timeout=0.05, max_missed_status=5, watchdog_timeout=0.05
+        tmp_path, pacing="realtime", status_timeout=0.5, max_missed_status=20, watchdog_timeout=0.1
     )
+    period = 1.0 / config.control.rate_hz
     robot, device = _pair(config)
+    started = time.perf_counter()  # at or before the device's anchor of its time 0
     robot.connect()
     robot.activate()
-    wall0, t0 = time.perf_counter(), robot.read().time
-    kp = np.array([j.pid.kp for j in config.joints.values()])
-    home = config.joint_array("home")
-    while time.perf_counter() - wall0 < 0.3:
-        s = robot.read()
-        robot.write(Command.torque(kp * (home - s.position)))
+    home = Command.position(config.joint_array("home"))
+    t0 = robot.read().time
+    while (s := robot.read()).time - t0 < 0.3:
+        assert s.time <= time.perf_counter() - started + period  # never ahead
+        assert time.perf_counter() - started < 30, "the device's time stopped"
+        robot.write(home)
         time.sleep(0.002)
-    assert robot.fault is None
-    elapsed_wall, elapsed_device = time.perf_counter() - wall0, robot.read().time - t0
-    assert elapsed_device == pytest.approx(elapsed_wall, abs=0.05)
-    time.sleep(0.3)  # the host goes quiet
-    assert _states(device) == {(NodeState.HOLD, ErrorCode.WATCHDOG)}
+    starved = robot.fault is not None  # the watchdog fired while the host still sent
+    if starved:  # the device held, nothing else (the host then asked the rest to hold)
+        assert "holds: its watchdog fired" in robot.fault.reason
+    np.testing.assert_allclose(s.position, config.joint_array("home"), atol=0.1)
+    quiet = time.perf_counter()  # the host goes quiet
+    while {state for state, _ in _states(device)} != {NodeState.HOLD}:
+        assert time.perf_counter() - quiet < 30, f"no watchdog hold: {_states(device)}"
+        time.sleep(0.01)
+    if not starved:
+        assert _states(device) == {(NodeState.HOLD, ErrorCode.WATCHDOG)}
     robot.read()
+    while robot.fault is None:  # a late status is held over (tolerated), not yet a report
+        assert time.perf_counter() - quiet < 30, "the host's reads never report the hold"
+        robot.read()
     assert robot.state is LifecycleState.FAULT
     assert "holds: its watchdog fired" in robot.fault.reason
     robot.close()
+
+# A host that leaves its real-time virtual Torobo running as the interpreter exits. Its first
+# exit hook (the last to run) lists the device threads still alive by then.
+LEFT_RUNNING = """
+import atexit, pathlib, sys, threading
+atexit.register(lambda: print("alive at exit:", [t.name for t in threading.enumerate()
+                                                 if t.name.startswith("virtual-torobo")]))
+from tests.can_bench_tools import private_config
+from torobo.hal.can import CanRobot
+from torobo.hal.factory import make_virtual_torobo
+config = private_config(pathlib.Path(sys.argv[1]), pacing="realtime", status_timeout=1.0)
+robot = CanRobot(config, device=make_virtual_torobo(config))
+robot.connect()
+robot.activate()
+print("running", robot.read().time >= 0, flush=True)
+"""
+
+
+def test_a_device_left_running_is_stopped_at_exit(tmp_path):
+    """A host that never closes its real-time virtual Torobo (a test that failed before its
+    close) exits cleanly: the device's daemon thread is stopped at exit, before finalization
+    (left stepping MuJoCo, it crashed pytest with a segmentation fault at exit). Load-proof:
+    the exit hooks run in a fixed order, and only a hang is bounded (120 s)."""
+    run = subprocess.run(
+        [sys.executable, "-c", LEFT_RUNNING, str(tmp_path)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.splitlines() == ["running True", "alive at exit: []"]

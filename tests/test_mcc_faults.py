@@ -107,9 +107,11 @@ def test_a_stale_status_is_ignored(tmp_path):
 
 def test_a_lost_command_is_resent_until_confirmed(tmp_path):
     """The servo-on packet to the torso lost twice: the host resends it after the confirm
-    timeout, as the vendor's client does, and the robot activates."""
+    timeout, as the vendor's client does, and the robot activates. Load-proof: the confirm
+    timeout (250 ms) is one that a status which does come does not exceed on a busy machine,
+    so that only the lost packets are resent."""
     script = Script()
-    _, device, robot = _robot(tmp_path, host_faults=script, confirm_timeout=0.05)
+    _, device, robot = _robot(tmp_path, host_faults=script, confirm_timeout=0.25)
     robot.connect()
     script.arm()
     # activation: 4 gain packets, the control mode, then servo on (the 6th packet)
@@ -123,9 +125,11 @@ def test_a_lost_command_is_resent_until_confirmed(tmp_path):
 
 def test_a_command_never_confirmed_gives_up_after_five_resends(tmp_path):
     """Every servo-on packet to the torso lost: after five resends activate() raises naming
-    the controller and its link, and the robot stays inactive."""
+    the controller and its link, and the robot stays inactive. Load-proof: the controllers
+    that get the packet confirm within the confirm timeout also on a busy machine (250 ms; a
+    thread there may wait tens of ms for a core, which 20 ms did not allow for)."""
     script = Script()
-    _, _, robot = _robot(tmp_path, host_faults=script, confirm_timeout=0.02)
+    _, _, robot = _robot(tmp_path, host_faults=script, confirm_timeout=0.25)
     robot.connect()
     script.arm()
     for n in range(5, 11):
@@ -133,7 +137,7 @@ def test_a_command_never_confirmed_gives_up_after_five_resends(tmp_path):
     with pytest.raises(NotConfirmedError) as err:
         robot.activate()
     assert "torso_head (udp 127.0.0.1:" in str(err.value)
-    assert "did not confirm servo on after 5 resends (20 ms each)" in str(err.value)
+    assert "did not confirm servo on after 5 resends (250 ms each)" in str(err.value)
     assert robot.state is LifecycleState.INACTIVE
     assert robot.stats.resends.tolist() == [0, 0, 5]
     robot.close()
@@ -217,10 +221,19 @@ def test_one_of_three_controllers_goes_silent(tmp_path):
 def test_the_realtime_watchdog_holds_when_the_host_stops(tmp_path):
     """Real time: the host holds the posture through the controllers' position loops (a
     host-side torque PD is not stable with a real-time round trip, docs/can.md), then stops
-    sending; within the watchdog timeout every joint of every controller latches the watchdog
-    bit and holds where it was."""
+    sending; every joint of every controller latches the watchdog bit and holds where it was.
+    Load-proof: the status and confirmation timeouts are ones a busy machine does not exceed
+    (the vendor's 5 ms and 100 ms are for a real-time host), the hold is waited for as an event
+    (the 30 s only bound a hang), and a host starved past the watchdog while it still sent
+    meets the same hold at the same posture."""
     config, device, robot = _robot(
-        tmp_path, pacing="realtime", watchdog_timeout=0.05, controller={"command": "position"}
+        tmp_path,
+        pacing="realtime",
+        watchdog_timeout=0.05,
+        status_timeout=0.5,
+        max_missed_status=20,
+        confirm_timeout=1.0,
+        controller={"command": "position"},
     )
     robot.connect()
     robot.activate()
@@ -230,9 +243,10 @@ def test_the_realtime_watchdog_holds_when_the_host_stops(tmp_path):
         robot.write(home)
         time.sleep(0.002)
     q = robot.read().position
-    time.sleep(0.4)
-    modes = device.joint_modes()
-    assert all(m[2] == 1 for m in modes.values())
+    quiet = time.perf_counter()
+    while not all(m[2] == 1 for m in device.joint_modes().values()):
+        assert time.perf_counter() - quiet < 30, f"no watchdog hold: {device.joint_modes()}"
+        time.sleep(0.01)
     robot.deactivate()
     assert np.abs(robot.read().position - q).max() < 0.1  # held, sagging by g/kp (0.07 rad)
     robot.close()

@@ -1,10 +1,16 @@
 """The running of a simulated device (the virtual Torobo on CAN, the virtual master
 controllers): a background thread that opens the device, serves what its readers put in the
 inbox, steps the simulation in lockstep or paced to the wall clock, and closes; one reader
-thread per bus or link. The devices say what a frame or packet means; this is how they run."""
+thread per bus or link. The devices say what a frame or packet means; this is how they run.
+
+A device still running when the interpreter exits is stopped at exit: its thread is a daemon
+(a host that forgets `stop()` must not hang its process), and a daemon thread left stepping
+MuJoCo while the interpreter finalizes crashed the process (a segmentation fault at exit).
+"""
 
 from __future__ import annotations
 
+import atexit
 import queue
 import threading
 import time
@@ -36,6 +42,7 @@ class SimulatedDevice:
         self._thread: threading.Thread | None = None
         self._readers: list[threading.Thread] = []
         self._ready = threading.Event()
+        self._stopping = threading.Event()  # stop() was called: cut a catch-up short
         self._failure: BaseException | None = None
         self._running = False
 
@@ -48,22 +55,27 @@ class SimulatedDevice:
         if self._thread is not None:
             return
         self._ready.clear()
+        self._stopping.clear()
         self._failure = None
         self._thread = threading.Thread(target=self.run, name=self._name, daemon=True)
         self._thread.start()
+        _RUNNING.add(self)
         self._ready.wait()
         if self._failure is not None:
             self._thread.join()
             self._thread = None
+            _RUNNING.discard(self)
             raise self._failure
 
     def stop(self) -> None:
         """Close the device and stop the simulation (from another thread). Safe twice."""
         if self._thread is None:
             return
-        self._inbox.put(STOP)
+        self._inbox.put(STOP)  # first: a device that returns on the event drains it on close
+        self._stopping.set()
         self._thread.join()
         self._thread = None
+        _RUNNING.discard(self)
 
     def run(self) -> None:
         """Serve in this thread until `stop()` (`torobo device` runs this)."""
@@ -142,6 +154,24 @@ class SimulatedDevice:
             serve_until(0.0)
             missed = pacer.missed_periods(self._reading.time)
             self.stats.overruns += missed
-            for _ in range(missed + 1):
+            for _ in range(missed + 1):  # a device slower than real time falls ever further
+                if self._stopping.is_set():  # behind: stop() must not wait for the catch-up
+                    return
                 self._step()
             pacer.wait_until(self._reading.time)
+
+
+_RUNNING: set[SimulatedDevice] = set()  # started in a background thread and not yet stopped
+
+
+def running_devices() -> list[SimulatedDevice]:
+    """The devices started in a background thread of this process and not yet stopped."""
+    return list(_RUNNING)
+
+
+@atexit.register
+def _stop_running() -> None:
+    """At interpreter exit (after the non-daemon threads ended), stop every device left
+    running, before finalization tears down what their threads use."""
+    for device in running_devices():
+        device.stop()
