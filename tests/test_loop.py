@@ -10,6 +10,7 @@ import threading
 import numpy as np
 import pytest
 
+from tests.fake_time import FakeTime
 from torobo.build import build_dynamics, build_loop
 from torobo.config import load_robot_config
 from torobo.configs import DEFAULT_ROBOT
@@ -276,18 +277,6 @@ def test_position_mode_sends_safe_targets(config, gravity):
     assert robot.last_command.mode is CommandMode.POSITION
     np.testing.assert_allclose(robot.last_command.value, c.joint_array("home"))
 
-
-class FakeTime:
-    """A clock for WallClock: sleeping advances it; hooks can make a tick take long."""
-
-    def __init__(self):
-        self.t = 0.0
-
-    def now(self):
-        return self.t
-
-    def sleep(self, seconds):
-        self.t += seconds
 
 
 def test_wall_clock_skips_whole_periods_and_counts_overruns(config, gravity):

@@ -10,6 +10,7 @@ import re
 import numpy as np
 import pytest
 
+from tests.fake_time import FakeTime
 from torobo.build import build_loop
 from torobo.config import load_robot_config, override
 from torobo.configs import DEFAULT_ROBOT
@@ -212,18 +213,6 @@ def test_oscillating_assist_faults_on_the_velocity_limit(tmp_path, config):
     assert np.all(np.abs(dq[-6:]) > 2.5)
     assert dq.min() < -0.1 < 0.1 < dq.max()  # it swung both ways: an oscillation
 
-
-class FakeTime:
-    """A clock for WallClock: sleeping advances it; a hook makes ticks take long."""
-
-    def __init__(self):
-        self.t = 0.0
-
-    def now(self):
-        return self.t
-
-    def sleep(self, seconds):
-        self.t += max(seconds, 0.0)
 
 
 def _overrunning(config, every: int, seconds: float):
