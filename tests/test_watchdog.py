@@ -96,18 +96,30 @@ def test_overspeed_faults_after_the_stated_ticks_in_a_row():
 def test_overrun_share_is_judged_over_the_last_window_of_ticks():
     """A window of 100 periods, 20 % allowed: 20 overran ticks of 100 pass, 21 do not; ticks
     that skipped periods count as ticks (a tick every 5 periods, each overrunning, is 20 of
-    20); nothing is judged before the first window is over."""
+    20); it is judged from a tenth of the first window on, over the ticks so far, so that a
+    short run overrunning 55 of its 56 ticks faults too (from its 20th tick: fewer say too
+    little)."""
     guard = OverrunShare(0.2, 100, 1e-3)
     for period in range(300):
-        assert guard.update(period, period % 5 == 1) is None  # 20 of 100
+        assert guard.update(period, period % 5 == 4) is None  # 20 of 100 (at most 20 %)
     assert guard.update(300, True) == (  # 21 of the last 100 (periods 201-300)
         "the loop cannot keep its rate: 21 of the 100 ticks of the last 0.1 s overran their "
         "period (more than safety.max_overrun_share = 0.2)"
     )
     late = OverrunShare(0.2, 100, 1e-3)
     reasons = [late.update(period, True) for period in range(0, 200, 5)]
-    assert reasons[:19] == [None] * 19  # periods 0-90: the first window is not over
-    assert reasons[20].startswith("the loop cannot keep its rate: 20 of the 20 ticks")
+    assert reasons[:19] == [None] * 19  # periods 0-90: fewer than 20 ticks so far
+    assert reasons[19] == (
+        "the loop cannot keep its rate: 20 of the 20 ticks of the last 0.096 s overran their "
+        "period (more than safety.max_overrun_share = 0.2)"
+    )
+    short = OverrunShare(0.2, 1000, 1e-3)  # 56 ticks, each after the first 18 periods late
+    reasons = [short.update(18 * k, k > 0) for k in range(56)]
+    assert reasons[:19] == [None] * 19
+    assert reasons[19] == (  # at period 342, not after the first second (period 999)
+        "the loop cannot keep its rate: 19 of the 20 ticks of the last 0.343 s overran their "
+        "period (more than safety.max_overrun_share = 0.2)"
+    )
 
 
 # -- settings ------------------------------------------------------------------------------
@@ -235,19 +247,19 @@ def _overrunning(config, every: int, seconds: float):
 
 
 def test_realtime_loop_overrunning_too_often_faults(config):
-    """Every 3rd tick overruns: a third of the ticks, more than 20 %, a fault at the end of
-    the first second saying so; every 10th tick (a tenth) is not."""
+    """Every 3rd tick overruns: a third of the ticks, more than 20 %, a fault when the share is
+    first judged (a tenth of the 1 s window) saying so; every 10th tick (a tenth) is not."""
     result, robot = _overrunning(config, 3, 3.0)
     assert result.status == "fault"
     match = re.fullmatch(
-        r"the loop cannot keep its rate: (\d+) of the (\d+) ticks of the last 1 s overran "
+        r"the loop cannot keep its rate: (\d+) of the (\d+) ticks of the last 0.1 s overran "
         r"their period \(more than safety.max_overrun_share = 0.2\)" + WHEN,
         result.reason,
     )
     overran, ticks = int(match[1]), int(match[2])
-    assert ticks == 750  # 3 ticks every 4 periods
-    assert overran == 250
-    assert float(match[3]) == pytest.approx(0.999, abs=2e-3)
+    assert ticks == 75  # 3 ticks every 4 periods
+    assert overran == 25
+    assert float(match[3]) == pytest.approx(0.099, abs=2e-3)
     assert robot.state is LifecycleState.FAULT
     fine, _ = _overrunning(config, 10, 3.0)
     assert fine.status == "completed", fine.reason

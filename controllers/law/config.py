@@ -204,8 +204,8 @@ class SafetyConfig(Section):
     )
     overrun_window_s: Annotated[float, Field(ge=0.1, le=10.0, allow_inf_nan=False)] = Field(
         1.0,
-        description="the window of max_overrun_share, judged from the end of the run's first "
-        "window on, 0.1-10 [s]",
+        description="the window of max_overrun_share, judged from a tenth of the run's first "
+        "window on (over the ticks so far until it is full), 0.1-10 [s]",
     )
 
     def check(self, joints: Mapping[str, JointConfig], rate_hz: float) -> None:

@@ -182,10 +182,19 @@ class Overspeed:
         )
 
 
+JUDGE_FROM = 10
+"""The overrun share is judged from 1/JUDGE_FROM of its window on (100 ms of the default 1 s)."""
+MIN_TICKS = 20
+"""Until the first window is full, a share is judged over at least this many ticks (fewer say
+too little: one overrun of the first four is 25 %)."""
+
+
 class OverrunShare:
     """The share of overrun ticks among the ticks of the last `window` control periods; more
-    than `max_share` is a fault. It is judged from the end of the run's first window on (a
-    share of the first few ticks says nothing).
+    than `max_share` is a fault. It is judged from a tenth of the first window on (the share
+    of the first few ticks says nothing, but a run shorter than the window that overruns most
+    of its ticks is as broken as a long one), over the ticks so far (at least MIN_TICKS) until
+    the first window is full.
 
     Args:
         max_share: share allowed [1].
@@ -196,6 +205,7 @@ class OverrunShare:
         self.max_share = max_share
         self.window = window
         self.dt = dt
+        self._judged_from = max(1, window // JUDGE_FROM)  # periods before the first judgement
         self._ticks: deque[tuple[int, bool]] = deque()  # (period, overran) of each tick
         self._overruns = 0
 
@@ -206,11 +216,14 @@ class OverrunShare:
         self._overruns += overran
         while ticks[0][0] <= period - self.window:
             self._overruns -= ticks.popleft()[1]
-        if period + 1 < self.window or self._overruns <= self.max_share * len(ticks):
+        early = period + 1 < self.window  # the first window is not full yet
+        if period + 1 < self._judged_from or (early and len(ticks) < MIN_TICKS):
+            return None
+        if self._overruns <= self.max_share * len(ticks):
             return None
         return (
             f"the loop cannot keep its rate: {self._overruns} of the {len(ticks)} ticks of the "
-            f"last {self.window * self.dt:g} s overran their period (more than "
+            f"last {min(period + 1, self.window) * self.dt:g} s overran their period (more than "
             f"safety.max_overrun_share = {self.max_share:g})"
         )
 
