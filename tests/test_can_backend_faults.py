@@ -2,13 +2,21 @@
 counted (rare drops, short delays, duplicates), or FAULT with the joint and what happened in
 plain words (bursts, stale data, corrupted values, device faults, restarts, bus off), with the
 nodes holding. Lockstep, host and virtual device on python-can's virtual bus; the frames of
-one endpoint pass through an injector before they reach the bus."""
+one endpoint pass through an injector before they reach the bus.
+
+Load-proof: the counts of lost statuses and partial ticks are exact at any pace. The host waits
+`LOCKSTEP_TIMEOUT` for a tick's statuses (each lost status costs a test that long; a busy machine
+does not stall a tick's answers for 2 s); the device runs a tick without a bus after a quarter of
+its own `lockstep_timeout`, which is the schema's 30 s (a hang bound) unless a test drops command
+frames on purpose, so that a request that comes late on a loaded machine never makes a partial
+tick (0.5 s there, and the host's 2 s leave 1.5 s for the partial tick's answers)."""
 
 from __future__ import annotations
 
 import can
 import numpy as np
 import pytest
+import yaml
 
 from tests.can_bench_tools import (
     CommandFaults,
@@ -24,11 +32,12 @@ from torobo.hal.can import BusError, CanRobot, Codec, VirtualTorobo
 from torobo.hal.can.backend import CAN_ERR_BUSOFF
 from torobo.hal.can.messages import CommandSet, ErrorCode, NodeState, Status
 from torobo.hal.can.transport import bus_specs, open_bus
+from torobo.hal.config import MAX_LOCKSTEP_WAIT_S
 from torobo.hal.factory import make_virtual_torobo, simulation_config
 from torobo.hal.mujoco import MujocoRobot
 from torobo.hal.robot import Command, CommandMode, LifecycleState
 
-LOCKSTEP_TIMEOUT = 0.25  # s of wall clock a missing status costs a test
+LOCKSTEP_TIMEOUT = 2.0  # s of wall clock a missing status costs a test
 ELBOW = "left_arm/joint_4"  # node 14 on bus 1
 ELBOW_NODE = 14
 
@@ -39,9 +48,12 @@ def config(tmp_path):
 
 
 def _start(config, *, status_faults=None, command_faults=None):
-    """Host and device on the buses, active; the injectors armed from here on."""
+    """Host and device on the buses, active; the injectors armed from here on. The device
+    waits for a late bus only as long as a hang takes, unless command frames are dropped."""
+    drops = command_faults is not None and command_faults.drop
     device = make_virtual_torobo(
-        config, open_bus=faulty(status_faults) if status_faults else open_bus
+        config if drops else _with_lockstep_timeout(config, MAX_LOCKSTEP_WAIT_S),
+        open_bus=faulty(status_faults) if status_faults else open_bus,
     )
     host_bus = faulty(command_faults) if command_faults else open_bus
     robot = CanRobot(config, device=device, open_bus=host_bus)
@@ -51,6 +63,16 @@ def _start(config, *, status_faults=None, command_faults=None):
         if injector is not None:
             injector.arm()
     return robot, device
+
+
+def _with_lockstep_timeout(config, seconds: float):
+    """The same robot on the same buses with another `backend.can.lockstep_timeout` (the
+    device's copy: host and device each read their own YAML)."""
+    raw = yaml.safe_load(config.path.read_text())
+    raw["backend"]["can"]["lockstep_timeout"] = seconds
+    path = config.path.with_name(f"device_{config.path.name}")
+    path.write_text(yaml.safe_dump(raw, sort_keys=False))
+    return load_robot_config(path)
 
 
 def _direct(config, ticks: int) -> np.ndarray:
@@ -261,7 +283,9 @@ def test_simulation_failing_behind_the_device_makes_every_node_hold(config, tmp_
 def test_lockstep_watchdog_holds_a_bus_without_commands(tmp_path):
     """The left-arm bus loses its command frames for 25 ticks: after the watchdog timeout
     (20 ms of device time) its nodes hold, latched; when frames come again the host faults
-    with the watchdog as the reason."""
+    with the watchdog as the reason. Load-proof though each dropped tick waits only 50 ms
+    (12.5 ms on the device): a request or status that a busy machine makes late costs one lost
+    status, and 40 may be missed in a row; the watchdog runs in device time."""
     config = private_config(tmp_path, lockstep_timeout=0.05, max_missed_status=40)
     faults = CommandFaults()
     faults.drop = {(1, n) for n in range(100, 125)}
