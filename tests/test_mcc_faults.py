@@ -63,9 +63,11 @@ def _held(device, controller_joints) -> bool:
 def test_a_bad_status_is_held_over_and_three_in_a_row_fault(tmp_path, fault, word):
     """One status that fails the CRC or comes truncated is counted and the last values are
     held; three in a row from the right arm fault the robot naming that controller, and every
-    controller holds."""
+    controller holds. Load-proof: each bad status costs the lockstep timeout, 1 s, which a busy
+    machine's late status does not reach (three late ones in a row would fault without the
+    bad packet's words); a tick run without a late controller answers it when it comes."""
     script = Script()
-    config, device, robot = _robot(tmp_path, device_faults=script, lockstep_timeout=0.2)
+    config, device, robot = _robot(tmp_path, device_faults=script, lockstep_timeout=1.0)
     robot.connect()
     robot.activate()
     script.arm()
@@ -79,7 +81,7 @@ def test_a_bad_status_is_held_over_and_three_in_a_row_fault(tmp_path, fault, wor
     assert robot.state is LifecycleState.FAULT
     assert robot.fault.joint == "right_arm/joint_1"
     assert "no status from the controller right_arm (udp 127.0.0.1:" in robot.fault.reason
-    assert "for 3 ticks in a row (each waited 200 ms; the last did not decode: a status " in (
+    assert "for 3 ticks in a row (each waited 1000 ms; the last did not decode: a status " in (
         robot.fault.reason
     )
     assert word in robot.fault.reason
@@ -199,8 +201,9 @@ def test_a_restarted_controller_faults_the_robot(tmp_path):
 def test_one_of_three_controllers_goes_silent(tmp_path):
     """The torso controller stops answering (its cable pulled): after three missed ticks the
     robot faults naming it and its joints; the arms hold under their controllers and the
-    torso's joints hold on their watchdog."""
-    config, device, robot = _robot(tmp_path, lockstep_timeout=0.2)
+    torso's joints hold on their watchdog. Load-proof: each silent tick waits the lockstep
+    timeout, 1 s, which the arms' statuses do not reach on a busy machine."""
+    config, device, robot = _robot(tmp_path, lockstep_timeout=1.0)
     robot.connect()
     robot.activate()
     run_pd(robot, config, 100)
@@ -222,15 +225,16 @@ def test_the_realtime_watchdog_holds_when_the_host_stops(tmp_path):
     """Real time: the host holds the posture through the controllers' position loops (a
     host-side torque PD is not stable with a real-time round trip, docs/can.md), then stops
     sending; every joint of every controller latches the watchdog bit and holds where it was.
-    Load-proof: the status and confirmation timeouts are ones a busy machine does not exceed
-    (the vendor's 5 ms and 100 ms are for a real-time host), the hold is waited for as an event
-    (the 30 s only bound a hang), and a host starved past the watchdog while it still sent
-    meets the same hold at the same posture."""
+    Load-proof: the confirmation timeout is one a busy machine does not exceed (the vendor's
+    100 ms is for a real-time host); statuses later than the schema's longest status timeout
+    (50 ms) are only counted, as the 20 ticks sent cannot miss more than max_missed_status (20)
+    in a row; the hold is waited for as an event (the 30 s only bound a hang), and a host
+    starved past the watchdog while it still sent meets the same hold at the same posture."""
     config, device, robot = _robot(
         tmp_path,
         pacing="realtime",
         watchdog_timeout=0.05,
-        status_timeout=0.5,
+        status_timeout=0.05,
         max_missed_status=20,
         confirm_timeout=1.0,
         controller={"command": "position"},
