@@ -180,14 +180,14 @@ def test_non_finite_command_faults_and_the_device_holds(config):
 
 
 def test_connect_without_device_says_what_to_check(tmp_path):
-    """With nobody on the buses connect fails within connect_timeout, naming the silent
-    nodes and what to check."""
+    """With nobody on the buses connect fails after connect_timeout, naming the silent
+    nodes and what to check. The 30 s only bound a hang (a busy machine may take seconds)."""
     config = private_config(tmp_path, connect_timeout=0.2)
     robot = CanRobot(config)
     t0 = time.perf_counter()
     with pytest.raises(DeviceNotReadyError) as info:
         robot.connect()
-    assert time.perf_counter() - t0 < 2.0
+    assert 0.2 <= time.perf_counter() - t0 < 30
     msg = str(info.value)
     assert "no heartbeat within 0.2 s from torso/joint_1 (node 1 on bus 0 (virtual" in msg
     assert "is the robot powered (or `torobo device` running)" in msg

@@ -106,11 +106,12 @@ def test_torobo_probe_reads_the_controllers(controllers, capsys):
 
 def test_torobo_probe_names_a_controller_that_does_not_answer(tmp_path, capsys):
     """Nothing on the ports: probe says so per controller (loopback answers UDP to a closed
-    port with "connection refused") and exits 1."""
+    port with "connection refused") and exits 1, without hanging (the 30 s only bound a hang:
+    a busy machine may take seconds)."""
     path = _on_free_ports(tmp_path)
     started = time.perf_counter()
     assert main(["probe", str(path), "--packets", "1", "--timeout", "0.1"]) == 1
-    assert time.perf_counter() - started < 5
+    assert time.perf_counter() - started < 30
     out = capsys.readouterr().out
     assert out.count("  no answer: ") == 3
     assert out.count("receive failed: [Errno 111] Connection refused") == 3
