@@ -150,7 +150,9 @@ def test_a_served_link_serves_the_first_host_only(transport):
         if transport == "tcp":
             first.close()
         else:
-            time.sleep(HOST_RELEASE_S + 0.1)  # the first host goes silent
+            # the first host goes silent: it sends nothing more, so a slow machine only waits
+            # longer past its last packet
+            time.sleep(HOST_RELEASE_S + 0.1)
         third = _client(server.spec)
         third.send(_command(4))
         assert CODEC.decode_command(server.recv(2.0)).timestamp == 4
