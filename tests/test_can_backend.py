@@ -237,11 +237,12 @@ def test_realtime_device_follows_the_wall_clock_and_its_watchdog_holds(tmp_path)
     host stops sending commands the watchdog latches a hold, and the host's next read reports
     it. Load-proof: the host holds home through the device's position loop (a host-side torque
     PD is not stable with a real-time round trip, docs/can.md), every bound on time holds at
-    any pace (nothing asks how far behind a starved thread may fall), a host starved past the
+    any pace (nothing asks how far behind a starved thread may fall; a status later than the
+    schema's longest status timeout, 50 ms, is held over, 50 in a row), a host starved past the
     watchdog may only meet that same hold, and the quiet host waits for the hold and for a
     read that reports it as events (the 30 s only bound a hang)."""
     config = private_config(
-        tmp_path, pacing="realtime", status_timeout=0.5, max_missed_status=20, watchdog_timeout=0.1
+        tmp_path, pacing="realtime", status_timeout=0.05, max_missed_status=50, watchdog_timeout=0.1
     )
     period = 1.0 / config.control.rate_hz
     robot, device = _pair(config)
@@ -282,7 +283,7 @@ atexit.register(lambda: print("alive at exit:", [t.name for t in threading.enume
 from tests.can_bench_tools import private_config
 from torobo.hal.can import CanRobot
 from torobo.hal.factory import make_virtual_torobo
-config = private_config(pathlib.Path(sys.argv[1]), pacing="realtime", status_timeout=1.0)
+config = private_config(pathlib.Path(sys.argv[1]), pacing="realtime", status_timeout=0.05)
 robot = CanRobot(config, device=make_virtual_torobo(config))
 robot.connect()
 robot.activate()
