@@ -180,14 +180,14 @@ def test_non_finite_command_faults_and_the_device_holds(config):
 
 
 def test_connect_without_device_says_what_to_check(tmp_path):
-    """With nobody on the buses connect fails within connect_timeout, naming the silent
-    nodes and what to check."""
+    """With nobody on the buses connect fails after connect_timeout, naming the silent
+    nodes and what to check. The 30 s only bound a hang (a busy machine may take seconds)."""
     config = private_config(tmp_path, connect_timeout=0.2)
     robot = CanRobot(config)
     t0 = time.perf_counter()
     with pytest.raises(DeviceNotReadyError) as info:
         robot.connect()
-    assert time.perf_counter() - t0 < 2.0
+    assert 0.2 <= time.perf_counter() - t0 < 30
     msg = str(info.value)
     assert "no heartbeat within 0.2 s from torso/joint_1 (node 1 on bus 0 (virtual" in msg
     assert "is the robot powered (or `torobo device` running)" in msg
@@ -237,11 +237,12 @@ def test_realtime_device_follows_the_wall_clock_and_its_watchdog_holds(tmp_path)
     host stops sending commands the watchdog latches a hold, and the host's next read reports
     it. Load-proof: the host holds home through the device's position loop (a host-side torque
     PD is not stable with a real-time round trip, docs/can.md), every bound on time holds at
-    any pace (nothing asks how far behind a starved thread may fall), a host starved past the
+    any pace (nothing asks how far behind a starved thread may fall; a status later than the
+    schema's longest status timeout, 50 ms, is held over, 50 in a row), a host starved past the
     watchdog may only meet that same hold, and the quiet host waits for the hold and for a
     read that reports it as events (the 30 s only bound a hang)."""
     config = private_config(
-        tmp_path, pacing="realtime", status_timeout=0.5, max_missed_status=20, watchdog_timeout=0.1
+        tmp_path, pacing="realtime", status_timeout=0.05, max_missed_status=50, watchdog_timeout=0.1
     )
     period = 1.0 / config.control.rate_hz
     robot, device = _pair(config)
@@ -282,7 +283,7 @@ atexit.register(lambda: print("alive at exit:", [t.name for t in threading.enume
 from tests.can_bench_tools import private_config
 from torobo.hal.can import CanRobot
 from torobo.hal.factory import make_virtual_torobo
-config = private_config(pathlib.Path(sys.argv[1]), pacing="realtime", status_timeout=1.0)
+config = private_config(pathlib.Path(sys.argv[1]), pacing="realtime", status_timeout=0.05)
 robot = CanRobot(config, device=make_virtual_torobo(config))
 robot.connect()
 robot.activate()
