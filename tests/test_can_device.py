@@ -62,8 +62,8 @@ def _loopback_config(tmp_path: Path) -> Path:
         interface="udp_loopback",
         device="external",
         pacing="realtime",
-        status_timeout=1.0,  # a shared, busy machine: this test is about the watchdog
-        max_missed_status=20,
+        status_timeout=0.05,  # the schema's bound; a busy machine: 50 late in a row pass
+        max_missed_status=50,
         watchdog_timeout=0.05,
         connect_timeout=10.0,
     )

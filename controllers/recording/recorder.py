@@ -211,12 +211,13 @@ class Recorder:
         self.error: str | None = None
         self._reserve = self.folder / "run.json.reserve"
         try:
-            self.folder.mkdir(parents=True, exist_ok=True)
-            with self._reserve.open("xb") as fh:  # created here: the only one close() removes
-                os.posix_fallocate(fh.fileno(), 0, RESERVE_BYTES)
+            self.folder.mkdir(parents=True, exist_ok=True)  # FileExistsError: a file is there
+            try:
+                with self._reserve.open("xb") as fh:  # created here: the only one close() removes
+                    os.posix_fallocate(fh.fileno(), 0, RESERVE_BYTES)
+            except FileExistsError:
+                raise RecordingError(_NOT_OURS.format(path=self._reserve)) from None
             self._write_metadata()
-        except FileExistsError:
-            raise RecordingError(_NOT_OURS.format(path=self._reserve)) from None
         except OSError as exc:
             raise RecordingError(
                 f"cannot record into {self.folder}: {exc.strerror or exc}; choose another "
