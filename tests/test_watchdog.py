@@ -68,8 +68,8 @@ def test_chatter_forgets_reversals_older_than_the_window():
     assert _chatter([[s * 9.99, 0, 0] for s in (1, -1) * 50], max_reversals=1) is None
 
 
-def _overspeed(speeds, max_ticks=2):
-    guard = Overspeed(np.array([1.0, 2.0, 3.0]), max_ticks, NAMES)
+def _overspeed(speeds, max_ticks=2, factor=1.0):
+    guard = Overspeed(np.array([1.0, 2.0, 3.0]), factor, max_ticks, NAMES)
     for tick, v in enumerate(speeds):
         reason = guard.update(np.array(v, dtype=float))
         if reason is not None:
@@ -84,13 +84,16 @@ def test_overspeed_faults_after_the_stated_ticks_in_a_row():
     tick, reason = _overspeed([[0, 0, 3.5], [0, 0, -4.5], [0, 0, 3.1]])
     assert tick == 2
     assert reason == (
-        "c moved faster than its velocity_limit 3 rad/s for 3 ticks in a row (more than "
+        "c moved faster than 1 x its velocity_limit 3 rad/s for 3 ticks in a row (more than "
         "safety.max_overspeed_ticks = 2), at up to 4.5 rad/s (1.5 x the limit)"
     )
     broken = [[0, 0, 3.5], [0, 0, 3.5], [0, 0, 3.0], [0, 0, 3.5], [0, 0, 3.5]]
     assert _overspeed(broken) is None
     assert _overspeed([[1.0, -2.0, 3.0]] * 100) is None  # at the limit is not beyond it
     assert _overspeed([[0, 2.1, 0]], max_ticks=0)[1].startswith("b moved faster")
+    assert _overspeed([[0, 0, 4.4]] * 100, factor=1.5) is None  # within 1.5 x 3 rad/s
+    tick, reason = _overspeed([[0, 0, 4.6]] * 100, factor=1.5)
+    assert (tick, reason[:40]) == (2, "c moved faster than 1.5 x its velocity_l")
 
 
 def test_overrun_share_is_judged_over_the_last_window_of_ticks():
@@ -132,6 +135,8 @@ def test_overrun_share_is_judged_over_the_last_window_of_ticks():
         ("chatter_window_s", 5.0, "Input should be less than or equal to 2"),
         ("max_overspeed_ticks", -1, "Input should be greater than or equal to 0"),
         ("max_overspeed_ticks", 51, "Input should be less than or equal to 50"),
+        ("overspeed_factor", 0.9, "Input should be greater than or equal to 1"),
+        ("overspeed_factor", 3.5, "Input should be less than or equal to 3"),
         ("max_overrun_share", 0.6, "Input should be less than or equal to 0.5"),
         ("max_overrun_share", float("nan"), "Input should be a finite number"),
         ("overrun_window_s", 0.01, "Input should be greater than or equal to 0.1"),
@@ -214,7 +219,7 @@ def test_oscillating_assist_faults_on_the_velocity_limit(tmp_path, config):
     assert result.status == "fault"
     assert state is LifecycleState.FAULT
     assert re.fullmatch(
-        rf"{ELBOW} moved faster than its velocity_limit 2.5 rad/s for 6 ticks in a row "
+        rf"{ELBOW} moved faster than 1.5 x its velocity_limit 2.5 rad/s for 6 ticks in a row "
         r"\(more than safety.max_overspeed_ticks = 5\), at up to (\d\.\d+) rad/s "
         r"\((\d\.\d) x the limit\)" + WHEN,
         result.reason,
@@ -222,7 +227,7 @@ def test_oscillating_assist_faults_on_the_velocity_limit(tmp_path, config):
     ticks = load_run(tmp_path / "run").ticks
     fault = int(np.argmax(ticks["phase"] == PHASES["fault"]))
     dq = ticks[f"dq.{ELBOW}"][:fault]
-    assert np.all(np.abs(dq[-6:]) > 2.5)
+    assert np.all(np.abs(dq[-6:]) > 1.5 * 2.5)
     assert dq.min() < -0.1 < 0.1 < dq.max()  # it swung both ways: an oscillation
 
 

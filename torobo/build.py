@@ -90,6 +90,7 @@ def build_watchdog(config: RobotConfig) -> WatchdogLimits:
     safety = config.safety
     return WatchdogLimits(
         velocity_limit=config.joint_array("velocity_limit"),
+        overspeed_factor=safety.overspeed_factor,
         max_overspeed_ticks=safety.max_overspeed_ticks,
         max_torque_reversals=safety.max_torque_reversals,
         chatter_window_s=safety.chatter_window_s,

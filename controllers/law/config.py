@@ -192,10 +192,16 @@ class SafetyConfig(Section):
         description="the window of max_torque_reversals, 0.01-2; it must hold more ticks "
         "than max_torque_reversals [s]",
     )
+    overspeed_factor: Annotated[float, Field(ge=1.0, le=3.0, allow_inf_nan=False)] = Field(
+        1.5,
+        description="the overspeed bound in multiples of each joint's velocity_limit, 1-3: a "
+        "person may move the arm a little faster than the robot itself may (a guided session "
+        "reached 1.05 x), an unstable loop swings far past it (2.3 x) [1]",
+    )
     max_overspeed_ticks: Annotated[int, Field(ge=0, le=50)] = Field(
         5,
-        description="fault when a joint's measured speed stays beyond its velocity_limit for "
-        "more than this many ticks in a row, 0-50 [1]",
+        description="fault when a joint's measured speed stays beyond overspeed_factor x its "
+        "velocity_limit for more than this many ticks in a row, 0-50 [1]",
     )
     max_overrun_share: Annotated[float, Field(ge=0.0, le=0.5, allow_inf_nan=False)] = Field(
         0.2,

@@ -29,7 +29,8 @@ class WatchdogLimits:
     """The bounds of the loop's watchdogs (the robot YAML's `safety` section).
 
     Args:
-        velocity_limit: each joint's speed bound, config order [rad/s].
+        velocity_limit: each joint's velocity limit, config order [rad/s].
+        overspeed_factor: the speed bound is this many times the velocity limit [1].
         max_overspeed_ticks: consecutive ticks a joint may be faster than its bound.
         max_torque_reversals: reversals of a joint's torque command between its limits allowed
             within `chatter_window_s`.
@@ -39,6 +40,7 @@ class WatchdogLimits:
     """
 
     velocity_limit: np.ndarray
+    overspeed_factor: float
     max_overspeed_ticks: int
     max_torque_reversals: int
     chatter_window_s: float
@@ -148,19 +150,28 @@ class TorqueChatter:
 
 
 class Overspeed:
-    """Counts, per joint, the consecutive ticks whose measured speed is beyond the joint's
-    velocity limit; more than `max_ticks` is a fault.
+    """Counts, per joint, the consecutive ticks whose measured speed is beyond `factor` times
+    the joint's velocity limit; more than `max_ticks` is a fault. The factor leaves room for a
+    person who briefly moves the arm a little faster than the robot itself may (a guided
+    session reached 1.05 x); an unstable loop swings far past it (2.3 x).
 
     Args:
-        velocity_limit: each joint's bound [rad/s], config order.
+        velocity_limit: each joint's velocity limit [rad/s], config order.
+        factor: the bound is this many times the limit [1].
         max_ticks: consecutive ticks allowed beyond the bound.
         joint_names: config order.
     """
 
     def __init__(
-        self, velocity_limit: np.ndarray, max_ticks: int, joint_names: tuple[str, ...]
+        self,
+        velocity_limit: np.ndarray,
+        factor: float,
+        max_ticks: int,
+        joint_names: tuple[str, ...],
     ) -> None:
-        self.limit = np.asarray(velocity_limit, dtype=float)
+        self.velocity_limit = np.asarray(velocity_limit, dtype=float)
+        self.factor = factor
+        self.limit = factor * self.velocity_limit
         self.max_ticks = max_ticks
         self.joint_names = joint_names
         n = len(self.limit)
@@ -175,10 +186,10 @@ class Overspeed:
         if j < 0 or self._run[j] <= self.max_ticks:
             return None
         return (
-            f"{self.joint_names[j]} moved faster than its velocity_limit "
-            f"{self.limit[j]:g} rad/s for {self._run[j]} ticks in a row (more than "
+            f"{self.joint_names[j]} moved faster than {self.factor:g} x its velocity_limit "
+            f"{self.velocity_limit[j]:g} rad/s for {self._run[j]} ticks in a row (more than "
             f"safety.max_overspeed_ticks = {self.max_ticks}), at up to {self._peak[j]:.3g} "
-            f"rad/s ({self._peak[j] / self.limit[j]:.2g} x the limit)"
+            f"rad/s ({self._peak[j] / self.velocity_limit[j]:.2g} x the limit)"
         )
 
 
@@ -254,7 +265,9 @@ class Watchdog:
             dt,
             joint_names,
         )
-        self.overspeed = Overspeed(limits.velocity_limit, limits.max_overspeed_ticks, joint_names)
+        self.overspeed = Overspeed(
+            limits.velocity_limit, limits.overspeed_factor, limits.max_overspeed_ticks, joint_names
+        )
         self.overruns = (
             OverrunShare(limits.max_overrun_share, max(1, round(limits.overrun_window_s / dt)), dt)
             if realtime
