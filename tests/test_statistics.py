@@ -1,5 +1,6 @@
 """The statistics of an experiment's attempts: the summary's means and tests, Holm's
-adjustment."""
+adjustment, and the intervals over replicated sessions: Wilson's for a success rate, the
+session bootstrap's for a mean and a ratio, Cliff's delta."""
 
 from __future__ import annotations
 
@@ -8,12 +9,20 @@ import pytest
 from scipy import stats
 
 from torobo.tools.interaction.metrics import ONSETS
-from torobo.tools.interaction.statistics import _holm, summarize, summary_text
+from torobo.tools.interaction.statistics import (
+    _holm,
+    cliffs_delta,
+    cluster_bootstrap,
+    ratio_of,
+    summarize,
+    summary_text,
+    wilson,
+)
 
 
-def _rows(per_level: int = 10) -> list[dict]:
+def _rows(per_level: int = 10, seed: int = 0) -> list[dict]:
     """Attempts of three w^i levels whose measures grow with w."""
-    rng = np.random.default_rng(0)
+    rng = np.random.default_rng(seed)
     rows = []
     for w, shift in ((0.01, 0.0), (0.05, 1.0), (0.1, 2.0)):
         for k in range(per_level):
@@ -176,3 +185,104 @@ def _attempt(model, session, w, condition, level, k, **changed) -> dict:
         "onset_prediction": 20,
     }
     return {**row, **changed}
+
+
+def test_wilson_interval_of_27_of_30_is_the_analytic_one():
+    """27 of 30: the Wilson score bounds (p + z^2/2n -+ z sqrt(p(1-p)/n + z^2/4n^2)) /
+    (1 + z^2/n), z the normal's 97.5 % quantile; no attempt: no interval."""
+    n, p, z = 30, 0.9, stats.norm.ppf(0.975)
+    centre = (p + z**2 / (2 * n)) / (1 + z**2 / n)
+    half = z * np.sqrt(p * (1 - p) / n + z**2 / (4 * n**2)) / (1 + z**2 / n)
+    assert wilson(27, 30) == pytest.approx((centre - half, centre + half), abs=1e-12)
+    assert wilson(27, 30) == pytest.approx((0.7438, 0.9654), abs=1e-4)
+    assert np.isnan(wilson(0, 0)).all()
+
+
+def _sessions(means: list[float], per_session: int = 5, seed: int = 0) -> list[np.ndarray]:
+    """Sessions of `per_session` attempts each, normal around the given session means."""
+    rng = np.random.default_rng(seed)
+    return [rng.normal(m, 0.5, per_session) for m in means]
+
+
+def test_session_bootstrap_covers_the_mean_and_is_deterministic():
+    """The interval of two models' sessions holds their attempts' mean, is the same on a
+    second call (seeded), and has no bounds where a model has a single session."""
+    strata = [_sessions([1.0, 1.4, 0.8, 1.2]), _sessions([2.0, 2.5, 1.7], seed=1)]
+    mean, low, high = cluster_bootstrap([strata])
+    assert mean == pytest.approx(np.concatenate([*strata[0], *strata[1]]).mean())
+    assert low < mean < high
+    assert cluster_bootstrap([strata]) == (mean, low, high)
+    one = cluster_bootstrap([[strata[0], strata[1][:1]]])
+    assert np.isfinite(one[0])
+    assert np.isnan(one[1:]).all()
+
+
+def test_session_bootstrap_ratio_holds_the_true_ratio():
+    """Two normal samples of means 3 and 2 in 12 sessions each: the ratio's estimate is
+    near 1.5 and its interval holds 1.5 (and not 1: the means differ)."""
+    rng = np.random.default_rng(3)
+    numerator = [[rng.normal(3.0, 0.3, 6) for _ in range(12)]]
+    denominator = [[rng.normal(2.0, 0.3, 6) for _ in range(12)]]
+    ratio, low, high = cluster_bootstrap([numerator, denominator], ratio_of)
+    assert ratio == pytest.approx(1.5, abs=0.05)
+    assert 1.0 < low < 1.5 < high
+
+
+def test_cliffs_delta_counts_pairs():
+    """P(x > y) - P(x < y): 5 of 6 pairs greater and one smaller is 2/3; ties count zero;
+    every x above every y is 1."""
+    assert cliffs_delta(np.array([2.0, 3.0, 4.0]), np.array([1.0, 2.5])) == pytest.approx(2 / 3)
+    assert cliffs_delta(np.array([1.0, 2.0]), np.array([1.0, 2.0])) == pytest.approx(0.0)
+    assert cliffs_delta(np.array([5.0, 6.0]), np.array([1.0, 2.0])) == pytest.approx(1.0)
+
+
+def test_summary_intervals_per_model_and_pooled():
+    """Two models x two replicate sessions x three w^i: per level, pooled and per model, the
+    Wilson interval of the successes, each measure's mean (the table's) inside its bootstrap
+    interval; the ratio w=0.1 / w=0.01 of the means and Cliff's delta between their
+    attempts; and the printed table's interval lines."""
+    rows = [
+        {**r, "model": model, "session": f"{model}_{r['session']}_r{rep}"}
+        for i, model in enumerate(("m1", "m2"))
+        for rep in range(2)
+        for r in _rows(per_level=4, seed=2 * i + rep)
+    ]
+    s = summarize(rows, "w")
+    iv = s["intervals"]
+    assert iv["confidence"] == 0.95
+    assert iv["bootstrap"].startswith("percentile")
+    pooled = iv["levels"]["0.01"]["pooled"]
+    assert (pooled["sessions"], pooled["attempts"]) == (4, 16)
+    assert pooled["succeeded"] == s["conditions"]["0.01"]["succeeded"]
+    rate = pooled["success_rate"]
+    assert (rate["low"], rate["high"]) == pytest.approx(wilson(pooled["succeeded"], 16))
+    for m in ("excess_torque", "transition_force", "prediction_error", "kl_layer1", "kl_layer2"):
+        c = pooled[m]
+        assert c["mean"] == pytest.approx(s["conditions"]["0.01"][m]["mean"])
+        assert c["low"] < c["mean"] < c["high"]
+        one = iv["levels"]["0.01"]["m1"][m]
+        assert one["low"] < one["mean"] < one["high"]
+    contrast = iv["contrast"]
+    assert contrast["levels"] == ["0.1", "0.01"]
+    assert contrast["label"] == "w=0.1 / w=0.01"
+    tau = contrast["ratio"]["m2"]["excess_torque"]
+    means = s["per_model_means"]["m2"]
+    assert tau["ratio"] == pytest.approx(
+        means["0.1"]["excess_torque"] / means["0.01"]["excess_torque"]
+    )
+    x = [[r["excess_torque"] for r in rows if r["w"] == w] for w in (0.1, 0.01)]
+    assert contrast["cliffs_delta"]["pooled"]["excess_torque"] == pytest.approx(
+        cliffs_delta(np.array(x[0]), np.array(x[1]))
+    )
+    text = summary_text(s)
+    assert "95 % intervals: success rate Wilson; means and ratios bootstrap (percentile" in text
+    r = pooled["success_rate"]
+    line = next(x for x in text.splitlines() if x.startswith("      0.01   pooled"))
+    assert line.split()[2:6] == [
+        "4",
+        f"{pooled['succeeded']}/16",
+        f"{r['rate']:.3g}",
+        f"[{r['low']:.3g},",
+    ]
+    assert "  ratio w=0.1 / w=0.01, m1: excess_torque " in text
+    assert "  Cliff's delta (w=0.1 / w=0.01), pooled: excess_torque " in text

@@ -3,12 +3,15 @@
 Experiment 1: each model x w^i in {0.01, 0.05, 0.1}: a session of 2200 planner steps (0.1 s
 each) in which the simulated experimenter attempts a trained transition every 200 steps from
 step 200.
-Experiment 2: w^i = 0.01, each model x trained / untrained transitions. Writes per-attempt
-`attempts.csv` (and .parquet), `summary.json` (means, standard deviations, tests with
-p-values), the figures and every session's recording into OUT (`--record compact` by default:
-about an eighth of the full size, the same measures and figures). Lockstep: the results depend
-on the seed only. The sessions run as a sweep (`torobo sweep`): on a local Ray by default, one
-by one with --serial, the same attempts either way; a rerun with the same --out resumes.
+Experiment 2: w^i = 0.01, each model x trained / untrained transitions.
+`--seeds K`: K sessions of each (model i, replicate r: seed + r x models + i), for 95 %
+intervals over sessions. Writes per-attempt `attempts.csv` (and .parquet), `summary.json`
+(means, standard deviations, tests with p-values, success rates with Wilson intervals, means
+and ratios with session-bootstrap intervals, Cliff's delta), the figures and every session's
+recording into OUT (`--record compact` by default: about an eighth of the full size, the same
+measures and figures). Lockstep: the results depend on the seed only. The sessions run as a
+sweep (`torobo sweep`): on a local Ray by default (replicates in parallel), one by one with
+--serial, the same attempts either way; a rerun with the same --out resumes.
 """
 
 from __future__ import annotations
@@ -46,6 +49,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         nargs="+",
         default=None,
         help="meta-priors w^i; default: 0.01 0.05 0.1 for experiment 1, 0.01 for 2",
+    )
+    p.add_argument(
+        "--seeds",
+        type=int,
+        default=1,
+        help="sessions per model and condition, on consecutive seeds (replicates for the "
+        "intervals over sessions)",
     )
     p.add_argument(
         "--out", default=None, help="output folder; default: out/experiment<N>-<date>-<time>"
@@ -139,7 +149,7 @@ def run_as_sweep(args: argparse.Namespace, experiment: int, conditions: list, ou
 def run(args: argparse.Namespace) -> int:
     models = model_names(args.models)
     out = Path(args.out) if args.out else stamped(f"experiment{args.number}")
-    conditions = grid(args.number, models, tuple(args.w) if args.w else None)
+    conditions = grid(args.number, models, tuple(args.w) if args.w else None, args.seeds)
     print(
         f"experiment {args.number}: {len(conditions)} sessions of {args.steps} planner steps "
         f"-> {out}"

@@ -1,10 +1,13 @@
 """The statistics of an experiment's attempts: per-condition means and standard deviations,
-per-model means, and the tests the paper's findings are checked with; the measures' names and
-labels; the summary as a plain table."""
+per-model means, and the tests the paper's findings are checked with; 95 % intervals over
+replicated sessions (Wilson for the success rates, a bootstrap over sessions for the means and
+the ratio of two levels' means) and an effect size; the measures' names and labels; the
+summary as a plain table."""
 
 from __future__ import annotations
 
 import itertools
+from collections.abc import Callable
 
 import numpy as np
 from scipy import stats
@@ -162,6 +165,7 @@ def summarize(rows: list[dict], factor: str) -> dict:
         ),
         "follow": {str(lv): _follow(g) for lv, g in groups.items()},
         "event_lags": _event_lags(made),
+        "intervals": _intervals(made, factor, levels, numeric),
     }
 
 
@@ -237,13 +241,183 @@ def _holm(p: list[float]) -> list[float]:
     return [float(x) for x in adjusted]
 
 
+CONFIDENCE = 0.95
+RESAMPLES = 9999
+BOOTSTRAP_SEED = 0
+"""The bootstrap's generator seed: a summary's intervals depend on its attempts only."""
+BOOTSTRAP = (
+    f"percentile, {RESAMPLES} resamples of the sessions (clusters of attempts) within each "
+    f"model and level, seed {BOOTSTRAP_SEED}"
+)
+
+
+def wilson(succeeded: int, attempts: int) -> tuple[float, float]:
+    """The Wilson score interval of a success rate (without continuity correction, as
+    statsmodels' `proportion_confint(method="wilson")`): unlike the normal approximation it
+    stays inside [0, 1] and keeps its coverage at rates near 1 and a few dozen attempts, where
+    the experiments' success rates are. NaN without an attempt."""
+    if attempts == 0:
+        return float("nan"), float("nan")
+    ci = stats.binomtest(succeeded, attempts).proportion_ci(CONFIDENCE, method="wilson")
+    return float(ci.low), float(ci.high)
+
+
+Clusters = list[list[np.ndarray]]
+"""Strata (models) of clusters (sessions) of a measure's values (its attempts)."""
+
+
+def cluster_bootstrap(
+    groups: list[Clusters], combine: Callable[..., np.ndarray] = lambda m: m
+) -> tuple[float, float, float]:
+    """`combine` of the groups' means over their attempts (one group: its mean; two: e.g.
+    their ratio) and its bootstrap interval: (estimate, low, high).
+
+    The resampled unit is a session, not an attempt: a session's attempts follow one another
+    on one model state and one experimenter, so they are not independent, and resampling them
+    would make the interval too narrow. The sessions are resampled with replacement within
+    each stratum (a model at a level), so that every resample keeps the design's models and
+    their weights: the model is a block. Percentile, not BCa: BCa's acceleration is a
+    jackknife over the sessions, erratic with the few sessions a cell has (--seeds K), and
+    the percentile interval needs no more than the resampled statistic. NaN bounds unless
+    every stratum has two sessions or more (one session gives no spread between sessions) and
+    the estimate is finite (a measure undefined for an attempt is NaN, as in its mean)."""
+    strata = [(g, s) for g, group in enumerate(groups) for s in group]
+    sums = [np.array([c.sum() for c in s], dtype=float) for _, s in strata]
+    counts = [np.array([c.size for c in s], dtype=float) for _, s in strata]
+
+    def statistic(*picks: np.ndarray, axis: int = -1) -> np.ndarray:
+        total = [0.0] * len(groups)
+        n = [0.0] * len(groups)
+        for (g, _), pick, su, co in zip(strata, picks, sums, counts, strict=True):
+            i = np.asarray(pick, dtype=int)
+            total[g] = total[g] + su[i].sum(axis=axis)
+            n[g] = n[g] + co[i].sum(axis=axis)
+        return combine(*(t / k for t, k in zip(total, n, strict=True)))
+
+    every = [np.arange(len(s)) for _, s in strata]
+    estimate = float(statistic(*every))
+    if any(len(s) < 2 for _, s in strata) or not np.isfinite(estimate):
+        return estimate, float("nan"), float("nan")
+    ci = stats.bootstrap(
+        every,
+        statistic,
+        vectorized=True,
+        n_resamples=RESAMPLES,
+        confidence_level=CONFIDENCE,
+        method="percentile",
+        random_state=np.random.default_rng(BOOTSTRAP_SEED),
+    ).confidence_interval
+    return estimate, float(ci.low), float(ci.high)
+
+
+def ratio_of(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """x / y, infinite or NaN (no interval) where a mean is 0, without a warning."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.divide(x, y)
+
+
+def cliffs_delta(x: np.ndarray, y: np.ndarray) -> float:
+    """Cliff's delta of x over y, P(x > y) - P(x < y) in [-1, 1] (the rank-biserial
+    correlation), from Mann-Whitney's U of x: 2 U / (n_x n_y) - 1."""
+    u = stats.mannwhitneyu(x, y).statistic
+    return float(2 * u / (len(x) * len(y)) - 1)
+
+
+def interval_measures(rows: list[dict]) -> list[str]:
+    """The measures given with intervals: excess torque, the transition's hand force,
+    prediction error and the KL of each layer."""
+    if not rows:
+        return []
+    base, *others = measures(rows)
+    return [base, *(["transition_force"] if "transition_force" in rows[0] else []), *others]
+
+
+def contrast_levels(levels: list, factor: str) -> tuple | None:
+    """The levels whose means a ratio and effect size compare (numerator, denominator):
+    untrained / trained for `condition`, the largest / the smallest of a numeric factor (w^i
+    0.1 / 0.01 in Experiment 1); None for another factor or fewer than two levels."""
+    if factor == "condition":
+        return ("untrained", "trained") if {"trained", "untrained"} <= set(levels) else None
+    return None if len(levels) < 2 else (levels[-1], levels[0])
+
+
+def _intervals(made: list[dict], factor: str, levels: list, numeric: bool) -> dict:
+    """Per level, pooled and per model: the success rate with its Wilson interval and each
+    measure's mean with its session bootstrap interval; for the contrast of two levels
+    (`contrast_levels`), the ratio of their means with its bootstrap interval and Cliff's
+    delta of their attempts. `pooled` stratifies the bootstrap by model; its delta pools the
+    attempts of every model, ignoring the model."""
+    names = interval_measures(made)
+    models = sorted({r["model"] for r in made})
+
+    def clusters(rows: list[dict], m: str) -> Clusters:
+        return [
+            [
+                np.array([r[m] for r in rows if r["model"] == md and r["session"] == s])
+                for s in dict.fromkeys(r["session"] for r in rows if r["model"] == md)
+            ]
+            for md in models
+            if any(r["model"] == md for r in rows)
+        ]
+
+    def cell(rows: list[dict]) -> dict:
+        ok = int(sum(bool(r["success"]) for r in rows))
+        low, high = wilson(ok, len(rows))
+        means = {m: cluster_bootstrap([clusters(rows, m)]) for m in names}
+        return {
+            "sessions": len({r["session"] for r in rows}),
+            "attempts": len(rows),
+            "succeeded": ok,
+            "success_rate": {"rate": ok / len(rows), "low": low, "high": high},
+            **{m: dict(zip(("mean", "low", "high"), v, strict=True)) for m, v in means.items()},
+        }
+
+    scopes = {"pooled": made, **{md: [r for r in made if r["model"] == md] for md in models}}
+    out: dict = {
+        "confidence": CONFIDENCE,
+        "bootstrap": BOOTSTRAP,
+        "levels": {
+            str(lv): {
+                scope: cell(g)
+                for scope, rows in scopes.items()
+                if (g := [r for r in rows if r[factor] == lv])
+            }
+            for lv in levels
+        },
+    }
+    pair = contrast_levels(levels, factor) if numeric or factor == "condition" else None
+    if pair is None:
+        return out
+    ratio: dict = {}
+    delta: dict = {}
+    for scope, rows in scopes.items():
+        a, b = ([r for r in rows if r[factor] == lv] for lv in pair)
+        if not a or not b:
+            continue
+        ratio[scope] = {}
+        delta[scope] = {}
+        for m in names:
+            v = cluster_bootstrap([clusters(a, m), clusters(b, m)], ratio_of)
+            ratio[scope][m] = dict(zip(("ratio", "low", "high"), v, strict=True))
+            delta[scope][m] = cliffs_delta(np.array([r[m] for r in a]), [r[m] for r in b])
+    out["contrast"] = {
+        "levels": [str(lv) for lv in pair],
+        "label": " / ".join(level_label(lv, factor) for lv in pair),
+        "ratio": ratio,
+        "cliffs_delta": delta,
+    }
+    return out
+
+
 MIN_TESTED = 10
 """Fewer attempts per condition than this and the tests are marked illustrative."""
 
 
 def summary_text(summary: dict, tests: bool = True) -> str:
-    """The summary as a plain table for the terminal, with n per condition; `tests`: also
-    the tests, marked illustrative where a condition has fewer than `MIN_TESTED` attempts."""
+    """The summary as a plain table for the terminal, with n per condition, then the 95 %
+    intervals per level, pooled and per model, and the contrast's ratios and effect sizes;
+    `tests`: also the tests, marked illustrative where a condition has fewer than
+    `MIN_TESTED` attempts."""
     factor = summary["factor"]
     rows = list(summary["conditions"].values())
     shown = [m for m in (rows[0] if rows else {}) if m in BASE_MEASURES or m.startswith("kl_")]
@@ -253,6 +427,7 @@ def summary_text(summary: dict, tests: bool = True) -> str:
     for level, row in summary["conditions"].items():
         cells = " ".join(f"{row[m]['mean']:>12.4g} +- {row[m]['sd']:<8.3g}" for m in shown)
         lines.append(f"{level:>10} {row['succeeded']:>4}/{row['attempts']:<5} {cells}")
+    lines += _intervals_text(summary["intervals"], factor)
     if not tests or not summary["tests"]:
         return "\n".join(lines)
     n = min(row["attempts"] for row in summary["conditions"].values())
@@ -267,3 +442,42 @@ def summary_text(summary: dict, tests: bool = True) -> str:
                 parts.append(f"{name} " + ", ".join(f"{k}={x:.3g}" for k, x in v.items()))
         lines.append(f"  {m}: " + "; ".join(parts))
     return "\n".join(lines)
+
+
+def _intervals_text(intervals: dict, factor: str) -> list[str]:
+    """The intervals' table: a line per level and scope (pooled, then each model) with the
+    sessions, the success rate [Wilson] and each measure's mean [bootstrap]; then a line per
+    scope with the contrast's ratios [bootstrap] and Cliff's deltas."""
+    levels = intervals["levels"]
+    first = next(iter(levels.values()), {}).get("pooled", {})
+    shown = [m for m in first if isinstance(first[m], dict) and "mean" in first[m]]
+    lines = [
+        "95 % intervals: success rate Wilson; means and ratios bootstrap "
+        f"({intervals['bootstrap']})",
+        f"{factor:>10} {'':>8} {'sessions':>8} {'success rate':>24} "
+        + " ".join(f"{label_of(m)[:26]:>28}" for m in shown),
+    ]
+    for level, scopes in levels.items():
+        for scope, c in scopes.items():
+            rate = c["success_rate"]
+            ci = _ci(rate["rate"], rate["low"], rate["high"])
+            success = f"{c['succeeded']}/{c['attempts']} {ci}"
+            cells = " ".join(f"{_ci(c[m]['mean'], c[m]['low'], c[m]['high']):>28}" for m in shown)
+            lines.append(f"{level:>10} {scope:>8} {c['sessions']:>8} {success:>24} {cells}")
+    contrast = intervals.get("contrast")
+    if contrast:
+        for scope, ratios in contrast["ratio"].items():
+            cells = "; ".join(
+                f"{m} {_ci(r['ratio'], r['low'], r['high'])}" for m, r in ratios.items()
+            )
+            lines.append(f"  ratio {contrast['label']}, {scope}: {cells}")
+        for scope, deltas in contrast["cliffs_delta"].items():
+            cells = "; ".join(f"{m} {d:+.2f}" for m, d in deltas.items())
+            lines.append(f"  Cliff's delta ({contrast['label']}), {scope}: {cells}")
+    return lines
+
+
+def _ci(value: float, low: float, high: float) -> str:
+    """`value [low, high]`, or `value [n/a]` without bounds (one session per model)."""
+    bounds = "n/a" if np.isnan(low) else f"{low:.3g}, {high:.3g}"
+    return f"{value:.3g} [{bounds}]"

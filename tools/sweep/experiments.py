@@ -2,9 +2,9 @@
 any sweep of sessions, grouped by any of its parameters.
 
 An experiment's sessions are those of `torobo.tools.interaction.experiments.grid`, each
-with the seed of its model (base seed + the model's index) and recorded in
-`sessions/<model>_w<w>_<condition>`, as before they ran as a sweep: the same attempts, seed
-for seed, in the same order.
+with the seed of its model and replicate (base seed + the condition's seed offset) and
+recorded in `sessions/<model>_w<w>_<condition>` (`_r<n>` for replicate n of `--seeds K`), as
+before they ran as a sweep: the same attempts, seed for seed, in the same order.
 """
 
 from __future__ import annotations
@@ -28,8 +28,8 @@ SUMMARY = "summary.json"
 
 
 def experiment_tasks(conditions: list[Condition], base: SessionSettings) -> list[Task]:
-    """The sessions of an experiment's grid on the settings `base`: a model's sessions all
-    use the seed base.seed + its index."""
+    """The sessions of an experiment's grid on the settings `base`: each on the seed
+    base.seed + its condition's seed offset."""
     return [
         session_task(
             replace(
@@ -37,7 +37,7 @@ def experiment_tasks(conditions: list[Condition], base: SessionSettings) -> list
                 model=c.model,
                 w=c.w,
                 condition=c.condition,
-                seed=base.seed + c.model_index,
+                seed=base.seed + c.seed_offset,
             ),
             c.model_name,
             c.key,
