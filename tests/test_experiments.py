@@ -111,9 +111,10 @@ def test_demo_without_opengl_runs_without_video(tmp_path):
 
 
 def test_experiment_refuses_bad_inputs_before_running(tmp_path, capsys):
-    """A missing model, repeated meta-priors, or several for Experiment 2 are refused with one
-    line before any session runs."""
+    """A missing model, repeated meta-priors, several for Experiment 2, or fewer than one seed
+    are refused with one line before any session runs."""
     cases = [
+        (["experiment", "1", "--seeds", "0"], "--seeds 0: at least 1 session per model and"),
         (["experiment", "1", "--models", str(tmp_path / "none")], "no such checkpoint"),
         (["experiment", "1", "--w", "0.01", "0.01"], "--w [0.01, 0.01]: each value once"),
         (["experiment", "2", "--w", "0.01", "0.1"], "experiment 2 runs at one w^i"),
@@ -148,3 +149,43 @@ def test_experiment_gives_the_attempts_of_its_sessions_seed_for_seed(tmp_path):
         assert {k: row[k] for k in want} == {
             k: "" if v is None else str(v) for k, v in want.items()
         }
+
+
+def test_experiment_replicates_give_intervals_over_sessions(tmp_path, capsys):
+    """`torobo experiment 1 --seeds 2` runs two sessions per w^i on the seeds 5 and 6
+    (folders `_r0`, `_r1`), and its summary and table give per w^i, pooled and per model,
+    the Wilson interval of the success rate and bootstrap intervals of the means (finite:
+    two sessions per cell), and the ratio w=0.1 / w=0.01 and Cliff's delta."""
+    out = tmp_path / "e1"
+    schedule = ["--first", "10", "--every", "15", "--duration", "10", "--steps", "40"]
+    args = ["experiment", "1", "--models", str(PAPER_MODELS["model1"]), "--w", "0.01", "0.1"]
+    assert main([*args, "--seeds", "2", "--seed", "5", *schedule, "--serial", "--quiet",
+                 "--out", str(out)]) == 0  # fmt: skip
+    with (out / "attempts.csv").open() as fh:
+        got = list(csv.DictReader(fh))
+    sessions = {(r["session"], r["seed"]) for r in got}
+    assert sessions == {
+        (f"model1_w{w}_trained_r{r}", str(5 + r)) for w in ("0.01", "0.1") for r in (0, 1)
+    }
+    summary = json.loads((out / "summary.json").read_text())
+    iv = summary["intervals"]
+    for level in ("0.01", "0.1"):
+        for scope in ("pooled", "model1"):
+            cell = iv["levels"][level][scope]
+            assert cell["sessions"] == 2
+            assert cell["attempts"] == summary["conditions"][level]["attempts"]
+            assert set(cell["success_rate"]) == {"rate", "low", "high"}
+            for m in ("excess_torque", "prediction_error", "kl_layer1"):
+                assert cell[m]["low"] <= cell[m]["mean"] <= cell[m]["high"]
+    contrast = iv["contrast"]
+    assert contrast["label"] == "w=0.1 / w=0.01"
+    assert set(contrast["ratio"]["pooled"]["excess_torque"]) == {"ratio", "low", "high"}
+    assert -1 <= contrast["cliffs_delta"]["model1"]["excess_torque"] <= 1
+    text = capsys.readouterr().out
+    assert "experiment 1: 4 sessions of 40 planner steps" in text
+    assert "95 % intervals: success rate Wilson; means and ratios bootstrap (percentile" in text
+    assert "sessions             success rate          excess torque [N m]" in text
+    rate = iv["levels"]["0.1"]["pooled"]["success_rate"]
+    assert f"[{rate['low']:.3g}, {rate['high']:.3g}]" in text
+    assert "  ratio w=0.1 / w=0.01, pooled: excess_torque " in text
+    assert "  Cliff's delta (w=0.1 / w=0.01), model1: excess_torque " in text
