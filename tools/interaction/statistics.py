@@ -451,18 +451,21 @@ def _intervals_text(intervals: dict, factor: str) -> list[str]:
     levels = intervals["levels"]
     first = next(iter(levels.values()), {}).get("pooled", {})
     shown = [m for m in first if isinstance(first[m], dict) and "mean" in first[m]]
+    width = {m: max(28, len(label_of(m))) for m in shown}  # whole labels, columns aligned
     lines = [
         "95 % intervals: success rate Wilson; means and ratios bootstrap "
         f"({intervals['bootstrap']})",
         f"{factor:>10} {'':>8} {'sessions':>8} {'success rate':>24} "
-        + " ".join(f"{label_of(m)[:26]:>28}" for m in shown),
+        + " ".join(f"{label_of(m):>{width[m]}}" for m in shown),
     ]
     for level, scopes in levels.items():
         for scope, c in scopes.items():
             rate = c["success_rate"]
             ci = _ci(rate["rate"], rate["low"], rate["high"])
             success = f"{c['succeeded']}/{c['attempts']} {ci}"
-            cells = " ".join(f"{_ci(c[m]['mean'], c[m]['low'], c[m]['high']):>28}" for m in shown)
+            cells = " ".join(
+                f"{_ci(c[m]['mean'], c[m]['low'], c[m]['high']):>{width[m]}}" for m in shown
+            )
             lines.append(f"{level:>10} {scope:>8} {c['sessions']:>8} {success:>24} {cells}")
     contrast = intervals.get("contrast")
     if contrast:
@@ -472,7 +475,9 @@ def _intervals_text(intervals: dict, factor: str) -> list[str]:
             )
             lines.append(f"  ratio {contrast['label']}, {scope}: {cells}")
         for scope, deltas in contrast["cliffs_delta"].items():
-            cells = "; ".join(f"{m} {d:+.2f}" for m, d in deltas.items())
+            cells = "; ".join(
+                f"{m} {'n/a' if np.isnan(d) else f'{d:+.2f}'}" for m, d in deltas.items()
+            )
             lines.append(f"  Cliff's delta ({contrast['label']}), {scope}: {cells}")
     return lines
 
