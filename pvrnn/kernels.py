@@ -41,9 +41,14 @@ from numba.extending import intrinsic, overload
 
 from torobo.pvrnn.params import LOG_SIGMA_MAX, LOG_SIGMA_MIN
 
-# Fast math (reassociation, fused multiply-adds) and numpy's error model: a float division is
+# Of fast math only the flags that change no finite result (no NaN or infinity reaches these
+# loops, and the sign of a zero does not matter), and numpy's error model: a float division is
 # not checked for a zero divisor, which would keep every loop that divides from vectorizing.
-_FAST = {"fastmath": True, "error_model": "numpy"}
+# Reassociation and fused multiply-adds are left out: with them the compiled code, and so the
+# numbers, depended on how the kernels were built (a session just compiled and the same session
+# loaded from numba's cache differed from the first planner step on; the ray sweep's table
+# then differed from the serial one whenever one side compiled); they gained ~10 % per step.
+_FAST = {"fastmath": {"nnan", "ninf", "nsz"}, "error_model": "numpy"}
 _inline = njit(**_FAST, inline="always")
 _kernel = njit(**_FAST, cache=True, nogil=True)
 

@@ -5,6 +5,7 @@ neither depends on the number of threads."""
 from __future__ import annotations
 
 import ast
+import os
 import subprocess
 import sys
 
@@ -182,3 +183,38 @@ def test_the_one_thread_limit_reaches_the_blas_numba_calls():
     libraries = ast.literal_eval(out)
     assert any("scipy_openblas" in f and "64" not in f for f, _ in libraries), libraries
     assert all(n == 1 for _, n in libraries), libraries
+
+
+_BUILD_AND_RUN = """
+import hashlib, numpy as np
+from tests.test_pvrnn_fast import SHAPES, _config, _params
+from torobo.pvrnn.checkpoint import PvrnnModel
+from torobo.pvrnn.regression import ErrorRegression, RegressionSettings
+cfg = _config(SHAPES["paper"], joints=4)
+model = PvrnnModel(cfg, _params(cfg, 2))
+angles = np.cumsum(np.random.default_rng(0).normal(0, 0.1, (12, 4)), axis=0) + 0.5
+er = ErrorRegression(model, RegressionSettings(window=8, iterations=5, seed=7, proposal=0.1))
+out = np.stack([er.step(q).prediction_softmax for q in angles])
+print(hashlib.sha256(out.tobytes()).hexdigest())
+"""
+
+
+@pytest.mark.slow
+def test_kernels_just_compiled_and_loaded_from_the_cache_give_the_same_bits(tmp_path):
+    """A float32 error regression in a process that compiles the kernels (an empty cache) and
+    in one that loads them from that cache: the same predictions, bit for bit (with fast
+    math's reassociation and fused multiply-adds they differed from the first step on)."""
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+    runs = [
+        subprocess.run(
+            [sys.executable, "-c", _BUILD_AND_RUN],
+            check=True,
+            capture_output=True,
+            text=True,
+            timeout=900,
+            env=env,
+        ).stdout
+        for _ in range(2)
+    ]
+    assert any(tmp_path.rglob("*.nbi")), "the first process wrote no cache"
+    assert runs[0] == runs[1]
