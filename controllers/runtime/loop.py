@@ -141,6 +141,7 @@ class ControlLoop:
         self._ran = False
         self._ticks: TickTable | None = None
         self._planner_table: PlannerTable | None = None
+        self._wrap: Callable[[Callable, str], Callable] | None = None
 
     # -- public ----------------------------------------------------------------------------
     @property
@@ -148,6 +149,13 @@ class ControlLoop:
         """How the planner runs in this run (`InlineRunner` in lockstep, `ThreadedRunner` in
         real time); set when the run starts."""
         return self._schedule.runner
+
+    def instrument(self, wrap: Callable[[Callable, str], Callable]) -> None:
+        """Time the tick's parts: `wrap(fn, part)` returns `fn` timed as `part` (a
+        benchmark's clock, `torobo bench session`). Applied when the run starts, to what it
+        builds: `estimator`, `law_and_reference` (the law, the planner reference, the
+        feedforward, the watchdog), `recording`, `hooks`, `planner_step`."""
+        self._wrap = wrap
 
     def request_stop(self, reason: str = "stop requested") -> None:
         """Ask the loop to hold and stop at the next tick (thread-safe; from hooks too)."""
@@ -216,7 +224,7 @@ class ControlLoop:
         """Statistics so far."""
         wall = (time.perf_counter() - self._wall0) if self._wall0 is not None else 0.0
         sim = (self._period + 1) * self.period
-        tick_s, stack_s = self._durations.summaries()
+        tick_s, stack_s, control_s = self._durations.summaries()
         limiter = self.law.stats
         return LoopStats(
             ticks=self._n,
@@ -230,6 +238,7 @@ class ControlLoop:
             realtime_factor=sim / wall if wall > 0 else math.nan,
             tick_s=tick_s,
             stack_s=stack_s,
+            control_s=control_s,
             planner_s=summarize_durations(self._schedule.compute_s),
             limiter={
                 "speed": int(limiter.speed.sum()),
@@ -282,6 +291,24 @@ class ControlLoop:
             self._planner_table = PlannerTable(
                 self.recorder, planner_names, getattr(self.planner, "diagnostic_signals", None)
             )
+        if self._wrap is not None:
+            self._instrument(self._wrap)
+
+    def _instrument(self, wrap: Callable[[Callable, str], Callable]) -> None:
+        """Replace the parts' calls with `wrap`'s timed ones (see `instrument`)."""
+        law_parts = [(self.law, "step"), (self.reference, "advance"), (self._watchdog, "update")]
+        if self.feedforward is not None:
+            law_parts.append((self.feedforward, "torque"))
+        tables = [t for t in (self._ticks, self._planner_table) if t is not None]
+        parts = [
+            (self.estimator, "update", "estimator"),
+            *((obj, name, "law_and_reference") for obj, name in law_parts),
+            *((table, "write", "recording") for table in tables),
+            (self.planner, "step", "planner_step"),
+        ]
+        for obj, name, part in parts:
+            setattr(obj, name, wrap(getattr(obj, name), part))
+        self.hooks = tuple(wrap(hook, "hooks") for hook in self.hooks)
 
     def _release(self) -> str | None:
         """Stop the planner's worker and the motors at the end of the run; what failed, in
@@ -422,7 +449,8 @@ class ControlLoop:
         tick.tick_s, tick.io_s = t_end - t0, (t_read - t0) + (t_end - t_write)
         if self._ticks is not None:
             self._ticks.write(tick, extras)
-        self._durations.add(tick.tick_s, tick.io_s)
+        inline = step is not None and not self.clock.realtime  # the step ran in this tick
+        self._durations.add(tick.tick_s, tick.io_s, step.compute_s if inline else 0.0)
         self._n += 1
         self._period = period
         return fault

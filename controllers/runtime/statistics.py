@@ -25,35 +25,37 @@ def summarize_durations(seconds: np.ndarray | list[float]) -> dict[str, float]:
 
 
 class TickDurations:
-    """Wall time [s] of every tick, whole and without the robot's `read()`/`write()` (the
-    stack's own share), in arrays that grow by doubling so that a tick never allocates."""
+    """Wall time [s] of every tick: whole, without the robot's `read()`/`write()` (the
+    stack's own share), and without a planner step run inside the tick (lockstep: the
+    control work alone), in arrays that grow by doubling so that a tick never allocates."""
 
     def __init__(self) -> None:
         self.count = 0
-        self._tick = np.zeros(1 << 14)
-        self._stack = np.zeros(1 << 14)
+        self._rows = np.zeros((3, 1 << 14))  # whole, stack, control
 
-    def add(self, tick_s: float, io_s: float) -> None:
+    def add(self, tick_s: float, io_s: float, planner_s: float = 0.0) -> None:
         n = self.count
-        if n == len(self._tick):
-            self._tick = np.concatenate([self._tick, np.zeros(n)])
-            self._stack = np.concatenate([self._stack, np.zeros(n)])
-        self._tick[n] = tick_s
-        self._stack[n] = tick_s - io_s
+        if n == self._rows.shape[1]:
+            self._rows = np.concatenate([self._rows, np.zeros_like(self._rows)], axis=1)
+        self._rows[:, n] = tick_s, tick_s - io_s, tick_s - planner_s
         self.count = n + 1
 
-    def summaries(self) -> tuple[dict, dict]:
-        """`summarize_durations` of the whole ticks and of the stack's share."""
+    def summaries(self) -> tuple[dict, dict, dict]:
+        """`summarize_durations` of the whole ticks, of the stack's share and of the control
+        work without the planner step."""
         n = self.count
-        return summarize_durations(self._tick[:n]), summarize_durations(self._stack[:n])
+        whole, stack, control = (summarize_durations(r[:n]) for r in self._rows)
+        return whole, stack, control
 
 
 @dataclass
 class LoopStats:
     """What the loop did, nothing hidden. `sim_time_s` is the robot time the run covered
     (periods times the control period). Durations are wall time [s]; `tick_s` is the whole
-    tick, `stack_s` the tick without `robot.read()`/`write()` (the stack's own cost);
-    summaries hold median, p99, min, max."""
+    tick, `stack_s` the tick without `robot.read()`/`write()` (the stack's own cost),
+    `control_s` the tick without a planner step run inside it (lockstep; in real time the
+    planner runs in its own thread and `control_s` is `tick_s`); summaries hold median, p99,
+    min, max."""
 
     ticks: int = 0
     periods: int = 0
@@ -66,6 +68,7 @@ class LoopStats:
     realtime_factor: float = math.nan
     tick_s: dict = field(default_factory=dict)
     stack_s: dict = field(default_factory=dict)
+    control_s: dict = field(default_factory=dict)
     planner_s: dict = field(default_factory=dict)
     limiter: dict = field(default_factory=dict)
 
