@@ -219,6 +219,7 @@ def build_loop(
     metadata: dict | None = None,
     record_ground_truth: bool = True,
     recording: Recording = FULL,
+    fast: bool = True,
 ) -> ControlLoop:
     """A control loop for `robot` (connected) as `config` describes it.
 
@@ -233,6 +234,8 @@ def build_loop(
         record_ground_truth: also record `tau_ext_true` when the robot reports it.
         recording: how much to record (`full`, or `compact` with what it keeps at the
             control rate).
+        fast: the loop's per-tick work on its compiled fast path (False: the
+            straightforward implementation kept as its reference; the same numbers).
     """
     mode = mode or default_mode(config)
     clock = build_clock(config, mode)
@@ -283,4 +286,5 @@ def build_loop(
         recording=recording,
         hooks=hooks,
         stop_hold_s=config.safety.stop_hold_s,
+        fast=fast,
     )

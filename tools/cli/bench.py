@@ -19,6 +19,7 @@ BENCHMARKS: dict[str, str] = {
     "backdrive": "torobo.tools.bench.backdrive",
     "mcc": "torobo.tools.bench.mcc",
     "sweep": "torobo.tools.bench.sweep",
+    "session": "torobo.tools.bench.session",
 }
 
 

@@ -12,6 +12,7 @@ from pathlib import Path
 from torobo.build import build_loop
 from torobo.config import RobotConfig, load_robot_config, load_settings, override
 from torobo.configs import DEFAULT_ROBOT, INTERACTION
+from torobo.controllers.runtime.loop import ControlLoop
 from torobo.controllers.runtime.statistics import RunResult
 from torobo.hal.mujoco import Effort, Experimenter, HandImpedance, MujocoRobot
 from torobo.pvrnn.checkpoint import PvrnnModel, load_model
@@ -57,6 +58,9 @@ class SessionSettings:
         record: `compact` (default: what the measures and figures need at the control rate,
             every signal at 100 Hz in float32) or `full` (`torobo.tools.interaction.metrics.
             recording`).
+        fast: the per-tick work (robot, experimenter, estimator, reference, law, recording)
+            on its compiled fast path; False: on the straightforward implementation kept as
+            its reference (the same numbers; `torobo bench session` times the two).
     """
 
     model: str
@@ -76,6 +80,7 @@ class SessionSettings:
     robot: str = str(DEFAULT_ROBOT)
     overrides: dict = field(default_factory=dict)
     record: str = "compact"
+    fast: bool = True
 
     def robot_config(self) -> RobotConfig:
         config = load_robot_config(self.robot)
@@ -116,10 +121,13 @@ def run_session(
     folder: str | Path,
     progress=None,
     extra_hooks: Callable[[MujocoRobot, Experimenter], list] | None = None,
+    instrument: Callable[[ControlLoop, MujocoRobot, Experimenter], None] | None = None,
 ) -> SessionResult:
     """Run one session and record it in `folder` (ticks.npy, planner.npy, run.json, and
     session.json with the settings and the attempts). `extra_hooks(robot, experimenter)`
-    may add loop hooks that watch the simulation (e.g. a video recorder)."""
+    may add loop hooks that watch the simulation (e.g. a video recorder);
+    `instrument(loop, robot, experimenter)` is called before the run (a benchmark's
+    timers)."""
     folder = Path(folder)
     config = settings.robot_config()
     model, spec = load_session_model(settings.model, config)
@@ -148,7 +156,10 @@ def run_session(
             hooks=hooks,
             recording=recording(settings.record, tuple(config.planner_joints)),
             metadata={"planner": "pvrnn", "session": settings.as_dict()},
+            fast=settings.fast,
         )
+        if instrument is not None:
+            instrument(loop, robot, experimenter)
         duration = settings.schedule.steps / config.control.planner_rate_hz
         result = loop.run(duration, progress=progress)
     finally:

@@ -430,6 +430,13 @@ class Experimenter:
             self._release(now)
             self._step_time = math.nan
 
+    def instrument(self, wrap) -> None:
+        """Time the experimenter's work per physics step and its per-tick values as the part
+        `experimenter`: `wrap(fn, part)` returns `fn` timed (`torobo bench session`)."""
+        for handle in self._handles:
+            handle.apply = wrap(handle.apply, "experimenter")
+        self.values = wrap(self.values, "experimenter")
+
     def detach(self) -> None:
         """Let go of the robot for good: remove both spring-dampers (no force from now on)."""
         for handle in self._handles:
