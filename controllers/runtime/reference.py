@@ -15,12 +15,19 @@ bound allows in one planner period (the PV-RNN changing its mind mid-cycle) is r
 along a quintic stretched until it respects the bound (and, where the reference is already
 speeding up too fast to stay within it, restarting its acceleration from zero): the
 reference plans only motions the limiter would let through.
+
+The fast path (`fast=True`) evaluates a segment once, when it is applied, for every tick along
+it, in one compiled kernel (`_samples`), and checks its speed in another (`_search`): each
+tick then takes its row of that table instead of some thirty numpy calls. The kernels do the
+reference's arithmetic operation for operation (no fast-math reassociation or contraction), so
+both paths give the same float64 numbers (tests/test_reference.py).
 """
 
 from __future__ import annotations
 
 from typing import Literal
 
+import numba
 import numpy as np
 
 from torobo.controllers.errors import ControllerError
@@ -42,6 +49,7 @@ class PlannerReference:
         every: control ticks per planner step.
         dt: the control period [s].
         max_speed: the speed bound of each planner joint [rad/s] (smooth), None for none.
+        fast: evaluate segments through the compiled kernels (same numbers).
     """
 
     def __init__(
@@ -50,6 +58,8 @@ class PlannerReference:
         every: int,
         dt: float,
         max_speed: np.ndarray | None = None,
+        *,
+        fast: bool = True,
     ) -> None:
         if interpolation not in INTERPOLATIONS:
             raise ControllerError(
@@ -61,6 +71,16 @@ class PlannerReference:
         self.dt = dt
         self.period = every * dt
         self.max_speed = None if max_speed is None else np.asarray(max_speed, dtype=float)
+        self.fast = fast
+        # the stretches' lengths [ticks], their powers of T (s^1..s^5) and check points [s]
+        self._stretch_ticks = np.array([round(every * x) for x in STRETCHES], dtype=np.int64)
+        durations = [int(k) * dt for k in self._stretch_ticks]
+        self._powers = np.array([[T, T**2, T**3, T**4, T**5] for T in durations])
+        self._checks = np.array([np.linspace(0.0, T, CHECKS + 1) for T in durations])
+        if fast:  # compile (or load from the cache) now, not in the loop's first planner step
+            z = np.zeros(1)
+            _search(z, z, z, z, z, z, False, self._powers, self._checks)
+            _samples(np.zeros((6, 1)), dt, 1)
 
     def reset(self, theta: np.ndarray) -> None:
         """Start at rest at the measured planner-joint angles `theta` [rad]."""
@@ -71,6 +91,7 @@ class PlannerReference:
         self._segment: np.ndarray | None = None  # (6, J) polynomial coefficients, s^0 first
         self._ticks = 0  # control ticks along the current segment
         self._span = self.every  # and its length in ticks
+        self._zero = np.zeros_like(self.position)
 
     def apply(self, prediction: np.ndarray) -> None:
         """A new planner output [rad]: the reference heads for it from now on."""
@@ -82,6 +103,31 @@ class PlannerReference:
         end_velocity = (prediction - self._goal) / self.period
         if self.max_speed is not None:
             end_velocity = np.clip(end_velocity, -self.max_speed, self.max_speed)
+        if self.fast:
+            segment, k = _search(
+                self.position,
+                self.velocity,
+                self.acceleration,
+                prediction,
+                end_velocity,
+                self._zero if self.max_speed is None else self.max_speed,
+                self.max_speed is not None,
+                self._powers,
+                self._checks,
+            )
+            ticks = int(self._stretch_ticks[k])
+            self._table = _samples(segment, self.dt, ticks)  # new each segment: rows handed
+            # out stay as they were
+        else:
+            segment, ticks = self._search(prediction, end_velocity)
+        self._segment = segment
+        self._span = ticks
+        self._goal = prediction
+        self._ticks = 0
+
+    def _search(self, prediction: np.ndarray, end_velocity: np.ndarray) -> tuple[np.ndarray, int]:
+        """The segment to `prediction` and its length [ticks]: the shortest stretch within the
+        speed bound."""
         # continuous acceleration if the bound allows it; else the acceleration restarts from
         # zero here (the reference cannot otherwise stop speeding up in time)
         for acceleration in (self.acceleration, np.zeros_like(self.acceleration)):
@@ -96,10 +142,7 @@ class PlannerReference:
             else:
                 continue
             break
-        self._segment = segment
-        self._span = ticks
-        self._goal = prediction
-        self._ticks = 0
+        return segment, ticks
 
     def advance(self) -> None:
         """One control period on: position [rad], velocity [rad/s] and acceleration
@@ -113,6 +156,9 @@ class PlannerReference:
             self._segment = None
             return
         self._ticks += 1
+        if self.fast:
+            self.position, self.velocity, self.acceleration = self._table[self._ticks]
+            return
         self.position, self.velocity, self.acceleration = evaluate(
             self._segment, self._ticks * self.dt
         )
@@ -143,3 +189,56 @@ def peak_speed(segment: np.ndarray, T: float) -> np.ndarray:
     """The largest |velocity| of each joint over `CHECKS` + 1 points of [0, T]."""
     speeds = [np.abs(evaluate(segment, s)[1]) for s in np.linspace(0.0, T, CHECKS + 1)]
     return np.max(speeds, axis=0)
+
+
+@numba.njit(cache=True, nogil=True)
+def _samples(segment: np.ndarray, dt: float, ticks: int) -> np.ndarray:
+    """Position, velocity and acceleration of a segment at s = k dt, k = 0..ticks, shape
+    (ticks + 1, 3, J): `evaluate` at every tick, operation for operation."""
+    c = segment
+    out = np.empty((ticks + 1, 3, c.shape[1]))
+    for k in range(ticks + 1):
+        s = k * dt
+        for j in range(c.shape[1]):
+            out[k, 0, j] = c[0, j] + s * (
+                c[1, j] + s * (c[2, j] + s * (c[3, j] + s * (c[4, j] + s * c[5, j])))
+            )
+            out[k, 1, j] = c[1, j] + s * (
+                2 * c[2, j] + s * (3 * c[3, j] + s * (4 * c[4, j] + s * 5 * c[5, j]))
+            )
+            out[k, 2, j] = 2 * c[2, j] + s * (6 * c[3, j] + s * (12 * c[4, j] + s * 20 * c[5, j]))
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _search(p0, v0, a0, p1, v1, max_speed, bounded, powers, checks):
+    """`PlannerReference._search` in one call: the segment (6, J) and the index of its stretch,
+    with the stretches' powers of T (S, 5) and check points (S, CHECKS + 1) [s]. A speed
+    checked at every point is within the bound where their maximum is (NaN: not)."""
+    n = p0.shape[0]
+    segment = np.empty((6, n))
+    k = 0
+    for restart in range(2):
+        for k in range(powers.shape[0]):
+            T, T2, T3, T4, T5 = powers[k, 0], powers[k, 1], powers[k, 2], powers[k, 3], powers[k, 4]
+            within = True
+            for j in range(n):
+                a = 0.0 if restart else a0[j]
+                d = p1[j] - p0[j] - v0[j] * T - 0.5 * a * T2
+                e = v1[j] - v0[j] - a * T
+                f = -a
+                segment[0, j] = p0[j]
+                segment[1, j] = v0[j]
+                segment[2, j] = 0.5 * a
+                segment[3, j] = (10 * d - 4 * e * T + 0.5 * f * T2) / T3
+                segment[4, j] = (-15 * d + 7 * e * T - f * T2) / T4
+                segment[5, j] = (6 * d - 3 * e * T + 0.5 * f * T2) / T5
+                if bounded:
+                    c = segment[:, j]
+                    for s in checks[k]:
+                        v = c[1] + s * (2 * c[2] + s * (3 * c[3] + s * (4 * c[4] + s * 5 * c[5])))
+                        if not abs(v) <= max_speed[j]:
+                            within = False
+            if within:
+                return segment, k
+    return segment, k
