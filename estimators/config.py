@@ -91,8 +91,12 @@ class EstimatorConfig(Section):
                 f"{period} s must be below 1 for a stable observer; lower the gain"
             )
 
-    def build(self, dynamics: RigidBodyDynamics, dt: float) -> ExcessTorqueEstimator:
-        """The estimator of `method` on the robot's model, sampled every `dt` [s]."""
+    def build(
+        self, dynamics: RigidBodyDynamics, dt: float, *, fast: bool = True
+    ) -> ExcessTorqueEstimator:
+        """The estimator of `method` on the robot's model, sampled every `dt` [s]; `fast`: its
+        fast path (the same numbers)."""
         if self.method == "rnea":
-            return RneaResidual(dynamics, dt, self.acceleration_cutoff_hz)
-        return MomentumObserver(dynamics, dt, self.observer_gain, self.observer_cutoff_hz or None)
+            return RneaResidual(dynamics, dt, self.acceleration_cutoff_hz, fast=fast)
+        cutoff = self.observer_cutoff_hz or None
+        return MomentumObserver(dynamics, dt, self.observer_gain, cutoff, fast=fast)

@@ -59,6 +59,13 @@ class RigidBodyDynamics:
         and velocity `dq` [rad/s] with no external force: M(q) ddq + C(q, dq) dq + g(q)."""
         return pin.rnea(self.model, self.data, q, dq, ddq).copy()
 
+    def residual(
+        self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray, tau: np.ndarray
+    ) -> np.ndarray:
+        """`inverse_dynamics(q, dq, ddq) - tau` [N m] as a new array, without the copy
+        between them."""
+        return pin.rnea(self.model, self.data, q, dq, ddq) - tau
+
     def gravity(self, q: np.ndarray) -> np.ndarray:
         """Torque [N m] that holds the robot still against gravity at `q` [rad]: g(q)."""
         return pin.computeGeneralizedGravity(self.model, self.data, q).copy()

@@ -2,13 +2,16 @@
 (zero-order hold), so their behaviour does not depend on the sample rate.
 
 A filter starts at its first input (no start-up transient) and works on arrays of any shape,
-element by element.
+element by element. The two-pole filter's fast path (`fast=True`) runs its update in one
+compiled kernel, operation for operation as the numpy code beside it: the same float64
+numbers (tests/test_filters.py).
 """
 
 from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 import scipy.linalg
 
@@ -75,9 +78,17 @@ class SecondOrderLowpass:
         cutoff_hz: natural frequency of the poles, the -3 dB point for zeta = 1/sqrt(2) [Hz].
         dt: sample period [s].
         damping: zeta, in (0, 1].
+        fast: update through the compiled kernel (same numbers).
     """
 
-    def __init__(self, cutoff_hz: float, dt: float, damping: float = 1 / math.sqrt(2)) -> None:
+    def __init__(
+        self,
+        cutoff_hz: float,
+        dt: float,
+        damping: float = 1 / math.sqrt(2),
+        *,
+        fast: bool = True,
+    ) -> None:
         _check(cutoff_hz, dt)
         if not 0 < damping <= 1:
             raise EstimatorSettingError(f"filter damping must lie in (0, 1], got {damping}")
@@ -90,8 +101,14 @@ class SecondOrderLowpass:
         gamma = np.linalg.solve(A, (phi - np.eye(2)) @ np.array([0.0, w * w]))
         self._phi = phi
         self._gamma = gamma
+        self.fast = fast
+        (p11, p12), (p21, p22) = phi
+        self._coefficients = np.array([p11, p12, gamma[0], gamma[1], p21, p22])
         self.y: np.ndarray | None = None
         self.rate: np.ndarray | None = None
+        if fast:  # compile (or load from the cache) now, not at the first sample
+            z = np.zeros(1)
+            _second_order(z, z.copy(), z, self._coefficients)
 
     @property
     def delay_s(self) -> float:
@@ -110,6 +127,11 @@ class SecondOrderLowpass:
             # coefficients as arrays of the signal's shape: array * array is cheaper than * float
             (p11, p12), (p21, p22) = self._phi
             self._c = [np.full_like(self.y, c) for c in (p11, p12, *self._gamma, p21, p22)]
+            self._flat = self.y.reshape(-1), self.rate.reshape(-1)
+            return self.y, self.rate
+        if self.fast:
+            x = np.asarray(x, dtype=float)
+            _second_order(*self._flat, x.reshape(-1), self._coefficients)
             return self.y, self.rate
         p11, p12, g1, g2, p21, p22 = self._c
         y, v = self.y, self.rate
@@ -121,3 +143,14 @@ class SecondOrderLowpass:
         v += g2 * x
         y[...] = y_new
         return y, v
+
+
+@numba.njit(cache=True, nogil=True)
+def _second_order(y, v, x, c):
+    """`SecondOrderLowpass.update` in place on flat arrays, with c = (p11, p12, g1, g2, p21,
+    p22): the numpy code's operations in its order."""
+    p11, p12, g1, g2, p21, p22 = c[0], c[1], c[2], c[3], c[4], c[5]
+    for i in range(y.shape[0]):
+        y_new = p11 * y[i] + p12 * v[i] + g1 * x[i]
+        v[i] = v[i] * p22 + p21 * y[i] + g2 * x[i]
+        y[i] = y_new

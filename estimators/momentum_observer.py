@@ -26,6 +26,7 @@ class MomentumObserver(ExcessTorqueEstimator):
         dt: sample period [s]; K_O dt must be below 1.
         gain: observer gain K_O [1/s], its bandwidth.
         output_cutoff_hz: cutoff of the output low-pass [Hz]; None for none.
+        fast: the output low-pass's compiled update (same numbers).
     """
 
     def __init__(
@@ -34,6 +35,8 @@ class MomentumObserver(ExcessTorqueEstimator):
         dt: float,
         gain: float,
         output_cutoff_hz: float | None = None,
+        *,
+        fast: bool = True,
     ) -> None:
         super().__init__(dynamics.n, dt)
         if not 0 < gain * dt < 1:
@@ -43,7 +46,9 @@ class MomentumObserver(ExcessTorqueEstimator):
             )
         self.dynamics = dynamics
         self.gain = gain
-        self._output = SecondOrderLowpass(output_cutoff_hz, dt) if output_cutoff_hz else None
+        self._output = (
+            SecondOrderLowpass(output_cutoff_hz, dt, fast=fast) if output_cutoff_hz else None
+        )
         self._zero = np.zeros(dynamics.n)
         self.reset()
 

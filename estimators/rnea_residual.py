@@ -30,14 +30,22 @@ class RneaResidual(ExcessTorqueEstimator):
         dynamics: the robot's rigid-body model (joint order of the readings).
         dt: sample period [s].
         acceleration_cutoff_hz: cutoff of the filter [Hz].
+        fast: the filter's compiled update, and the residual without an intermediate copy
+            (same numbers).
     """
 
     def __init__(
-        self, dynamics: RigidBodyDynamics, dt: float, acceleration_cutoff_hz: float
+        self,
+        dynamics: RigidBodyDynamics,
+        dt: float,
+        acceleration_cutoff_hz: float,
+        *,
+        fast: bool = True,
     ) -> None:
         super().__init__(dynamics.n, dt)
         self.dynamics = dynamics
-        self._filter = SecondOrderLowpass(acceleration_cutoff_hz, dt)
+        self.fast = fast
+        self._filter = SecondOrderLowpass(acceleration_cutoff_hz, dt, fast=fast)
         self._x = np.empty((3, dynamics.n))  # rows: q, dq, tau
 
     @property
@@ -57,4 +65,6 @@ class RneaResidual(ExcessTorqueEstimator):
         else:
             x[2] = tau
         y, rate = self._filter.update(x)
+        if self.fast:
+            return self.dynamics.residual(y[0], y[1], rate[1], y[2])
         return self.dynamics.inverse_dynamics(y[0], y[1], rate[1]) - y[2]
