@@ -20,6 +20,11 @@ Semantics (docs/hal.md has the full page):
   torque is the actuator torque on the joint (`qfrc_actuator`) during the last physics step, as
   a joint torque sensor reports it, with the noise and quantization of `config.sensors`.
 
+The fast path (`MujocoRobot(config, fast=True)`, the default) gathers and measures the
+joints in one sensor call (`JointSensors.measure_at`) and clips and counts a command in one
+compiled kernel; `fast=False` runs the numpy code beside it. Both give the same numbers and
+draw the same noise (tests/test_sensors.py).
+
 Simulation only (never to be used by the stack above the HAL, which must run unchanged on the
 real robot): perturbations and their ground truth, `true_state()`, `model`/`data`, `render()`.
 """
@@ -32,6 +37,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import mujoco
+import numba
 import numpy as np
 
 from torobo.hal.config import HalConfig
@@ -76,11 +82,13 @@ class MujocoRobot(Robot):
     Args:
         config: the validated robot config (joint order = config order; the model's joints,
             actuators and DoFs are mapped by name, whatever their order in the MJCF).
+        fast: the fast read and write path (same numbers, same noise).
     """
 
-    def __init__(self, config: HalConfig) -> None:
+    def __init__(self, config: HalConfig, *, fast: bool = True) -> None:
         super().__init__(config.joint_names)
         self.config = config
+        self.fast = fast
         self.period = 1.0 / config.control.rate_hz
         self.stats = SimStats(
             clamped=np.zeros(self.n_joints, dtype=np.int64),
@@ -125,8 +133,8 @@ class MujocoRobot(Robot):
             joints.append(jid)
             actuators.append(a)
         joints = np.array(joints)
-        self._qadr = model.jnt_qposadr[joints].copy()
-        self._dadr = model.jnt_dofadr[joints].copy()
+        self._qadr = model.jnt_qposadr[joints].astype(np.intp)
+        self._dadr = model.jnt_dofadr[joints].astype(np.intp)
         self._act = np.array(actuators)
         self._substeps = round(self.period / model.opt.timestep)
         if abs(self._substeps * model.opt.timestep - self.period) > 1e-9 or self._substeps < 1:
@@ -149,7 +157,18 @@ class MujocoRobot(Robot):
         self._model, self._data = model, data
         self._bad_acceleration = data.warning[mujoco.mjtWarning.mjWARN_BADQACC]  # live view
         options = self.config.backend.mujoco
-        self._sensors = JointSensors(self.config.sensors, options.seed)
+        self._sensors = JointSensors(
+            self.config.sensors, options.seed, self.n_joints, fast=self.fast
+        )
+        self._command = np.empty(self.n_joints)  # fast: the clipped command
+        if self.fast:  # compile (or load from the cache) now, not at the first write
+            _clip(
+                self._command,
+                self._torque_lo,
+                self._torque_limit,
+                self._command,
+                self.stats.clamped.copy(),
+            )
         self._perturbations = Perturbations(model, data)
         self._pacer = Pacer(options.pacing == "realtime", self.period)
         self._frames = FrameRenderer(model)
@@ -190,8 +209,16 @@ class MujocoRobot(Robot):
     # -- I/O -------------------------------------------------------------------------------
     def _do_read(self) -> JointState:
         if self._reading is None:  # one sample per physics state: repeated reads agree
-            q, dq, tau = self._sensors.measure(*self._true_arrays())
-            self._reading = _frozen_state(float(self._data.time), q, dq, tau)
+            if self.fast:
+                d = self._data
+                rows = self._sensors.measure_at(
+                    d.qpos, d.qvel, d.qfrc_actuator, self._qadr, self._dadr
+                )
+                rows.flags.writeable = False  # and so the rows, views of it
+                self._reading = JointState(float(d.time), *rows)
+            else:
+                q, dq, tau = self._sensors.measure(*self._true_arrays())
+                self._reading = _frozen_state(float(self._data.time), q, dq, tau)
         return self._reading
 
     def write(self, command: Command) -> None:
@@ -209,10 +236,13 @@ class MujocoRobot(Robot):
             lo, hi = self._torque_lo, self._torque_limit
         else:
             lo, hi = self._position_lo, self._position_hi
-        clipped = (value < lo) | (value > hi)
-        if clipped.any():
-            self.stats.clamped += clipped
-            value = np.clip(value, lo, hi)
+        if self.fast:
+            value = _clip(value, lo, hi, self._command, self.stats.clamped)
+        else:
+            clipped = (value < lo) | (value > hi)
+            if clipped.any():
+                self.stats.clamped += clipped
+                value = np.clip(value, lo, hi)
         self._catch_up()
         if self.state is LifecycleState.FAULT:  # the physics diverged while catching up
             return
@@ -357,6 +387,8 @@ class MujocoRobot(Robot):
         physics step, config order, positive along each joint axis (joint torques plus J^T of
         every applied wrench, as MuJoCo mapped them). Contacts are not included."""
         self._require_connected("external_torque")
+        if self.fast:  # one copy, not two
+            return self._perturbations.qfrc.take(self._dadr)
         return self._perturbations.qfrc[self._dadr].copy()
 
     @property
@@ -444,3 +476,19 @@ def _frozen_state(t: float, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> J
     for a in (q, dq, tau):
         a.flags.writeable = False
     return JointState(t, q, dq, tau)
+
+
+@numba.njit(cache=True, nogil=True)
+def _clip(value, lo, hi, out, clamped):
+    """`value` clipped to [lo, hi] into `out`, each clipped joint counted in `clamped`; returns
+    `out`. A value past neither bound is copied as it is, as np.clip leaves it."""
+    for i in range(value.shape[0]):
+        x = value[i]
+        if x < lo[i]:
+            clamped[i] += 1
+            x = lo[i]
+        elif x > hi[i]:
+            clamped[i] += 1
+            x = hi[i]
+        out[i] = x
+    return out
