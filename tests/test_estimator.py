@@ -130,3 +130,26 @@ def test_first_reading_with_motors_off_is_not_a_push(make):
     r.tau[0] = 0.0
     est = _estimate(make(_dynamics(robot)), r)
     assert np.abs(est).max() < 0.2
+
+
+def test_fast_estimators_equal_the_reference_bit_for_bit():
+    """On the bundled Torobo (20 joints) and seeded noisy readings, the fast RNEA residual and
+    momentum observer give the reference code's float64 estimates, reading by reading."""
+    from torobo.build import build_dynamics
+    from torobo.config import load_robot_config
+    from torobo.configs import DEFAULT_ROBOT
+
+    dynamics = build_dynamics(load_robot_config(DEFAULT_ROBOT))
+    rng = np.random.default_rng(11)
+    n = dynamics.n
+    for make in (
+        lambda fast: RneaResidual(dynamics, DT, 70.0, fast=fast),
+        lambda fast: MomentumObserver(dynamics, DT, 300.0, 16.0, fast=fast),
+    ):
+        fast, reference = make(True), make(False)
+        q, dq = 0.3 * rng.normal(size=n), np.zeros(n)
+        for _ in range(300):
+            dq = 0.99 * dq + 0.05 * rng.normal(size=n)
+            q = q + DT * dq
+            tau = 3.0 * rng.normal(size=n)
+            np.testing.assert_array_equal(fast.update(q, dq, tau), reference.update(q, dq, tau))

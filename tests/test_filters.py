@@ -50,3 +50,15 @@ def test_bad_filter_cutoff_is_refused():
     """A cutoff <= 0 Hz is refused."""
     with pytest.raises(ValueError, match="cutoff must be a positive number of Hz"):
         SecondOrderLowpass(0.0, 1e-3)
+
+
+def test_fast_second_order_lowpass_equals_the_reference_bit_for_bit():
+    """The compiled update gives the numpy code's float64 output and derivative on a seeded
+    (3, n) signal."""
+    rng = np.random.default_rng(3)
+    fast, reference = (SecondOrderLowpass(70.0, 1e-3, fast=f) for f in (True, False))
+    for _ in range(500):
+        x = rng.normal(size=(3, 20))
+        (y_fast, v_fast), (y_ref, v_ref) = fast.update(x), reference.update(x)
+        np.testing.assert_array_equal(y_fast, y_ref)
+        np.testing.assert_array_equal(v_fast, v_ref)

@@ -78,3 +78,30 @@ def test_smooth_stretches_to_respect_the_speed_bound():
         ticks += 1
     assert max(speeds) <= 2.0
     assert ticks == 5 * EVERY
+
+
+@pytest.mark.parametrize("bounded", [True, False])
+def test_fast_reference_equals_the_reference_bit_for_bit(bounded):
+    """The compiled search and evaluation give the numpy code's float64 numbers, tick by
+    tick, over seeded predictions near and far (segments stretched, accelerations
+    restarted) and over rests where no prediction comes."""
+    rng = np.random.default_rng(7)
+    bound = np.array([1.8, 1.8, 0.9, 0.9]) if bounded else None
+    fast, reference = (PlannerReference("smooth", EVERY, DT, bound, fast=f) for f in (True, False))
+    theta = rng.normal(size=4)
+    for ref in (fast, reference):
+        ref.reset(theta)
+    for step in range(40):
+        prediction = theta + rng.normal(scale=1.5 if step % 5 == 0 else 0.2, size=4)
+        for ref in (fast, reference):
+            ref.apply(prediction)
+        assert fast._span == reference._span
+        for _ in range(int(rng.integers(20, 3 * EVERY))):
+            for ref in (fast, reference):
+                ref.advance()
+            for a, b in (
+                (fast.position, reference.position),
+                (fast.velocity, reference.velocity),
+                (fast.acceleration, reference.acceleration),
+            ):
+                np.testing.assert_array_equal(a, b)

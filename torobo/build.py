@@ -37,10 +37,12 @@ def build_dynamics(config: RobotConfig) -> RigidBodyDynamics:
 
 
 def build_estimator(
-    config: RobotConfig, dynamics: RigidBodyDynamics | None = None
+    config: RobotConfig, dynamics: RigidBodyDynamics | None = None, *, fast: bool = True
 ) -> ExcessTorqueEstimator:
-    """The excess-torque estimator of `config.estimator` over all joints."""
-    return config.estimator.build(dynamics or build_dynamics(config), 1.0 / config.control.rate_hz)
+    """The excess-torque estimator of `config.estimator` over all joints (`fast`: its fast
+    path, the same numbers)."""
+    dt = 1.0 / config.control.rate_hz
+    return config.estimator.build(dynamics or build_dynamics(config), dt, fast=fast)
 
 
 def build_law(config: RobotConfig) -> LawParams:
@@ -219,6 +221,7 @@ def build_loop(
     metadata: dict | None = None,
     record_ground_truth: bool = True,
     recording: Recording = FULL,
+    fast: bool = True,
 ) -> ControlLoop:
     """A control loop for `robot` (connected) as `config` describes it.
 
@@ -233,6 +236,8 @@ def build_loop(
         record_ground_truth: also record `tau_ext_true` when the robot reports it.
         recording: how much to record (`full`, or `compact` with what it keeps at the
             control rate).
+        fast: the fast paths of the loop's parts (control law, estimator, planner reference,
+            tick recording; `ControlLoop`); False: their reference code. The same numbers.
     """
     mode = mode or default_mode(config)
     clock = build_clock(config, mode)
@@ -271,7 +276,7 @@ def build_loop(
     return ControlLoop(
         robot,
         planner,
-        build_estimator(config, dynamics),
+        build_estimator(config, dynamics, fast=fast),
         law,
         planner_every=config.planner_period_ticks,
         watchdog=build_watchdog(config),
@@ -283,4 +288,5 @@ def build_loop(
         recording=recording,
         hooks=hooks,
         stop_hold_s=config.safety.stop_hold_s,
+        fast=fast,
     )

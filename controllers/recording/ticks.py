@@ -1,6 +1,12 @@
 """What one control tick saw and decided (`Tick`), the hooks that read it, and the schema of
 the ticks table: every recorded signal declared once, with its unit and its getter. A new
-recorded signal of the tick is one entry in `tick_schema`."""
+recorded signal of the tick is one entry in `tick_schema`.
+
+At the `compact` level, the fast path (`TickTable(..., fast=True)`) fills, in the ticks that
+no decimated row samples (nine in ten at 100 Hz of a 1 kHz loop), only the control-rate
+columns, straight into their row, and copies a sampled row's without a new array; the
+reference fills a whole scratch row every tick and picks from it. Both record the same
+numbers (tests/test_recording_ticks.py)."""
 
 from __future__ import annotations
 
@@ -111,6 +117,7 @@ class TickTable:
         schema: the tick's signals with their getters (`tick_schema`).
         hooks: the loop's hooks, whose declared signals follow.
         recording: the level; control_rate_hz: the loop's rate [Hz] (for `compact`).
+        fast: the compact level's fast path (same numbers).
     """
 
     def __init__(
@@ -120,6 +127,8 @@ class TickTable:
         hooks: Sequence[TickHook],
         recording: Recording = FULL,
         control_rate_hz: float = 1000.0,
+        *,
+        fast: bool = True,
     ) -> None:
         signals = [s for s, _ in schema] + [s for hook in hooks for s in hook.signals]
         self._every = 1
@@ -136,10 +145,31 @@ class TickTable:
                 [_columns(slices[s.name])[i] for s, index in kept for i in index], dtype=np.intp
             )
             self._scratch = np.empty(len(self._table.columns))
+            if fast:
+                self._control, self._control_hooks = self._control_columns(schema, kept)
         else:
             self._table = recorder.table("ticks", signals, rate_hz=control_rate_hz)
         self._columns = [(self._table.slices[s.name], get) for s, get in schema]
         self._hooks = [(hook, {s.name for s in hook.signals}) for hook in hooks]
+        self._fast = fast and self._kept is not None
+
+    def _control_columns(
+        self, schema: Sequence[tuple[Signal, Getter]], kept: list[tuple[Signal, list[int]]]
+    ) -> tuple[list[tuple[Getter, int | slice, np.ndarray | None]], dict]:
+        """Fast: where each control-rate signal goes in a ticks row, with the indices of its
+        kept columns within the signal (None: all of them); the schema's with their getters,
+        the hooks' by name."""
+        getters = {s.name: get for s, get in schema}
+        slices = self._ticks.slices
+        signals, hooks = [], {}
+        for s, index in kept:
+            full = index == list(range(len(_columns(self._table.slices[s.name]))))
+            where = (slices[s.name], None if full else np.array(index, dtype=np.intp))
+            if s.name in getters:
+                signals.append((getters[s.name], *where))
+            else:
+                hooks[s.name] = where
+        return signals, hooks
 
     def write(self, tick: Tick, extras: Sequence[Mapping[str, float | np.ndarray] | None]) -> None:
         """One row: the tick's signals and what each hook returned for it (in hook order).
@@ -147,6 +177,9 @@ class TickTable:
         Raises:
             RecordingError: a hook returned a signal it did not declare.
         """
+        if self._fast and tick.index % self._every != 0:
+            self._write_control(tick, extras)
+            return
         if self._kept is None or tick.index % self._every == 0:
             row = self._table.row()
         else:
@@ -160,8 +193,35 @@ class TickTable:
                     if name not in declared:
                         raise RecordingError(f"hook {hook!r} returned undeclared signal `{name}`")
                     row[self._table.slices[name]] = value
-        if self._kept is not None:
+        if self._fast:
+            np.take(row, self._kept, out=self._ticks.row(), mode="clip")  # valid: no buffer
+        elif self._kept is not None:
             self._ticks.row()[:] = row[self._kept]
+
+    def _write_control(
+        self, tick: Tick, extras: Sequence[Mapping[str, float | np.ndarray] | None]
+    ) -> None:
+        """Fast, compact, a tick no decimated row samples: its control-rate columns only."""
+        row = self._ticks.row()
+        for get, where, index in self._control:
+            _put(row, where, get(tick), index)
+        control = self._control_hooks
+        for (hook, declared), values in zip(self._hooks, extras, strict=True):
+            if values:
+                for name, value in values.items():
+                    if name not in declared:
+                        raise RecordingError(f"hook {hook!r} returned undeclared signal `{name}`")
+                    if name in control:
+                        _put(row, *control[name], value)
+
+
+def _put(row: np.ndarray, where: int | slice, value, index: np.ndarray | None) -> None:
+    """`value` (or its columns at `index`) into `row` at `where`, as assigning the whole
+    signal and picking those columns would (a scalar fills every column)."""
+    if index is None:
+        row[where] = value
+    else:
+        np.take(value, index, out=row[where], mode="clip")  # valid indices: no buffer
 
 
 def _columns(where: int | slice) -> list[int]:

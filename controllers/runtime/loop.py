@@ -91,7 +91,8 @@ class ControlLoop:
         hooks: per-tick hooks (see TickHook).
         stop_hold_s: how long to hold after a stop request or a fault [s].
         fast: run the control law through its compiled kernel (`FastLaw`) instead of the
-            reference classes (`ReferenceLaw`); both compute the same.
+            reference classes (`ReferenceLaw`), and the planner reference and the tick
+            recording through their fast paths; both compute and record the same.
     """
 
     def __init__(
@@ -126,7 +127,11 @@ class ControlLoop:
         # the reference keeps a tenth below the limiter's speed bound: the target adds the
         # excess-torque term to it
         self.reference = PlannerReference(
-            interpolation, planner_every, law.dt, 0.9 * law.max_speed[law.planner_indices]
+            interpolation,
+            planner_every,
+            law.dt,
+            0.9 * law.max_speed[law.planner_indices],
+            fast=fast,
         )
         self.clock = clock if clock is not None else Lockstep()
         self.recorder = recorder
@@ -277,7 +282,7 @@ class ControlLoop:
             unit = "N m" if self.mode is CommandMode.TORQUE else "rad"
             schema = tick_schema(names, planner_names, unit)
             self._ticks = TickTable(
-                self.recorder, schema, self.hooks, self.recording, 1.0 / self.period
+                self.recorder, schema, self.hooks, self.recording, 1.0 / self.period, fast=self.fast
             )
             self._planner_table = PlannerTable(
                 self.recorder, planner_names, getattr(self.planner, "diagnostic_signals", None)

@@ -116,15 +116,18 @@ def run_session(
     folder: str | Path,
     progress=None,
     extra_hooks: Callable[[MujocoRobot, Experimenter], list] | None = None,
+    *,
+    fast: bool = True,
 ) -> SessionResult:
     """Run one session and record it in `folder` (ticks.npy, planner.npy, run.json, and
     session.json with the settings and the attempts). `extra_hooks(robot, experimenter)`
-    may add loop hooks that watch the simulation (e.g. a video recorder)."""
+    may add loop hooks that watch the simulation (e.g. a video recorder). `fast`: the fast
+    paths of the robot and the loop (False: their reference code; the same numbers)."""
     folder = Path(folder)
     config = settings.robot_config()
     model, spec = load_session_model(settings.model, config)
     planner = session_planner(settings, model, config)
-    robot = MujocoRobot(config)
+    robot = MujocoRobot(config, fast=fast)
     robot.connect()
     try:
         hands = HandImpedance(settings.stiffness, settings.damping, settings.force_limit)
@@ -148,6 +151,7 @@ def run_session(
             hooks=hooks,
             recording=recording(settings.record, tuple(config.planner_joints)),
             metadata={"planner": "pvrnn", "session": settings.as_dict()},
+            fast=fast,
         )
         duration = settings.schedule.steps / config.control.planner_rate_hz
         result = loop.run(duration, progress=progress)
