@@ -212,7 +212,8 @@ class TickTable:
                     if name not in declared:
                         raise RecordingError(f"hook {hook!r} returned undeclared signal `{name}`")
                     if name in control:
-                        _put(row, *control[name], value)
+                        where, index = control[name]
+                        _put(row, where, value, index)
 
 
 def _put(row: np.ndarray, where: int | slice, value, index: np.ndarray | None) -> None:
