@@ -194,7 +194,7 @@ class TickTable:
                         raise RecordingError(f"hook {hook!r} returned undeclared signal `{name}`")
                     row[self._table.slices[name]] = value
         if self._fast:
-            np.take(row, self._kept, out=self._ticks.row(), mode="clip")  # valid: no buffer
+            row.take(self._kept, out=self._ticks.row(), mode="clip")  # valid: no buffer
         elif self._kept is not None:
             self._ticks.row()[:] = row[self._kept]
 
@@ -222,7 +222,9 @@ def _put(row: np.ndarray, where: int | slice, value, index: np.ndarray | None) -
     if index is None:
         row[where] = value
     else:
-        np.take(value, index, out=row[where], mode="clip")  # valid indices: no buffer
+        if not isinstance(value, np.ndarray):
+            value = np.asarray(value, dtype=float)
+        value.take(index, out=row[where], mode="clip")  # valid indices: no buffer
 
 
 def _columns(where: int | slice) -> list[int]:
