@@ -132,7 +132,7 @@ def run_session(
     config = settings.robot_config()
     model, spec = load_session_model(settings.model, config)
     planner = session_planner(settings, model, config)
-    robot = MujocoRobot(config)
+    robot = MujocoRobot(config, fast=settings.fast)
     robot.connect()
     try:
         hands = HandImpedance(settings.stiffness, settings.damping, settings.force_limit)
