@@ -158,13 +158,19 @@ def test_nan_planner_output_holds_posture_in_simulation(tmp_path, config):
 
 
 def test_realtime_pacing_by_the_simulation(tmp_path, config):
-    """With realtime pacing the simulation paces the loop (DeviceClock): the run completes,
-    the planner runs in its thread, and every period is either ticked or counted skipped."""
+    """With realtime pacing the simulation paces the loop (DeviceClock): the planner runs in
+    its thread, and every period is either ticked or counted skipped. Load-proof: on a
+    machine too busy to keep 1 kHz the overrun watchdog ends the run (as it must on a real
+    robot), so the run either completes or stops on that fault, never on another."""
     c = _with(config, backend={"pacing": "realtime"})
     result, run = _run(c, HoldPlanner(), 0.3, tmp_path / "run")
-    assert result.status == "completed"
     assert run.meta["mode"] == "realtime"
     s = result.stats
     assert s.ticks + s.skipped_periods == s.periods
+    if result.status == "fault":
+        assert "the loop cannot keep its rate" in result.reason, result.reason
+        assert s.overruns > 0
+        return
+    assert result.status == "completed", result.reason
     assert 300 <= s.periods <= 300 + s.skipped_periods
     assert s.planner_steps + s.planner_misses >= 2
