@@ -328,6 +328,12 @@ class MujocoRobot(Robot):
             )
         )
 
+    def add_perturbation(self, perturbation: Perturbation) -> Perturbation:
+        """Apply a perturbation of the caller's own making every physics step of its window
+        (e.g. the experimenter's compiled grip of both hands). Returns it as the handle."""
+        self._require_connected("add_perturbation")
+        return self._perturbations.add(perturbation)
+
     def remove_perturbation(self, perturbation: Perturbation) -> None:
         """End a perturbation now (no error if it already ended)."""
         self._perturbations.remove(perturbation)

@@ -107,6 +107,16 @@ class Cocontraction:
         self._power = np.zeros((2, 2))  # per hand: power above OSCILLATION_HZ, and in all
         self._smooth = dt / POWER_TIME_S
 
+    def constants(self) -> np.ndarray:
+        """The constants of `advance` in one array, for the compiled step (`grip_kernel`): the
+        high-pass b0 b1 b2 a0 a1, the power smoothing, rate, relax, oscillation_relax,
+        oscillation_share, SHAKE_FLOOR squared, ratio, dt."""
+        e = self.effort
+        settings = (e.rate, e.relax, e.oscillation_relax, e.oscillation_share)
+        return np.array(
+            [*self._b, *self._a, self._smooth, *settings, SHAKE_FLOOR**2, e.ratio, self.dt]
+        )
+
     def scale(self) -> np.ndarray:
         """K / K0 of each hand (the damping scales with it)."""
         return np.divide(self.stiffness, self.relaxed, out=np.ones(2), where=self.relaxed > 0)

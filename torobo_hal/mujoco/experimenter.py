@@ -42,6 +42,7 @@ Hand paths of joint trajectories: `HandKinematics` (forward kinematics on its ow
 from __future__ import annotations
 
 import enum
+import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -50,10 +51,11 @@ import mujoco
 import numpy as np
 
 from torobo.hal.config import HalConfig
-from torobo.hal.errors import ConfigError, ExperimenterError
+from torobo.hal.errors import ConfigError, ExperimenterError, SimulationRequestError
+from torobo.hal.mujoco import grip_kernel as kernel
 from torobo.hal.mujoco.backend import MujocoRobot
 from torobo.hal.mujoco.effort import Cocontraction, Effort
-from torobo.hal.mujoco.perturbation import Perturbation, Wrench
+from torobo.hal.mujoco.perturbation import AppliedWrench, Perturbation, Wrench
 
 HANDS: tuple[str, str] = ("left_arm/hand", "right_arm/hand")
 """The robot hand sites the experimenter holds; axis 1 of every (…, 2, 3) array, in this order."""
@@ -315,6 +317,9 @@ class Experimenter:
             (0: switch at once, with a force jump when the anchor is off the hand).
         effort: how the grip firms up while the robot lags and loosens when it shakes
             (`Effort`, Eq. Effort); None: the constant impedance of `impedance`.
+        fast: both hands' per-physics-step work in one compiled kernel (`grip_kernel`, equal
+            bit for bit); False: one Python spring-damper per hand (`_HandSpring`), the
+            reference.
     """
 
     def __init__(
@@ -324,6 +329,7 @@ class Experimenter:
         *,
         blend_time: float = DEFAULT_BLEND_TIME,
         effort: Effort | None = None,
+        fast: bool = True,
     ) -> None:
         if isinstance(impedance, HandImpedance):
             pair = (impedance, impedance)
@@ -371,10 +377,14 @@ class Experimenter:
         self._target_velocity = np.zeros((2, 3))
         self._target_frame: np.ndarray | None = None  # and orientation, angular velocity
         self._target_spin = np.zeros((2, 3))
-        self._handles: list[Perturbation] = [
-            robot.add_wrench_hook(_HandSpring(self, i, sid), site=name)
-            for i, (name, sid) in enumerate(zip(HANDS, sites, strict=True))
-        ]
+        self._grip_kernel = _Grip(self, robot, sites) if fast else None
+        if self._grip_kernel is not None:
+            self._handles: list[Perturbation] = [robot.add_perturbation(self._grip_kernel)]
+        else:
+            self._handles = [
+                robot.add_wrench_hook(_HandSpring(self, i, sid), site=name)
+                for i, (name, sid) in enumerate(zip(HANDS, sites, strict=True))
+            ]
 
     # -- behaviour -------------------------------------------------------------------------
     def guide(
@@ -441,6 +451,8 @@ class Experimenter:
         self._saturated[:] = False
         self._grip, self._mode = 0.0, Mode.FOLLOW
         self._step_time = math.nan
+        if self._grip_kernel is not None:
+            self._grip_kernel.let_go()
 
     @property
     def mode(self) -> Mode:
@@ -507,10 +519,21 @@ class Experimenter:
         """Grip weight w in [0, 1] of the last physics step."""
         return self._grip
 
+    @property
+    def mean_force(self) -> float:
+        """The mean over both hands of the force's norm [N] in the last physics step."""
+        if self._grip_kernel is not None:
+            return float(self._grip_kernel.scalars[kernel.MEAN_FORCE])
+        return float(np.linalg.norm(self._force, axis=1).mean())
+
     def values(self) -> dict[str, np.ndarray]:
         """The last physics step's ground truth by `SIGNALS` name (flat arrays, float64; the
         column order of each is its labels in `SIGNALS`). Called after a control period, it
-        describes the forces that acted during that period's last physics step."""
+        describes the forces that acted during that period's last physics step. With
+        `fast`, the same dict of views every time, valid until the next physics step (the
+        record is copied by whoever keeps it)."""
+        if self._grip_kernel is not None:
+            return self._grip_kernel.values
         return {
             "experimenter.force": self._force.reshape(6).copy(),
             "experimenter.torque": self._torque.reshape(6).copy(),
@@ -525,6 +548,8 @@ class Experimenter:
     @property
     def stiffness(self) -> np.ndarray:
         """(2,) the grip's stiffness K of each hand [N/m] in the last physics step."""
+        if self._grip_kernel is not None:
+            return self._grip_kernel.record[kernel.STIFFNESS : kernel.RECORD].copy()
         if self._cocontraction is None:
             return np.array([h.stiffness for h in self.impedance])
         return self._cocontraction.stiffness.copy()
@@ -645,6 +670,130 @@ class _HandSpring:
             frame,
             self._velocity[:3],
         )
+
+
+class _Grip(Perturbation):
+    """Both hands' spring-dampers as one perturbation: `grip_kernel.grip_step` once per physics
+    step on preallocated arrays (`Experimenter(fast=True)`; `_HandSpring` is the reference).
+
+    The experimenter's ground-truth arrays (`_force`, `_hand`, ...) are views of this one's,
+    so its properties read the same way in both modes."""
+
+    def __init__(self, experimenter: Experimenter, robot: MujocoRobot, sites: list[int]) -> None:
+        super().__init__(", ".join(f"wrench at site:{h}" for h in HANDS), robot.time, math.inf)
+        model, data = robot.model, robot.data
+        self._experimenter = experimenter
+        self._data = data
+        ids = np.zeros((2, 4 + model.nv), dtype=np.int64)  # site, body, root, n, dof chain
+        for i, site in enumerate(sites):
+            body = int(model.site_bodyid[site])
+            chain = _dof_chain(model, body)
+            ids[i, :4] = site, body, model.body_rootid[body], len(chain)
+            ids[i, 4 : 4 + len(chain)] = chain
+        names = ("stiffness", "damping", "force_limit", "rotational_stiffness")
+        names += ("rotational_damping", "torque_limit")
+        gains = np.array([[getattr(h, n) for n in names] for h in experimenter.impedance])
+        self.record = np.zeros(kernel.RECORD)  # `values()`, SIGNALS order
+        self.record[kernel.STIFFNESS : kernel.RECORD] = gains[:, 0]
+        self.saturated = np.zeros(2, dtype=bool)
+        self.state = np.zeros((4, 2, 3))  # hand velocity, path point, its velocity, spin
+        self.scalars = np.array([math.nan, 0.0, 0.0, 0.0, 0.0])  # see grip_kernel
+        frames = np.zeros((2, 3, 3))
+        r = self.record
+        e = experimenter
+        e._force = r[kernel.FORCE : kernel.TORQUE].reshape(2, 3)
+        e._torque = r[kernel.TORQUE : kernel.ANCHOR].reshape(2, 3)
+        e._hand = r[kernel.HAND : kernel.SATURATED].reshape(2, 3)
+        e._saturated = self.saturated
+        e._hand_velocity, e._target, e._target_velocity, e._target_spin = self.state
+        self.values = {
+            name: r[slice(*span)].reshape(()) if span[1] - span[0] == 1 else r[slice(*span)]
+            for (name, _, _), span in zip(SIGNALS, _spans(), strict=True)
+        }
+        c = experimenter._cocontraction
+        relaxed = gains[:, 0].copy()
+        if c is None:  # stiffness, relaxed, delay ring, filters, power, constants (none)
+            effort = relaxed.copy(), relaxed, np.zeros((1, 2)), np.zeros((4, 2, 3))
+            effort += np.zeros((2, 2)), np.zeros(0)
+        else:
+            effort = c.stiffness.copy(), c.relaxed.copy(), c._lags.copy(), np.zeros((4, 2, 3))
+            effort += np.zeros((2, 2)), c.constants()
+        self._fixed = (
+            data.cvel, data.site_xpos, data.cdof, data.subtree_com, data.site_xmat,
+            ids, gains, self.record, self.saturated, self.state, frames, self.scalars,
+        )  # fmt: skip
+        self._effort = effort
+        self._path: CartesianPath | None = None
+        self._load(None)
+
+    def apply(self, model, data, qfrc):
+        e = self._experimenter
+        t = float(data.time)
+        begin = t != e._step_time
+        if begin:  # as `Experimenter._begin_step`
+            e._step_time = t
+            e._mode = e._update(t)
+            e._grip = e._ramp.at(t) if e._path is not None else 0.0
+            if e._path is not self._path and e._path is not None:
+                self._load(e._path)
+        status = kernel.grip_step(t, e._grip, float(e._mode), begin, qfrc, *self._arguments)
+        if status == 0:
+            return None
+        if status < 0:
+            raise SimulationRequestError(
+                f"{self.label}: the experimenter's wrench is not finite (forces "
+                f"{e._force.tolist()}, torques {e._torque.tolist()})"
+            )
+        return self._wrenches
+
+    def let_go(self) -> None:
+        """The record of an experimenter that let go (as `Experimenter.detach`)."""
+        r = self.record
+        r[kernel.ANCHOR : kernel.HAND] = r[kernel.HAND : kernel.SATURATED]
+        r[kernel.SATURATED : kernel.STIFFNESS] = 0.0
+        self.scalars[kernel.MEAN_FORCE] = 0.0
+
+    def _wrenches(self) -> tuple[AppliedWrench, ...]:
+        e = self._experimenter
+        return tuple(
+            AppliedWrench(f"site:{h}", e._hand[i].copy(), e._force[i].copy(), e._torque[i].copy())
+            for i, h in enumerate(HANDS)
+        )
+
+    def _load(self, path: CartesianPath | None) -> None:
+        """The kernel's arguments for `path` (writeable float64 copies: one compiled variant)."""
+        self._path = path
+        if path is None:
+            turning, start, period = False, 0.0, 1.0
+            arrays = np.zeros((0, 4, 6)), np.zeros((1, 2, 3)), np.zeros((1, 2, 3, 3))
+            turns = np.zeros((0, 2, 3))
+        else:
+            turning = path.orientations is not None
+            start, period = path.start_time, path.step_period
+            orientations = path.orientations if turning else np.zeros((1, 2, 3, 3))
+            arrays = np.array(path._coefficients), np.array(path.samples), np.array(orientations)
+            turns = np.array(path._turns).reshape(-1, 2, 3) if turning else np.zeros((0, 2, 3))
+        self._arguments = (turning, start, period, *self._fixed, *arrays, turns, *self._effort)
+
+
+def _spans() -> list[tuple[int, int]]:
+    """Where each of `SIGNALS` lies in the kernel's record."""
+    starts = [kernel.FORCE, kernel.TORQUE, kernel.ANCHOR, kernel.HAND, kernel.SATURATED]
+    starts += [kernel.GRIP, kernel.MODE, kernel.STIFFNESS, kernel.RECORD]
+    return list(itertools.pairwise(starts))
+
+
+def _dof_chain(model: mujoco.MjModel, body: int) -> list[int]:
+    """The dofs that move `body` (as mj_jac walks them: from its last dof to the root)."""
+    while body and not model.body_dofnum[body]:
+        body = int(model.body_parentid[body])
+    if not body:
+        return []
+    chain, dof = [], int(model.body_dofadr[body] + model.body_dofnum[body] - 1)
+    while dof >= 0:
+        chain.append(dof)
+        dof = int(model.dof_parentid[dof])
+    return chain
 
 
 class HandKinematics:

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import mujoco
@@ -50,6 +50,10 @@ class AppliedWrench:
     torque: np.ndarray
 
 
+LazyWrenches = Callable[[], Sequence[AppliedWrench]]
+"""The wrenches of a perturbation's physics step, made only when the ground truth is read
+(before the next step)."""
+
 WrenchHook = Callable[[mujoco.MjModel, mujoco.MjData], Wrench | None]
 """Called every physics step with the model and the data after MuJoCo's position and velocity
 stages (`mj_step1`: `site_xpos`, `xpos`, `qvel`, `time` are current); returns the wrench to
@@ -74,9 +78,9 @@ class Perturbation(ABC):
     @abstractmethod
     def apply(
         self, model: mujoco.MjModel, data: mujoco.MjData, qfrc: np.ndarray
-    ) -> AppliedWrench | None:
+    ) -> AppliedWrench | LazyWrenches | None:
         """Add this perturbation's joint-space torque to `qfrc` (length nv, MuJoCo dof order);
-        return the wrench behind it, if any."""
+        return the wrench behind it (or a `LazyWrenches` of the wrenches), if any."""
 
 
 class JointTorque(Perturbation):
@@ -156,8 +160,11 @@ class Perturbations:
         self._items: list[Perturbation] = []
         self._half_step = 0.5 * model.opt.timestep
         self.qfrc = np.zeros(model.nv)
-        self.wrenches: tuple[AppliedWrench, ...] = ()
+        self._applied: list[AppliedWrench | LazyWrenches] = []  # the last step's, as returned
+        self._wrenches: tuple[AppliedWrench, ...] | None = ()  # and made (None: not yet)
         self._idle = True  # nothing was applied last step: qfrc_applied is zero
+        self._qfrc_applied = data.qfrc_applied  # views, fixed for the data's life
+        self._xfrc_applied = data.xfrc_applied
 
     def add(self, perturbation: Perturbation) -> Perturbation:
         self._items.append(perturbation)
@@ -166,10 +173,24 @@ class Perturbations:
     def remove(self, perturbation: Perturbation) -> None:
         """Stop a perturbation now (no error if it already ended)."""
         if perturbation in self._items:
+            self._make_wrenches()  # now: the last step's wrenches outlive the perturbation
             self._items.remove(perturbation)
 
     def clear(self) -> None:
+        self._make_wrenches()
         self._items.clear()
+
+    @property
+    def wrenches(self) -> tuple[AppliedWrench, ...]:
+        """The wrenches behind the last step's `qfrc`."""
+        self._make_wrenches()
+        return self._wrenches
+
+    def _make_wrenches(self) -> None:
+        if self._wrenches is None:
+            self._wrenches = tuple(
+                w for a in self._applied for w in ((a,) if isinstance(a, AppliedWrench) else a())
+            )
 
     @property
     def active(self) -> tuple[Perturbation, ...]:
@@ -179,10 +200,10 @@ class Perturbations:
     def apply(self) -> None:
         """Write this physics step's external forces into `qfrc_applied` (after mj_step1)."""
         model, data = self._model, self._data
-        if not self._items and self._idle and not data.xfrc_applied.any():
+        if not self._items and self._idle and not self._xfrc_applied.any():
             return
         t = data.time + self._half_step  # robust window test at step boundaries
-        qfrc = data.qfrc_applied
+        qfrc = self._qfrc_applied
         qfrc[:] = 0.0
         wrenches = []
         for p in list(self._items):
@@ -194,13 +215,15 @@ class Perturbations:
                     wrenches.append(applied)
         self.qfrc[:] = qfrc
         self._add_xfrc(wrenches)
-        self.wrenches = tuple(wrenches)
+        self._applied, self._wrenches = wrenches, None
         self._idle = not wrenches and not qfrc.any()
 
-    def _add_xfrc(self, wrenches: list[AppliedWrench]) -> None:
+    def _add_xfrc(self, wrenches: list[AppliedWrench | LazyWrenches]) -> None:
         """Account for MuJoCo's own Cartesian perturbations (applied at each body's CoM)."""
         model, data = self._model, self._data
-        for b in np.flatnonzero(data.xfrc_applied.any(axis=1)):
+        if not self._xfrc_applied.any():
+            return
+        for b in np.flatnonzero(self._xfrc_applied.any(axis=1)):
             force, torque = data.xfrc_applied[b, :3].copy(), data.xfrc_applied[b, 3:].copy()
             point = data.xipos[b].copy()
             mujoco.mj_applyFT(model, data, force, torque, point, int(b), self.qfrc)
