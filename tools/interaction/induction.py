@@ -68,7 +68,7 @@ class ExperimenterSignals:
         self.signals = [Signal(*s) for s in EXPERIMENTER_SIGNALS]
 
     def __call__(self, tick: Tick) -> dict[str, np.ndarray]:
-        return self.experimenter.values()
+        return self.experimenter.live_values()  # the recorder copies them at once
 
 
 class Inducer(ExperimenterSignals):
@@ -125,14 +125,11 @@ class Inducer(ExperimenterSignals):
         return len(self._theta)
 
     def __call__(self, tick: Tick) -> dict[str, np.ndarray]:
-        self._force_sum += float(np.linalg.norm(self.experimenter.forces, axis=1).mean())
+        self._force_sum += self.experimenter.mean_force
         if tick.planner_step is not None:
             self._on_planner_step(tick)
-        values = super().__call__(tick)
-        values["attempt"] = np.array(
-            float(self._current.index) if self._current is not None else -1.0
-        )
-        return values
+        attempt = float(self._current.index) if self._current is not None else -1.0
+        return {**super().__call__(tick), "attempt": attempt}
 
     # -- per planner step ------------------------------------------------------------------
     def _on_planner_step(self, tick: Tick) -> None:

@@ -529,11 +529,9 @@ class Experimenter:
     def values(self) -> dict[str, np.ndarray]:
         """The last physics step's ground truth by `SIGNALS` name (flat arrays, float64; the
         column order of each is its labels in `SIGNALS`). Called after a control period, it
-        describes the forces that acted during that period's last physics step. With
-        `fast`, the same dict of views every time, valid until the next physics step (the
-        record is copied by whoever keeps it)."""
+        describes the forces that acted during that period's last physics step."""
         if self._grip_kernel is not None:
-            return self._grip_kernel.values
+            return {name: v.copy() for name, v in self._grip_kernel.values.items()}
         return {
             "experimenter.force": self._force.reshape(6).copy(),
             "experimenter.torque": self._torque.reshape(6).copy(),
@@ -544,6 +542,14 @@ class Experimenter:
             "experimenter.mode": np.array(float(self._mode)),
             "experimenter.stiffness": self.stiffness,
         }
+
+    def live_values(self) -> dict[str, np.ndarray]:
+        """`values()` without copies, for a per-tick recorder that copies them at once: with
+        `fast`, the same dict of views of the record every time, valid until the next physics
+        step."""
+        if self._grip_kernel is not None:
+            return self._grip_kernel.values
+        return self.values()
 
     @property
     def stiffness(self) -> np.ndarray:
