@@ -136,7 +136,7 @@ def run_session(
     robot.connect()
     try:
         hands = HandImpedance(settings.stiffness, settings.damping, settings.force_limit)
-        experimenter = Experimenter(robot, hands, effort=settings.effort())
+        experimenter = Experimenter(robot, hands, effort=settings.effort(), fast=settings.fast)
         inducer = Inducer(
             experimenter,
             spec,
