@@ -288,8 +288,11 @@ def test_user_errors_exit_2_with_one_line(tmp_path, capsys):
     assert "no such checkpoint" in capsys.readouterr().err
 
 
+@pytest.mark.timeout(1800)
 def test_bench_runs_on_small_settings(tmp_path):
-    """`torobo bench pvrnn` times both implementations side by side and writes JSON."""
+    """`torobo bench pvrnn` times both implementations side by side and writes JSON. Its own
+    timeout: each measuring process compiles the kernels it has no cache for (float32 and
+    float64), which took more than the default 600 s beside two CPU-bound processes."""
     out = tmp_path / "b.json"
     args = ["bench", "pvrnn", "--epochs", "1", "--dtypes", "float64", "--er", "3:2"]
     args += ["--er-steps", "2", "--reference-er-steps", "1", "--skip-memory", "--out", str(out)]
@@ -443,7 +446,10 @@ def test_resume_refuses_other_settings_and_a_folder_in_use(run_dir, tmp_path, ca
 
 
 def _cut(text: str) -> str:
-    return text[: len(text) // 2]
+    """The card cut right after its first key: where the cut lands does not depend on the
+    card's numbers (cut at half its length, the JSON error depended on the training's wall
+    time, and so on the machine's load)."""
+    return text[: text.index(":") + 1]
 
 
 def _card_edit(key: str, value: object):
@@ -459,7 +465,7 @@ def _card_edit(key: str, value: object):
 @pytest.mark.parametrize(
     ("file", "edit", "message"),
     [
-        ("model.json", _cut, "model.json: not a model card (Expecting"),
+        ("model.json", _cut, "model.json: not a model card (Expecting value"),
         ("model.json", _card_edit("training.lr", "fast"), "training.lr is 'fast', not a number"),
         ("model.json", _card_edit("training.seed", -1), "training.seed is -1, not a whole"),
         ("model.json", _card_edit("data.path", [1]), "data.path is [1], not text"),
