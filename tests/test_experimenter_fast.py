@@ -11,10 +11,8 @@ import numpy as np
 import pytest
 from numba import njit
 
-from torobo.config import load_robot_config
-from torobo.configs import DEFAULT_ROBOT
+from tests.test_mujoco_experimenter import CONFIG, HOME, KD, KP, PLANNER
 from torobo.hal import Command
-from torobo.hal.config import SensorConfig
 from torobo.hal.mujoco import Effort, MujocoRobot
 from torobo.hal.mujoco import grip_kernel as kernel
 from torobo.hal.mujoco.experimenter import (
@@ -23,12 +21,6 @@ from torobo.hal.mujoco.experimenter import (
     rotation_matrix,
     rotation_vector,
 )
-
-CONFIG = load_robot_config(DEFAULT_ROBOT).model_copy(update={"sensors": SensorConfig()})
-HOME = CONFIG.joint_array("home")
-PLANNER = CONFIG.planner_indices
-KP = np.array([j.pid.kp for j in CONFIG.joints.values()])
-KD = np.array([j.pid.kd for j in CONFIG.joints.values()])
 
 
 def session(fast: bool, ticks: int, free_planner: bool, **options) -> np.ndarray:

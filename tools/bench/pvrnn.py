@@ -32,7 +32,7 @@ import numpy as np
 
 from torobo.controllers.runtime.statistics import summarize_durations
 from torobo.tools.bench.errors import BenchmarkError
-from torobo.tools.bench.timing import repeat
+from torobo.tools.bench.timing import add_pin_argument, allowed_cpus, repeat
 
 REFERENCE_VALUES = {
     "source": "measured elsewhere, not in this run: the project's reference facts",
@@ -76,19 +76,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--skip-memory", action="store_true", help="skip the child processes for peak memory"
     )
-    p.add_argument(
-        "--pin",
-        type=int,
-        default=None,
-        metavar="CPU",
-        help="run every measuring process on this one CPU (default: not pinned)",
-    )
+    add_pin_argument(p)
 
 
 def run(args: argparse.Namespace) -> dict:
-    allowed = sorted(os.sched_getaffinity(0))
-    if args.pin is not None and args.pin not in allowed:
-        raise BenchmarkError(f"--pin {args.pin}: this process may run on CPUs {allowed} only")
+    allowed = allowed_cpus(args.pin)
     _, data, cfg = _paper()
     load = os.getloadavg()
     dtypes = args.dtypes.split(",")

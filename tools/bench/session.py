@@ -35,6 +35,7 @@ import numpy as np
 
 from torobo.configs import DEFAULT_MODEL
 from torobo.tools.bench.errors import BenchmarkError
+from torobo.tools.bench.timing import add_pin_argument, allowed_cpus
 
 IMPLEMENTATIONS = {"fast": True, "reference": False}
 PARTS = (
@@ -64,19 +65,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--parts-steps", type=int, default=300, help="planner steps of the instrumented session"
     )
     parser.add_argument("--repeat", type=int, default=3, help="runs per implementation (3)")
-    parser.add_argument(
-        "--pin",
-        type=int,
-        default=None,
-        metavar="CPU",
-        help="run every measuring process on this one CPU (default: not pinned)",
-    )
+    add_pin_argument(parser)
 
 
 def run(args: argparse.Namespace) -> dict:
-    allowed = sorted(os.sched_getaffinity(0))
-    if args.pin is not None and args.pin not in allowed:
-        raise BenchmarkError(f"--pin {args.pin}: this process may run on CPUs {allowed} only")
+    allowed_cpus(args.pin)
     for flag, value, least in (
         ("--steps", args.steps, 2),
         ("--parts-steps", args.parts_steps, 2),

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import platform
@@ -10,6 +11,8 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+
+from torobo.tools.bench.errors import BenchmarkError
 
 
 def repeat(fn: Callable[[], object], n: int, warmup: int = 1) -> np.ndarray:
@@ -41,3 +44,26 @@ def write_json(result: dict, path: str | Path | None) -> str:
         Path(path).parent.mkdir(parents=True, exist_ok=True)
         Path(path).write_text(text + "\n")
     return text
+
+
+def add_pin_argument(parser: argparse.ArgumentParser) -> None:
+    """`--pin CPU`: the measuring processes on one CPU."""
+    parser.add_argument(
+        "--pin",
+        type=int,
+        default=None,
+        metavar="CPU",
+        help="run every measuring process on this one CPU (default: not pinned)",
+    )
+
+
+def allowed_cpus(pin: int | None) -> list[int]:
+    """The CPUs this process may run on; `pin` must be one of them.
+
+    Raises:
+        BenchmarkError: `pin` is not one of them.
+    """
+    allowed = sorted(os.sched_getaffinity(0))
+    if pin is not None and pin not in allowed:
+        raise BenchmarkError(f"--pin {pin}: this process may run on CPUs {allowed} only")
+    return allowed
