@@ -91,9 +91,10 @@ class Watched:
             except (psutil.NoSuchProcess, psutil.AccessDenied, psutil.ZombieProcess):
                 continue
 
-    def run(self, until=lambda: False, timeout: float = 400.0) -> tuple[int, str]:
+    def run(self, until=lambda: False, timeout: float = 1200.0) -> tuple[int, str]:
         """Sample (in a thread) until the process ends; Ctrl-C it as soon as `until()`. Its
-        exit code and output."""
+        exit code and output. `timeout` only bounds a hang: beside five CPU-bound processes
+        on two cores, starting Ray and its four sessions took more than 400 s."""
         sampler = threading.Thread(target=self._sample_until_done, daemon=True)
         sampler.start()
         t0 = time.monotonic()
@@ -143,6 +144,7 @@ def journal_lines(out: Path) -> int:
     return len(path.read_text().splitlines()) if path.is_file() else 0
 
 
+@pytest.mark.timeout(1800)  # the serial sweep and the Ray one, on a loaded machine
 def test_sessions_on_two_ray_workers_give_the_serial_table(tmp_path):
     """4 sessions on a local Ray of 2 workers: the attempts table of the same sweep run one
     by one here; every socket on loopback; nothing left running. (Interrupting and resuming
