@@ -73,6 +73,7 @@ class Watched:
         )
         self.sockets: set[tuple[str, str, str]] = set()  # process name, status, address
         self.pids: set[int] = set()
+        self.niceness: dict[str, set[int]] = {}  # process name: its nice values seen
 
     def sample(self) -> None:
         try:
@@ -88,6 +89,7 @@ class Watched:
                         if addr:
                             self.sockets.add((name, c.status, addr.ip))
                 self.pids.add(p.pid)
+                self.niceness.setdefault(name, set()).add(p.nice())
             except (psutil.NoSuchProcess, psutil.AccessDenied, psutil.ZombieProcess):
                 continue
 
@@ -161,6 +163,7 @@ def test_sessions_on_two_ray_workers_give_the_serial_table(tmp_path):
     assert "on 2 workers" in text
     run.check_loopback()
     run.check_gone()
+    assert run.niceness.get("ray::run_task") == {0}, run.niceness  # not Ray's default 15
     assert (parallel / "attempts.csv").read_bytes() == (serial / "attempts.csv").read_bytes()
 
 

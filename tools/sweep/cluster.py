@@ -25,6 +25,11 @@ from torobo.tools.sweep.errors import SweepError
 
 LOOPBACK_ENV = {"RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0", "RAY_USAGE_STATS_ENABLED": "0"}
 """Set before Ray is imported (it reads them then) and inherited by its processes."""
+WORKER_ENV = {"RAY_worker_niceness": "0"}
+"""A local Ray's workers at the sweep's own priority. Ray starts them at nice 15 by default:
+beside two CPU-bound processes at nice 0 each worker got about 3 % of a core (6 s of CPU in 8
+minutes) and four sessions of 50 steps did not end in 400 s, while the same sessions one by
+one in the driver took a minute."""
 
 
 def ray_installed() -> bool:
@@ -48,6 +53,8 @@ def ray_cluster(address: str | None, workers: int | None) -> Iterator[object]:
     local = address is None or _on_loopback(address)
     if local:
         os.environ.update(LOOPBACK_ENV)
+    if address is None:
+        os.environ.update(WORKER_ENV)
     import ray
     if ray.is_initialized():
         raise SweepError("Ray is already initialised in this process; run the sweep in a new one")
