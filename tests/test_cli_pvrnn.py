@@ -288,6 +288,7 @@ def test_user_errors_exit_2_with_one_line(tmp_path, capsys):
     assert "no such checkpoint" in capsys.readouterr().err
 
 
+@pytest.mark.slow  # 2 min: it compiles the kernels for each of its shapes in a fresh process
 @pytest.mark.timeout(1800)
 def test_bench_runs_on_small_settings(tmp_path):
     """`torobo bench pvrnn` times both implementations side by side and writes JSON. Its own

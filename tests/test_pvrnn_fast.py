@@ -50,8 +50,16 @@ def _rel(a, b) -> float:
     return float(np.abs(a - b).max() / max(np.abs(b).max(), 1e-30))
 
 
-# every (layers, dtype) compiles the kernels anew: all shapes in float64, one in float32
-CASES = [(shape, "float64") for shape in SHAPES] + [("paper", "float32"), ("one layer", "float32")]
+# every (layers, dtype) compiles the kernels anew (about 90 s each for one and three layers in
+# float64 on a fresh cache): the paper's shape in both dtypes and one layer in float32 by
+# default, the other shapes in float64 with `pytest -m slow`
+CASES = [
+    ("paper", "float64"),
+    pytest.param("one layer", "float64", marks=pytest.mark.slow),
+    pytest.param("three layers", "float64", marks=pytest.mark.slow),
+    ("paper", "float32"),
+    ("one layer", "float32"),
+]
 
 
 @pytest.mark.parametrize(("shape", "dtype"), CASES)
