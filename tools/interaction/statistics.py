@@ -12,6 +12,8 @@ from collections.abc import Callable
 import numpy as np
 from scipy import stats
 
+from torobo.tools.interaction.session_tests import SUCCESS, session_tests, session_tests_text
+
 BASE_MEASURES = ("excess_torque", "prediction_error")
 EXTRA_MEASURES = ("excess_torque_true", "hand_force", "transition_force", "peak_force")
 LABELS = {
@@ -72,9 +74,11 @@ def summarize(rows: list[dict], factor: str) -> dict:
     test on the models' means (models as blocks); for another factor, Kruskal-Wallis and
     the pairwise tests.
 
-    The pooled tests treat the attempts as independent samples, though attempts of one
+    These pooled tests treat the attempts as independent samples, though attempts of one
     session follow one another and share a model; the per-model means and Friedman's test
-    show whether an effect holds model by model."""
+    show whether an effect holds model by model. `session_tests` are those whose unit is
+    the session, per model and with the model as a block (`session_tests.py`), when every
+    model has two sessions or more per level."""
     made = [r for r in rows if r["transition"]]
     levels = levels_of(made, factor)
     numeric = all(isinstance(v, int | float) and not isinstance(v, bool) for v in levels)
@@ -166,7 +170,25 @@ def summarize(rows: list[dict], factor: str) -> dict:
         "follow": {str(lv): _follow(g) for lv, g in groups.items()},
         "event_lags": _event_lags(made),
         "intervals": _intervals(made, factor, levels, numeric),
+        "session_tests": session_tests(
+            made, factor, levels, interval_measures(made), expected_signs(made, factor)
+        ),
     }
+
+
+def expected_signs(made: list[dict], factor: str) -> dict[str, int]:
+    """The direction the session tests test one-sided, per interval measure: the paper's
+    (`direction`) for w^i and `condition`, the transition's hand force as the excess torque
+    it exerts; none (0: two-sided only) for the success rate, which the paper predicts no
+    direction for, and for any other factor."""
+    experiment = {"w": 1, "condition": 2}.get(factor)
+    signs = {
+        m: direction("excess_torque" if m == "transition_force" else m, experiment)
+        if experiment
+        else 0
+        for m in interval_measures(made)
+    }
+    return {**signs, SUCCESS: 0}
 
 
 def level_label(value: object, factor: str) -> str:
@@ -416,8 +438,8 @@ MIN_TESTED = 10
 def summary_text(summary: dict, tests: bool = True) -> str:
     """The summary as a plain table for the terminal, with n per condition, then the 95 %
     intervals per level, pooled and per model, and the contrast's ratios and effect sizes;
-    `tests`: also the tests, marked illustrative where a condition has fewer than
-    `MIN_TESTED` attempts."""
+    `tests`: also the tests over attempts, marked illustrative where a condition has fewer
+    than `MIN_TESTED` attempts, then those over sessions (or why there are none)."""
     factor = summary["factor"]
     rows = list(summary["conditions"].values())
     shown = [m for m in (rows[0] if rows else {}) if m in BASE_MEASURES or m.startswith("kl_")]
@@ -428,8 +450,17 @@ def summary_text(summary: dict, tests: bool = True) -> str:
         cells = " ".join(f"{row[m]['mean']:>12.4g} +- {row[m]['sd']:<8.3g}" for m in shown)
         lines.append(f"{level:>10} {row['succeeded']:>4}/{row['attempts']:<5} {cells}")
     lines += _intervals_text(summary["intervals"], factor)
-    if not tests or not summary["tests"]:
+    if not tests:
         return "\n".join(lines)
+    if summary["tests"]:
+        lines += _attempt_tests_text(summary)
+    return "\n".join([*lines, *session_tests_text(summary["session_tests"])])
+
+
+def _attempt_tests_text(summary: dict) -> list[str]:
+    """The attempt-level tests, a line per measure, marked illustrative where a condition
+    has fewer than `MIN_TESTED` attempts."""
+    lines = []
     n = min(row["attempts"] for row in summary["conditions"].values())
     if n < MIN_TESTED:
         lines.append(f"tests (illustrative only: n = {n} attempts in the smallest condition)")
@@ -441,7 +472,7 @@ def summary_text(summary: dict, tests: bool = True) -> str:
             else:
                 parts.append(f"{name} " + ", ".join(f"{k}={x:.3g}" for k, x in v.items()))
         lines.append(f"  {m}: " + "; ".join(parts))
-    return "\n".join(lines)
+    return lines
 
 
 def _intervals_text(intervals: dict, factor: str) -> list[str]:
