@@ -1,5 +1,6 @@
-"""Figures like the paper's: the time development around an induced transition, and the
-per-condition comparison of the time-averaged measures."""
+"""Figures like the paper's: the time development around an induced transition, the
+per-condition comparison of the time-averaged measures, and their means with 95 % intervals
+over sessions, per model and pooled."""
 
 from __future__ import annotations
 
@@ -15,6 +16,7 @@ from matplotlib.patches import Patch
 
 from torobo.controllers.recording.recorder import load_run
 from torobo.tools.interaction.metrics import excess_torque
+from torobo.tools.interaction.session_tests import SUCCESS
 from torobo.tools.interaction.statistics import (
     MIN_TESTED,
     label_of,
@@ -70,6 +72,93 @@ def comparison(
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return True
+
+
+def intervals(summary: dict, path: Path, title: str) -> bool:
+    """The summary's means over the levels of its factor with their 95 % session-bootstrap
+    intervals, one panel per interval measure (excess torque, transition force, prediction
+    error, KL per layer), and the success rates with their Wilson intervals: each model thin
+    and offset, pooled bold; each panel titled with the pooled session test's p (Page's trend
+    test in the paper's direction, Wilcoxon's signed-rank test for two levels, Friedman's
+    or the two-sided one where no direction is expected). False (nothing written) unless
+    every model has two sessions or more at every level (no interval otherwise)."""
+    factor, levels = summary["factor"], summary["intervals"]["levels"]
+    cells = [c for scopes in levels.values() for scope, c in scopes.items() if scope != "pooled"]
+    if not cells or any(c["sessions"] < 2 for c in cells):
+        return False
+    first = next(iter(levels.values()))["pooled"]
+    shown = [m for m in first if isinstance(first[m], dict) and "mean" in first[m]]
+    models = sorted({s for scopes in levels.values() for s in scopes if s != "pooled"})
+    panels = [*shown, SUCCESS]
+    cols = 3
+    rows = -(-len(panels) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.4 * rows), squeeze=False)
+    x = np.arange(len(levels))
+    offsets = np.linspace(-0.22, 0.22, len(models)) if len(models) > 1 else np.zeros(1)
+    pooled_tests = summary.get("session_tests", {}).get("pooled", {})
+    for ax, m in zip(axes.flat, panels, strict=False):
+        key = ("rate", "low", "high") if m == SUCCESS else ("mean", "low", "high")
+        for i, scope in enumerate([*models, "pooled"]):
+            v = np.array(
+                [
+                    [levels[lv][scope][m][k] for k in key] if scope in levels[lv] else [np.nan] * 3
+                    for lv in levels
+                ]
+            ).reshape(-1, 3)
+            bold = scope == "pooled"
+            err = np.abs(v[:, 1:].T - v[:, 0])
+            ax.errorbar(
+                x + (0.0 if bold else offsets[i]),
+                v[:, 0],
+                yerr=err,
+                fmt="s-" if bold else "o-",
+                color="k" if bold else f"C{i}",
+                lw=2.2 if bold else 0.9,
+                ms=6 if bold else 3.5,
+                capsize=4 if bold else 2,
+                alpha=1.0 if bold else 0.75,
+                label=scope,
+                zorder=3 if bold else 2,
+            )
+        ax.set_xticks(x, [_tick(lv, factor, levels[lv]["pooled"]["sessions"]) for lv in levels])
+        ax.set_xlim(-0.5, len(levels) - 0.5)
+        what = "success rate [Wilson]" if m == SUCCESS else label_of(m)
+        ax.set_title(f"{what}\n{_pooled_p(pooled_tests.get(m, {}))}", fontsize=9)
+        ax.tick_params(labelsize=8)
+    for ax in axes.flat[len(panels) :]:
+        ax.axis("off")
+    axes.flat[0].legend(fontsize=7, loc="best")
+    fig.suptitle(
+        f"{title}: means with 95 % intervals over sessions (bootstrap; success rate: Wilson), "
+        "per model (thin) and pooled (bold); p: pooled test over (model, seed) blocks",
+        fontsize=9,
+    )
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return True
+
+
+def _tick(level: str, factor: str, sessions: int) -> str:
+    """A level as the x axis names it, with its sessions (pooled)."""
+    try:
+        name = level_label(float(level), factor)
+    except ValueError:
+        name = level
+    return f"{name}\n{sessions} sessions"
+
+
+def _pooled_p(tests: dict) -> str:
+    """The pooled session test of a measure to print: the one-sided one where there is one
+    (Page's, Wilcoxon's), else the two-sided one; `no test` without."""
+    named = {k: v for k, v in tests.items() if isinstance(v, dict) and "p" in v}
+    if not named:
+        return "no test over sessions"
+    name = next((k for k in named if k not in ("wilcoxon", "friedman")), next(iter(named)))
+    words = name.replace("page_trend", "Page").replace("wilcoxon", "Wilcoxon")
+    words = words.replace("friedman", "Friedman").replace("_", " ")
+    p = named[name]["p"]
+    return f"{words}: p={'n/a' if np.isnan(p) else f'{p:.2g}'}, {tests['blocks']} blocks"
 
 
 def _pairs(factor: str, levels: list, tests: dict) -> list[tuple[int, int, float]]:

@@ -88,9 +88,11 @@ def run_experiment(
 
 def finish_sessions(out: Path, rows: list[dict], factor: str, title: str, figure: str) -> dict:
     """The summary of a sweep's attempts grouped by `factor` (`summary.json`) and its
-    figures: the measures per level (`figure`, titled `title`) and one transition per level
-    over time (`time_development.png`); the summary's `figures` are the paths of those
-    written (none without an attempt that made a transition).
+    figures: the measures per level (`figure`, titled `title`), their means with 95 %
+    intervals over sessions (`intervals.png`, only when every model has two sessions or more
+    per level) and one transition per level over time (`time_development.png`); the
+    summary's `figures` are the paths of those written (none without an attempt that made a
+    transition).
 
     Raises:
         SweepError: `factor` is not a column of the table.
@@ -101,10 +103,16 @@ def finish_sessions(out: Path, rows: list[dict], factor: str, title: str, figure
     summary = summarize(rows, factor)
     written = []
     if rows:
-        from torobo.tools.interaction.figures import comparison, time_development  # matplotlib
+        from torobo.tools.interaction.figures import (  # matplotlib
+            comparison,
+            intervals,
+            time_development,
+        )
 
         if comparison(rows, factor, out / figure, title, summary["tests"]):
             written.append(out / figure)
+        if intervals(summary, out / "intervals.png", title):
+            written.append(out / "intervals.png")
         duration = max(int(r["duration"]) for r in rows)
         development = out / "time_development.png"
         if time_development(out / "sessions", rows, factor, development, duration):
