@@ -286,3 +286,119 @@ def test_summary_intervals_per_model_and_pooled():
     ]
     assert "  ratio w=0.1 / w=0.01, m1: excess_torque " in text
     assert "  Cliff's delta (w=0.1 / w=0.01), pooled: excess_torque " in text
+
+
+def _replicated(levels: dict, models=("m1", "m2"), replicates: int = 3, **per_block) -> list:
+    """Attempts (three per session) of `models` x `replicates` blocks, a block a model's
+    sessions of one seed, one per level: `levels` maps (w, condition) to a function of the
+    block's index b giving the session's level (`_attempt`'s); `per_block(b, level)` may
+    give other columns."""
+    rows = []
+    for i, model in enumerate(models):
+        for rep in range(replicates):
+            b = i * replicates + rep
+            for (w, condition), level_of in levels.items():
+                level = level_of(b)
+                extra = {k: f(b, level) for k, f in per_block.items()}
+                session = f"{model}_w{w:g}_{condition}_r{rep}"
+                rows += [
+                    _attempt(model, session, w, condition, level, k, seed=10 * i + rep, **extra)
+                    for k in range(3)
+                ]
+    return rows
+
+
+def test_session_tests_of_untrained_above_trained_in_every_block_are_the_exact_ones():
+    """Experiment 2, two models x three seeds: untrained above trained in all n = 6 blocks
+    by distinct differences, so Wilcoxon's exact one-sided p is 1/2^6 (every sign positive,
+    one of 2^6 equally likely sign patterns) and the two-sided one 2/2^6; per model, the
+    three untrained sessions above the three trained: Mann-Whitney U = 9, p = 1/C(6,3)."""
+    rows = _replicated(
+        {(0.01, "trained"): lambda b: 0.5 + 0.01 * b, (0.01, "untrained"): lambda b: 2 + 0.1 * b}
+    )
+    st = summarize(rows, "condition")["session_tests"]
+    assert st["levels"] == ["trained", "untrained"]
+    assert (st["pooled"]["blocks_used"], st["pooled"]["blocks_skipped"]) == (6, 0)
+    for m in ("excess_torque", "transition_force", "prediction_error", "kl_layer1"):
+        pooled = st["pooled"][m]
+        assert pooled["blocks"] == 6
+        assert pooled["wilcoxon_untrained_greater"] == {"W": 21.0, "p": pytest.approx(1 / 64)}
+        assert pooled["wilcoxon"]["p"] == pytest.approx(2 / 64)
+        one = st["per_model"]["m1"][m]["mann_whitney_untrained_greater"]
+        assert one == {"U": 9.0, "p": pytest.approx(1 / 20)}
+        assert st["per_model"]["m1"][m]["mann_whitney_u"]["p"] == pytest.approx(2 / 20)
+    assert st["per_model"]["m2"]["sessions"] == {"trained": 3, "untrained": 3}
+    assert set(st["pooled"]["success_rate"]) == {"blocks", "wilcoxon"}  # no direction expected
+    text = summary_text(summarize(rows, "condition"))
+    assert (
+        "tests over sessions (unit: a session's mean; pooled: (model, seed) blocks, 6 used" in text
+    )
+    assert "  pooled excess_torque: wilcoxon_untrained_greater W=21, p=0.0156; wilcoxon " in text
+
+
+def test_session_tests_of_a_monotone_trend_in_every_block_page_and_friedman():
+    """Experiment 1, four blocks whose excess torque rises with w^i and KL falls: Page's
+    exact p of four perfectly ordered blocks of three levels is (1/3!)^4 in the paper's
+    direction (L = 4 (1 + 4 + 9) = 56), for KL in the decreasing order; Friedman's chi2 =
+    2 n = 8, p = exp(-4) (chi2 with 2 degrees of freedom); a block with a level missing is
+    skipped and counted."""
+    rank = {0.01: 0, 0.05: 1, 0.1: 2}
+    rows = _replicated(
+        {(w, "trained"): (lambda b, j=j: 1 + j + 0.01 * b) for w, j in rank.items()},
+        replicates=2,
+        kl_layer1=lambda b, level: 5.0 - level,
+    )
+    s = summarize(rows, "w")
+    st = s["session_tests"]
+    for m, test in (
+        ("excess_torque", "page_trend_increasing"),
+        ("kl_layer1", "page_trend_decreasing"),
+    ):
+        pooled = st["pooled"][m]
+        assert pooled[test] == {"L": 56.0, "p": pytest.approx(1 / 6**4), "method": "exact"}
+        assert pooled["friedman"] == {"chi2": pytest.approx(8.0), "p": pytest.approx(np.exp(-4))}
+    one = st["per_model"]["m1"]["excess_torque"]
+    means = [[1e-2 * b + 1 + j + 0.1 for b in (0, 1)] for j in range(3)]
+    assert one["kruskal_wallis"]["p"] == pytest.approx(stats.kruskal(*means).pvalue)
+    rho = stats.spearmanr([0.01, 0.01, 0.05, 0.05, 0.1, 0.1], np.ravel(means))
+    assert one["spearman_vs_w"] == {
+        "rho": pytest.approx(rho.statistic),
+        "p": pytest.approx(rho.pvalue),
+    }
+    dropped = [r for r in rows if r["session"] != "m2_w0.05_trained_r1"]
+    dropped += [
+        {**r, "session": "m2_w0.05_trained_r9", "seed": 99}
+        for r in rows
+        if r["session"] == "m2_w0.05_trained_r0"
+    ]
+    pooled = summarize(dropped, "w")["session_tests"]["pooled"]
+    assert (pooled["blocks_used"], pooled["blocks_skipped"]) == (3, 2)
+    assert pooled["excess_torque"]["page_trend_increasing"]["p"] == pytest.approx(1 / 6**3)
+
+
+def test_session_tests_absent_with_the_reason_with_one_session_per_model():
+    """One session per model and level gives no session-level test: the block says why."""
+    st = summarize(_rows(), "w")["session_tests"]
+    assert st == {
+        "absent": "fewer than 2 sessions of m at w=0.01, m at w=0.05, m at w=0.1: tests over "
+        "sessions need replicates (--seeds 2 or more)"
+    }
+    assert "tests over sessions: none (fewer than 2 sessions of m at w=0.01" in summary_text(
+        summarize(_rows(), "w")
+    )
+
+
+def test_intervals_figure_written_with_replicates_only(tmp_path):
+    """`intervals.png` is a PNG when every model has two sessions per level, and not written
+    with one session per model."""
+    from torobo.tools.interaction.figures import intervals
+
+    rows = _replicated(
+        {(0.01, "trained"): lambda b: 0.5 + 0.01 * b, (0.01, "untrained"): lambda b: 2 + 0.1 * b}
+    )
+    path = tmp_path / "intervals.png"
+    assert intervals(summarize(rows, "condition"), path, "Experiment 2")
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert path.stat().st_size > 10_000
+    assert not intervals(summarize(_rows(), "w"), tmp_path / "none.png", "Experiment 1")
+    assert not (tmp_path / "none.png").exists()
