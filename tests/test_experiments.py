@@ -155,7 +155,8 @@ def test_experiment_replicates_give_intervals_over_sessions(tmp_path, capsys):
     """`torobo experiment 1 --seeds 2` runs two sessions per w^i on the seeds 5 and 6
     (folders `_r0`, `_r1`), and its summary and table give per w^i, pooled and per model,
     the Wilson interval of the success rate and bootstrap intervals of the means (finite:
-    two sessions per cell), and the ratio w=0.1 / w=0.01 and Cliff's delta."""
+    two sessions per cell), and the ratio w=0.1 / w=0.01 and Cliff's delta; the tests over
+    sessions, and the figure of the intervals."""
     out = tmp_path / "e1"
     schedule = ["--first", "10", "--every", "15", "--duration", "10", "--steps", "40"]
     args = ["experiment", "1", "--models", str(PAPER_MODELS["model1"]), "--w", "0.01", "0.1"]
@@ -189,3 +190,10 @@ def test_experiment_replicates_give_intervals_over_sessions(tmp_path, capsys):
     assert f"[{rate['low']:.3g}, {rate['high']:.3g}]" in text
     assert "  ratio w=0.1 / w=0.01, pooled: excess_torque " in text
     assert "  Cliff's delta (w=0.1 / w=0.01), model1: excess_torque " in text
+    st = summary["session_tests"]
+    assert st["per_model"]["model1"]["sessions"] == {"0.01": 2, "0.1": 2}
+    assert st["pooled"]["blocks_used"] == 2  # (model1, seed 5) and (model1, seed 6)
+    assert set(st["pooled"]["excess_torque"]) == {"blocks", "wilcoxon_increasing", "wilcoxon"}
+    assert "tests over sessions (unit: a session's mean; pooled: (model, seed) blocks" in text
+    assert str(out / "intervals.png") in summary["figures"]
+    assert (out / "intervals.png").read_bytes()[:4] == b"\x89PNG"
