@@ -7,7 +7,8 @@ Experiment 2: w^i = 0.01, each model x trained / untrained transitions.
 `--seeds K`: K sessions of each (model i, replicate r: seed + r x models + i), for 95 %
 intervals over sessions. Writes per-attempt `attempts.csv` (and .parquet), `summary.json`
 (means, standard deviations, tests with p-values, success rates with Wilson intervals, means
-and ratios with session-bootstrap intervals, Cliff's delta), the figures and every session's
+and ratios with session-bootstrap intervals, Cliff's delta, with --seeds 2 or more tests over
+sessions per model and with the model as a block), the figures and every session's
 recording into OUT (`--record compact` by default: about an eighth of the full size, the same
 measures and figures). Lockstep: the results depend on the seed only. The sessions run as a
 sweep (`torobo sweep`): on a local Ray by default (replicates in parallel), one by one with

@@ -80,7 +80,8 @@ def intervals(summary: dict, path: Path, title: str) -> bool:
     error, KL per layer), and the success rates with their Wilson intervals: each model thin
     and offset, pooled bold; each panel titled with the pooled session test's p (Page's trend
     test in the paper's direction, Wilcoxon's signed-rank test for two levels, Friedman's
-    or the two-sided one where no direction is expected). False (nothing written) unless
+    or the two-sided one where no direction is expected); with one model, pooled only (the
+    same). False (nothing written) unless
     every model has two sessions or more at every level (no interval otherwise)."""
     factor, levels = summary["factor"], summary["intervals"]["levels"]
     cells = [c for scopes in levels.values() for scope, c in scopes.items() if scope != "pooled"]
@@ -98,7 +99,7 @@ def intervals(summary: dict, path: Path, title: str) -> bool:
     pooled_tests = summary.get("session_tests", {}).get("pooled", {})
     for ax, m in zip(axes.flat, panels, strict=False):
         key = ("rate", "low", "high") if m == SUCCESS else ("mean", "low", "high")
-        for i, scope in enumerate([*models, "pooled"]):
+        for i, scope in enumerate([*models, "pooled"] if len(models) > 1 else ["pooled"]):
             v = np.array(
                 [
                     [levels[lv][scope][m][k] for k in key] if scope in levels[lv] else [np.nan] * 3
@@ -117,7 +118,7 @@ def intervals(summary: dict, path: Path, title: str) -> bool:
                 ms=6 if bold else 3.5,
                 capsize=4 if bold else 2,
                 alpha=1.0 if bold else 0.75,
-                label=scope,
+                label=scope if len(models) > 1 else f"{scope} (= {models[0]})",
                 zorder=3 if bold else 2,
             )
         ax.set_xticks(x, [_tick(lv, factor, levels[lv]["pooled"]["sessions"]) for lv in levels])
