@@ -55,13 +55,15 @@ def session_tests(
         return {"absent": f"session tests need `condition` or a numeric factor, not {factor}"}
     if len(levels) < 2:
         return {"absent": f"fewer than two levels of {factor} with a transition made"}
-    units = _session_means(made, factor, [*names, SUCCESS])
+    measured = [*names, SUCCESS]
+    units = _session_means(made, factor, measured)
     models = sorted({u["model"] for u in units})
+    of = {md: [u for u in units if u["model"] == md] for md in models}
     short = [
         f"{md} at {factor}={lv}"
         for md in models
-        for lv in levels
-        if sum(1 for u in units if u["model"] == md and u["level"] == lv) < MIN_SESSIONS
+        for lv, n in zip(levels, _count(of[md], levels), strict=True)
+        if n < MIN_SESSIONS
     ]
     if short:
         more = f" and {len(short) - 3} more" if len(short) > 3 else ""
@@ -69,8 +71,7 @@ def session_tests(
             "absent": f"fewer than {MIN_SESSIONS} sessions of {', '.join(short[:3])}{more}: "
             "tests over sessions need replicates (--seeds 2 or more)"
         }
-    signs = {**signs, SUCCESS: signs.get(SUCCESS, 0)}
-    measured = [*names, SUCCESS]
+    sign = {m: signs.get(m, 0) for m in measured}
     blocks: dict[tuple, list[dict]] = {}
     for u in units:
         blocks.setdefault((u["model"], u["seed"]), []).append(u)
@@ -81,23 +82,15 @@ def session_tests(
         "levels": [str(lv) for lv in levels],
         "per_model": {
             md: {
-                "sessions": {
-                    str(lv): sum(1 for u in units if u["model"] == md and u["level"] == lv)
-                    for lv in levels
-                },
-                **{
-                    m: _per_model(
-                        [u for u in units if u["model"] == md], factor, levels, m, signs[m]
-                    )
-                    for m in measured
-                },
+                "sessions": dict(zip(map(str, levels), _count(of[md], levels), strict=True)),
+                **{m: _per_model(of[md], factor, levels, m, sign[m]) for m in measured},
             }
             for md in models
         },
         "pooled": {
             "blocks_used": len(complete),
             "blocks_skipped": len(blocks) - len(complete),
-            **{m: _pooled(complete, factor, levels, m, signs.get(m, 0)) for m in measured},
+            **{m: _pooled(complete, factor, levels, m, sign[m]) for m in measured},
         },
     }
 
@@ -120,8 +113,9 @@ def _session_means(made: list[dict], factor: str, names: list[str]) -> list[dict
     return out
 
 
-def _count(block: list[dict], levels: list) -> list[int]:
-    return [sum(1 for u in block if u["level"] == lv) for lv in levels]
+def _count(units: list[dict], levels: list) -> list[int]:
+    """The sessions at each level."""
+    return [sum(1 for u in units if u["level"] == lv) for lv in levels]
 
 
 def _quiet(test, *args, **kw):
