@@ -187,12 +187,12 @@ class TickTable:
             row.fill(np.nan)
         for columns, get in self._columns:
             row[columns] = get(tick)
-        for (hook, declared), values in zip(self._hooks, extras, strict=True):
+        self._check(extras)
+        slices = self._table.slices
+        for values in extras:
             if values:
                 for name, value in values.items():
-                    if name not in declared:
-                        raise RecordingError(f"hook {hook!r} returned undeclared signal `{name}`")
-                    row[self._table.slices[name]] = value
+                    row[slices[name]] = value
         if self._fast:
             row.take(self._kept, out=self._ticks.row(), mode="clip")  # valid: no buffer
         elif self._kept is not None:
@@ -205,15 +205,25 @@ class TickTable:
         row = self._ticks.row()
         for get, where, index in self._control:
             _put(row, where, get(tick), index)
+        self._check(extras)
         control = self._control_hooks
-        for (hook, declared), values in zip(self._hooks, extras, strict=True):
+        for values in extras:
             if values:
                 for name, value in values.items():
-                    if name not in declared:
-                        raise RecordingError(f"hook {hook!r} returned undeclared signal `{name}`")
                     if name in control:
                         where, index = control[name]
                         _put(row, where, value, index)
+
+    def _check(self, extras: Sequence[Mapping[str, float | np.ndarray] | None]) -> None:
+        """Each hook returned only signals it declared (one set comparison per hook).
+
+        Raises:
+            RecordingError: a hook returned a signal it did not declare (the first one).
+        """
+        for (hook, declared), values in zip(self._hooks, extras, strict=True):
+            if values and not values.keys() <= declared:
+                name = next(n for n in values if n not in declared)
+                raise RecordingError(f"hook {hook!r} returned undeclared signal `{name}`")
 
 
 def _put(row: np.ndarray, where: int | slice, value, index: np.ndarray | None) -> None:
