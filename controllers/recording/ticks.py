@@ -144,9 +144,10 @@ class TickTable:
             self._kept = np.array(
                 [_columns(slices[s.name])[i] for s, index in kept for i in index], dtype=np.intp
             )
-            self._scratch = np.empty(len(self._table.columns))
             if fast:
                 self._control, self._control_hooks = self._control_columns(schema, kept)
+            else:  # the reference fills a whole row in the ticks no decimated row samples
+                self._scratch = np.empty(len(self._table.columns))
         else:
             self._table = recorder.table("ticks", signals, rate_hz=control_rate_hz)
         self._columns = [(self._table.slices[s.name], get) for s, get in schema]
