@@ -393,9 +393,7 @@ class MujocoRobot(Robot):
         physics step, config order, positive along each joint axis (joint torques plus J^T of
         every applied wrench, as MuJoCo mapped them). Contacts are not included."""
         self._require_connected("external_torque")
-        if self.fast:  # one copy, not two
-            return self._perturbations.qfrc.take(self._dadr)
-        return self._perturbations.qfrc[self._dadr].copy()
+        return self._perturbations.qfrc.take(self._dadr)  # a new array
 
     @property
     def applied_wrenches(self) -> tuple[AppliedWrench, ...]:
