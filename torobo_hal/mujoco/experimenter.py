@@ -688,7 +688,6 @@ class _Grip(Perturbation):
         super().__init__(", ".join(f"wrench at site:{h}" for h in HANDS), robot.time, math.inf)
         model, data = robot.model, robot.data
         self._experimenter = experimenter
-        self._data = data
         ids = np.zeros((2, 4 + model.nv), dtype=np.int64)  # site, body, root, n, dof chain
         for i, site in enumerate(sites):
             body = int(model.site_bodyid[site])
