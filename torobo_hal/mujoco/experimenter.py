@@ -587,14 +587,18 @@ class Experimenter:
                 self._cocontraction.advance(self._lag, self._hand_velocity)
             self._effort_time = t
             self._lag = np.zeros(2)
-        self._step_time = t
-        self._mode = self._update(t)
-        self._grip = self._ramp.at(t) if self._path is not None else 0.0
+        self._begin_grip(t)
         self._target_frame = None
         if self._grip != 0.0:
             self._target, self._target_velocity = self._path.at(t)
             if self._path.orientations is not None:
                 self._target_frame, self._target_spin = self._path.turn_at(t)
+
+    def _begin_grip(self, t: float) -> None:
+        """Mode and grip weight of the physics step at sim time `t` (both implementations)."""
+        self._step_time = t
+        self._mode = self._update(t)
+        self._grip = self._ramp.at(t) if self._path is not None else 0.0
 
     def _record(
         self,
@@ -734,10 +738,8 @@ class _Grip(Perturbation):
         e = self._experimenter
         t = float(data.time)
         begin = t != e._step_time
-        if begin:  # as `Experimenter._begin_step`
-            e._step_time = t
-            e._mode = e._update(t)
-            e._grip = e._ramp.at(t) if e._path is not None else 0.0
+        if begin:  # as `Experimenter._begin_step`; the kernel does the rest
+            e._begin_grip(t)
             if e._path is not self._path and e._path is not None:
                 self._load(e._path)
         status = kernel.grip_step(t, e._grip, float(e._mode), begin, qfrc, *self._arguments)
