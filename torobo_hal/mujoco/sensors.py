@@ -30,11 +30,11 @@ class JointSensors:
     Args:
         config: noise standard deviations and resolutions (rad, rad/s, N m).
         seed: seed of the noise generator.
-        n: number of joints (fast: the size of the noise buffer).
+        n: number of joints (the size of `measure_at`'s noise buffer and of its indices).
         fast: one draw and one compiled kernel per reading (same numbers).
     """
 
-    def __init__(self, config: SensorConfig, seed: int, n: int = 0, *, fast: bool = True) -> None:
+    def __init__(self, config: SensorConfig, seed: int, n: int, *, fast: bool = True) -> None:
         self.config = config
         self.fast = fast
         self._rng = np.random.default_rng(seed)
