@@ -30,8 +30,7 @@ class RneaResidual(ExcessTorqueEstimator):
         dynamics: the robot's rigid-body model (joint order of the readings).
         dt: sample period [s].
         acceleration_cutoff_hz: cutoff of the filter [Hz].
-        fast: the filter's compiled update, and the residual without an intermediate copy
-            (same numbers).
+        fast: the filter's compiled update (same numbers).
     """
 
     def __init__(
@@ -44,7 +43,6 @@ class RneaResidual(ExcessTorqueEstimator):
     ) -> None:
         super().__init__(dynamics.n, dt)
         self.dynamics = dynamics
-        self.fast = fast
         self._filter = SecondOrderLowpass(acceleration_cutoff_hz, dt, fast=fast)
         self._x = np.empty((3, dynamics.n))  # rows: q, dq, tau
 
@@ -57,7 +55,7 @@ class RneaResidual(ExcessTorqueEstimator):
 
     def update(self, q, dq, tau, ddq=None):
         if ddq is not None:
-            return self.dynamics.inverse_dynamics(q, dq, ddq) - tau
+            return self.dynamics.residual(q, dq, ddq, tau)
         x = self._x
         x[0], x[1] = q, dq
         if self._filter.y is None:  # start from "no external torque", as the observer does
@@ -65,6 +63,4 @@ class RneaResidual(ExcessTorqueEstimator):
         else:
             x[2] = tau
         y, rate = self._filter.update(x)
-        if self.fast:
-            return self.dynamics.residual(y[0], y[1], rate[1], y[2])
-        return self.dynamics.inverse_dynamics(y[0], y[1], rate[1]) - y[2]
+        return self.dynamics.residual(y[0], y[1], rate[1], y[2])
