@@ -171,14 +171,13 @@ def rotation_vector(m, out):
     speed = 2 * math.atan2(sin_half, q[0])
     if speed > math.pi:
         speed -= 2 * math.pi
-    speed /= 1.0
     out[0], out[1], out[2] = a0 * speed, a1 * speed, a2 * speed
 
 
 @_inline
 def rotation_matrix(v0, v1, v2, out):
     """`experimenter.rotation_matrix` of the rotation vector (v0, v1, v2) into `out` (3, 3)."""
-    angle = math.sqrt((v0 * v0 + v1 * v1) + v2 * v2)
+    angle = _norm3(v0, v1, v2)
     if angle > 0:
         x, y, z = v0 / angle, v1 / angle, v2 / angle
     else:
@@ -291,7 +290,7 @@ def _path_turn(t, start, period, orientations, turns, frames, spin):
 @_inline
 def _clip(v, limit):
     """`experimenter._clip_norm` in place; whether it clipped."""
-    norm = math.sqrt((v[0] * v[0] + v[1] * v[1]) + v[2] * v[2])
+    norm = _norm3(v[0], v[1], v[2])
     if norm > limit:
         scale = limit / norm
         for j in range(3):
