@@ -5,12 +5,14 @@ the whole command on tiny settings."""
 from __future__ import annotations
 
 import json
+import multiprocessing
 import os
 
 import pytest
 
 from torobo.configs import DEFAULT_MODEL
 from torobo.tools.bench import session as bench
+from torobo.tools.bench.timing import single_thread
 from torobo.tools.cli import main
 
 
@@ -106,3 +108,25 @@ def test_the_command_writes_both_implementations_and_the_goals(tmp_path, capsys)
         "planner_step_median_s",
         "control_tick_median_s",
     }
+
+
+def _threads() -> dict:
+    """The measuring process's thread budgets: every loaded thread pool's and numba's."""
+    import numba
+    from threadpoolctl import threadpool_info
+
+    return {
+        "pools": [p["num_threads"] for p in threadpool_info()],
+        "numba": numba.get_num_threads(),
+    }
+
+
+def test_a_measuring_process_runs_one_thread_everywhere():
+    """The bench's process is set to one thread after numpy has loaded (its OpenBLAS read
+    OMP_NUM_THREADS at load, so the variable alone would leave its threads)."""
+    context = multiprocessing.get_context("spawn")
+    with context.Pool(1, initializer=single_thread, initargs=(None,)) as pool:
+        threads = pool.apply(_threads)
+    assert threads["numba"] == 1
+    assert threads["pools"]
+    assert set(threads["pools"]) == {1}

@@ -32,7 +32,7 @@ import numpy as np
 
 from torobo.controllers.runtime.statistics import summarize_durations
 from torobo.tools.bench.errors import BenchmarkError
-from torobo.tools.bench.timing import add_pin_argument, allowed_cpus, repeat
+from torobo.tools.bench.timing import add_pin_argument, allowed_cpus, repeat, single_thread
 
 REFERENCE_VALUES = {
     "source": "measured elsewhere, not in this run: the project's reference facts",
@@ -252,20 +252,6 @@ class _Child:
         return value
 
 
-def _setup(pin: int | None) -> None:
-    """One thread everywhere (and one CPU when pinned), before the engines load."""
-    if pin is not None:
-        os.sched_setaffinity(0, {pin})
-    os.environ["OMP_NUM_THREADS"] = "1"  # torch's threads, where the reference loads it
-    import numba
-    from threadpoolctl import threadpool_limits
-
-    import torobo.pvrnn.fast  # noqa: F401  (loads the BLAS numba calls, so the limit reaches it)
-
-    numba.set_num_threads(1)
-    threadpool_limits(1)
-
-
 def _paper():
     from torobo.pvrnn import dataset
     from torobo.pvrnn.config import paper_config
@@ -285,7 +271,7 @@ def _model(path: str | None, spec, cfg):
 
 
 def _serve(conn, engine: str, model_path: str | None, pin: int | None) -> None:
-    _setup(pin)
+    single_thread(pin)
     import sys
 
     from torobo.pvrnn.regression import ErrorRegression, RegressionSettings
@@ -349,7 +335,7 @@ def _fresh(task: str, engine: str, pin: int | None) -> dict:
 
 
 def _task(task: str, engine: str, pin: int | None) -> dict:
-    _setup(pin)
+    single_thread(pin)
     import sys
 
     from torobo.pvrnn.regression import ErrorRegression, RegressionSettings

@@ -35,7 +35,7 @@ import numpy as np
 
 from torobo.configs import DEFAULT_MODEL
 from torobo.tools.bench.errors import BenchmarkError
-from torobo.tools.bench.timing import add_pin_argument, allowed_cpus
+from torobo.tools.bench.timing import add_pin_argument, allowed_cpus, single_thread
 
 IMPLEMENTATIONS = {"fast": True, "reference": False}
 PARTS = (
@@ -263,12 +263,5 @@ def _goals(fast: dict, ratio: float) -> dict:
 def _in_child(fn: Callable, model: str, steps: int, fast: bool, pin: int | None) -> dict:
     """`fn(model, steps, fast)` in a fresh process (its own peak RSS; on CPU `pin`)."""
     context = multiprocessing.get_context("spawn")
-    with context.Pool(1, initializer=_pinned, initargs=(pin,)) as pool:
+    with context.Pool(1, initializer=single_thread, initargs=(pin,)) as pool:
         return pool.apply(fn, (model, steps, fast))
-
-
-def _pinned(pin: int | None) -> None:
-    """One thread everywhere, and one CPU when pinned, before anything loads."""
-    if pin is not None:
-        os.sched_setaffinity(0, {pin})
-    os.environ["OMP_NUM_THREADS"] = "1"

@@ -67,3 +67,20 @@ def allowed_cpus(pin: int | None) -> list[int]:
     if pin is not None and pin not in allowed:
         raise BenchmarkError(f"--pin {pin}: this process may run on CPUs {allowed} only")
     return allowed
+
+
+def single_thread(pin: int | None) -> None:
+    """One thread everywhere (and one CPU when pinned), in a measuring process before it
+    runs anything: numba's and every loaded BLAS's threads through threadpoolctl (numpy is
+    loaded by then, so an OMP_NUM_THREADS set now would not reach its OpenBLAS), torch's,
+    where a reference loads it later, through OMP_NUM_THREADS."""
+    if pin is not None:
+        os.sched_setaffinity(0, {pin})
+    os.environ["OMP_NUM_THREADS"] = "1"
+    import numba
+    from threadpoolctl import threadpool_limits
+
+    import torobo.pvrnn.fast  # noqa: F401  (loads the BLAS numba calls, so the limit reaches it)
+
+    numba.set_num_threads(1)
+    threadpool_limits(1)
