@@ -310,6 +310,29 @@ def test_over_limit_torque_is_clamped_and_counted(robot):
     assert robot.stats.commands == 2
 
 
+@pytest.mark.parametrize("fast", [True, False])
+def test_huge_finite_command_is_clamped_and_an_infinite_one_refused(fast):
+    """A finite torque whose square overflows (1e200 N m) is clamped like any other, not
+    taken for a non-finite one; -inf on another joint faults naming that joint."""
+    robot = MujocoRobot(QUIET, fast=fast)
+    robot.connect()
+    robot.activate()
+    try:
+        u = np.zeros(robot.n_joints)
+        u[J["left_arm/joint_1"]] = 1e200
+        robot.write(Command.torque(u))
+        assert robot.state is LifecycleState.ACTIVE
+        assert robot.stats.clamped[J["left_arm/joint_1"]] == 1
+        assert robot.read().torque[J["left_arm/joint_1"]] == pytest.approx(135.0)
+        u[J["head/joint_2"]] = -np.inf
+        robot.write(Command.torque(u))
+        assert robot.state is LifecycleState.FAULT
+        assert robot.fault.joint == "head/joint_2"
+        assert robot.stats.commands == 1
+    finally:
+        robot.close()
+
+
 def test_non_finite_command_faults_and_holds_with_damping(robot):
     """A NaN command faults the backend naming the joint; in FAULT commands are dropped, time
     still passes, and the servo law clip(kp (q_fault - q) - kd dq) holds the posture."""

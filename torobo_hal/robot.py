@@ -17,6 +17,7 @@ All arrays are in the joint order of the robot config (`Robot.joint_names`), SI 
 from __future__ import annotations
 
 import enum
+import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 
@@ -114,6 +115,7 @@ class Robot(ABC):
         self.state = LifecycleState.UNCONFIGURED
         self.fault: Fault | None = None
         self.stats = RobotStats(clamped=np.zeros(len(self.joint_names), dtype=np.int64))
+        self._shape = (len(self.joint_names),)  # of a command's value
 
     @property
     def n_joints(self) -> int:
@@ -172,21 +174,26 @@ class Robot(ABC):
         """Send one command for all joints. A non-finite value faults the backend; a value past
         a limit is clamped and counted in `stats.clamped`. In FAULT the command is dropped
         (the device keeps its safe behaviour); check `robot.fault`."""
-        if self.state is LifecycleState.FAULT:
+        state = self.state
+        if state is LifecycleState.FAULT:
             return
-        self._require(LifecycleState.ACTIVE, "write")
+        if state is not LifecycleState.ACTIVE:
+            self._require(LifecycleState.ACTIVE, "write")
         value = np.asarray(command.value, dtype=float)
-        if value.shape != (self.n_joints,):
+        if value.shape != self._shape:
             raise CommandError(
                 f"command has shape {value.shape}, expected ({self.n_joints},) in config order"
             )
-        bad = np.flatnonzero(~np.isfinite(value))
-        if bad.size:
-            j = self.joint_names[bad[0]]
-            self.raise_fault(f"non-finite {command.mode.value} command ({value[bad[0]]})", j)
-            return
+        # a finite sum of squares (one BLAS call) clears every value; anything else, an
+        # overflow too, is settled value by value
+        if not math.isfinite(value.dot(value)):
+            bad = np.flatnonzero(~np.isfinite(value))
+            if bad.size:
+                j = self.joint_names[bad[0]]
+                self.raise_fault(f"non-finite {command.mode.value} command ({value[bad[0]]})", j)
+                return
         self.stats.commands += 1
-        self._do_write(Command(command.mode, value))
+        self._do_write(command if value is command.value else Command(command.mode, value))
 
     def raise_fault(self, reason: str, joint: str | None = None) -> None:
         """Enter FAULT: the device goes to its safe behaviour and `fault` says why. Keeps the

@@ -155,6 +155,10 @@ class MujocoRobot(Robot):
         data.qvel[:] = 0.0
         mujoco.mj_forward(model, data)
         self._model, self._data = model, data
+        # views of the data's arrays, fixed for its life (an attribute of MjData makes a new
+        # view each time it is read)
+        self._qpos, self._qvel, self._qfrc_actuator = data.qpos, data.qvel, data.qfrc_actuator
+        self._ctrl = data.ctrl
         self._bad_acceleration = data.warning[mujoco.mjtWarning.mjWARN_BADQACC]  # live view
         options = self.config.backend.mujoco
         self._sensors = JointSensors(
@@ -210,12 +214,11 @@ class MujocoRobot(Robot):
     def _do_read(self) -> JointState:
         if self._reading is None:  # one sample per physics state: repeated reads agree
             if self.fast:
-                d = self._data
                 rows = self._sensors.measure_at(
-                    d.qpos, d.qvel, d.qfrc_actuator, self._qadr, self._dadr
+                    self._qpos, self._qvel, self._qfrc_actuator, self._qadr, self._dadr
                 )
-                rows.flags.writeable = False  # and so the rows, views of it
-                self._reading = JointState(float(d.time), *rows)
+                rows.setflags(write=False)  # and so the rows, views of it
+                self._reading = JointState(float(self._data.time), rows[0], rows[1], rows[2])
             else:
                 q, dq, tau = self._sensors.measure(*self._true_arrays())
                 self._reading = _frozen_state(float(self._data.time), q, dq, tau)
@@ -243,15 +246,18 @@ class MujocoRobot(Robot):
             if clipped.any():
                 self.stats.clamped += clipped
                 value = np.clip(value, lo, hi)
-        self._catch_up()
-        if self.state is LifecycleState.FAULT:  # the physics diverged while catching up
-            return
+        realtime = self._pacer.realtime
+        if realtime:
+            self._catch_up()
+            if self.state is LifecycleState.FAULT:  # the physics diverged while catching up
+                return
         want_servo = command.mode is CommandMode.POSITION
         if self._actuators.servo != want_servo:
             (self._actuators.servo_mode if want_servo else self._actuators.torque_mode)()
-        self._data.ctrl[self._act] = value
+        self._ctrl[self._act] = value
         self._run_period()
-        self._pacer.wait_until(self._data.time)
+        if realtime:
+            self._pacer.wait_until(self._data.time)
 
     # -- simulation-only API ---------------------------------------------------------------
     @property

@@ -198,13 +198,17 @@ class Perturbations:
         return tuple(self._items)
 
     def apply(self) -> None:
-        """Write this physics step's external forces into `qfrc_applied` (after mj_step1)."""
+        """Write this physics step's external forces into `qfrc_applied` (after mj_step1).
+
+        Runs every physics step: whether an array holds a non-zero (NaN included) is
+        `np.count_nonzero`, a fraction of `ndarray.any()`'s reduction."""
         model, data = self._model, self._data
-        if not self._items and self._idle and not self._xfrc_applied.any():
+        xfrc = np.count_nonzero(self._xfrc_applied) != 0
+        if not self._items and self._idle and not xfrc:
             return
         t = data.time + self._half_step  # robust window test at step boundaries
         qfrc = self._qfrc_applied
-        qfrc[:] = 0.0
+        qfrc.fill(0.0)
         wrenches = []
         for p in list(self._items):
             if t >= p.stop:
@@ -213,16 +217,15 @@ class Perturbations:
                 applied = p.apply(model, data, qfrc)
                 if applied is not None:
                     wrenches.append(applied)
-        self.qfrc[:] = qfrc
-        self._add_xfrc(wrenches)
+        self.qfrc[...] = qfrc
+        if xfrc:
+            self._add_xfrc(wrenches)
         self._applied, self._wrenches = wrenches, None
-        self._idle = not wrenches and not qfrc.any()
+        self._idle = not wrenches and np.count_nonzero(qfrc) == 0
 
     def _add_xfrc(self, wrenches: list[AppliedWrench | LazyWrenches]) -> None:
         """Account for MuJoCo's own Cartesian perturbations (applied at each body's CoM)."""
         model, data = self._model, self._data
-        if not self._xfrc_applied.any():
-            return
         for b in np.flatnonzero(self._xfrc_applied.any(axis=1)):
             force, torque = data.xfrc_applied[b, :3].copy(), data.xfrc_applied[b, 3:].copy()
             point = data.xipos[b].copy()
