@@ -29,7 +29,7 @@ PHASES = {"run": 0, "stop": 1, "fault": 2}
 fault (the robot's own safe hold after a fault; commands are not applied)."""
 
 
-@dataclass
+@dataclass(slots=True)
 class Tick:
     """What one tick saw and decided; hooks read it. Arrays in config order unless noted.
 

@@ -414,17 +414,20 @@ class ControlLoop:
         state = robot.read()
         t_read = time.perf_counter()
         period = self.clock.period_index(state.time)
-        self._last_time, self._run_time = float(state.time), period * self.period
+        now = float(state.time)
+        self._last_time, self._run_time = now, period * self.period
         overran, self._overruns = self.clock.overruns > self._overruns, self.clock.overruns
         q = state.position
         raw = self.estimator.update(q, state.velocity, state.torque)
-        step = self._plan(period, q, float(state.time)) if phase == "run" else None
+        step = self._plan(period, q, now) if phase == "run" else None
         self.reference.advance()
         self.theta_bar = self.reference.position
         fault = step.error if step is not None else None
         try:
             out, command = self._control(phase, state, raw)
-            if not math.isfinite(command.value.sum()):  # e.g. a NaN velocity in the PID
+            value = command.value  # non-finite, e.g. from a NaN velocity in the PID: a sum
+            # of finite squares (one BLAS call, cheaper than the sum) clears it at once
+            if not math.isfinite(value.dot(value)) and not math.isfinite(value.sum()):
                 raise NonFiniteTargetError(
                     f"the {command.mode.value} command is not finite",
                     excess=out.excess,

@@ -32,12 +32,17 @@ class TickDurations:
     def __init__(self) -> None:
         self.count = 0
         self._rows = np.zeros((3, 1 << 14))  # whole, stack, control
+        self._whole, self._stack, self._control = self._rows
 
     def add(self, tick_s: float, io_s: float, planner_s: float = 0.0) -> None:
         n = self.count
         if n == self._rows.shape[1]:
             self._rows = np.concatenate([self._rows, np.zeros_like(self._rows)], axis=1)
-        self._rows[:, n] = tick_s, tick_s - io_s, tick_s - planner_s
+            self._whole, self._stack, self._control = self._rows
+        # three scalar stores: a fraction of a column's assignment from a tuple
+        self._whole[n] = tick_s
+        self._stack[n] = tick_s - io_s
+        self._control[n] = tick_s - planner_s
         self.count = n + 1
 
     def summaries(self) -> tuple[dict, dict, dict]:
