@@ -129,8 +129,9 @@ class Inducer(ExperimenterSignals):
         self._force_sum += self.experimenter.mean_force
         if tick.planner_step is not None:
             self._on_planner_step(tick)
-        attempt = float(self._current.index) if self._current is not None else -1.0
-        return {**super().__call__(tick), "attempt": attempt}
+        values = super().__call__(tick)  # a new dict: the attempt joins it
+        values["attempt"] = float(self._current.index) if self._current is not None else -1.0
+        return values
 
     # -- per planner step ------------------------------------------------------------------
     def _on_planner_step(self, tick: Tick) -> None:
