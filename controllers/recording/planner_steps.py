@@ -72,19 +72,24 @@ class PlannerTable:
         NaN."""
         if self._table is None:
             self._open(applied.step.diagnostics)
-        row, slices = self._table.row(), self._table.slices
+        row = self._table.row()
         for columns, get in self._columns:
             row[columns] = get(applied)
+        places = self._places
         for key, value in applied.step.diagnostics.items():
-            name = self._diagnostic_names.get(key)
-            if name is not None and np.size(value) == np.size(row[slices[name]]):
-                row[slices[name]] = np.ravel(value) if np.ndim(value) else value
+            place = places.get(key)
+            if place is None:
+                continue
+            where, width = place
+            value = np.asanyarray(value)  # what np.size, np.ndim and np.ravel make of it, once
+            if value.size == width:
+                row[where] = value.ravel() if value.ndim else value
 
     def _open(self, diagnostics: dict) -> None:
         signals = [s for s, _ in self._schema]
         own = {s.name for s in signals}
         described = self._described() if self._described is not None else {}
-        self._diagnostic_names = {}
+        names = {}
         for key, value in diagnostics.items():
             size = np.size(value)
             unit, labels = described.get(key, ("planner diagnostic", None))
@@ -93,7 +98,12 @@ class PlannerTable:
             elif labels is None or len(labels) != size:
                 labels = tuple(str(i) for i in range(size))
             name = f"diagnostic.{key}" if key in own else key  # never shadow our columns
-            self._diagnostic_names[key] = name
+            names[key] = name
             signals.append(Signal(name, unit, None if labels is None else tuple(labels)))
         self._table = self._recorder.table("planner", signals, block_rows=64)
         self._columns = [(self._table.slices[s.name], get) for s, get in self._schema]
+        slices = self._table.slices
+        self._places = {}  # each diagnostic's columns in a row and their number
+        for key, name in names.items():
+            where = slices[name]
+            self._places[key] = (where, 1 if isinstance(where, int) else where.stop - where.start)
