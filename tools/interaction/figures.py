@@ -60,17 +60,15 @@ def comparison(
         ax.set_title(label_of(m), fontsize=10)
         _brackets(ax, _pairs(factor, levels, (tests or {}).get(m, {})))
     small = min(counts) < MIN_TESTED
-    fig.suptitle(
+    _save(
+        fig,
+        path,
         f"{title}: time averages over each attempt "
         "(filled: transition succeeded, open: failed); Mann-Whitney U"
         + (", Holm-corrected" if factor != "condition" else "")
         + ": * p<0.05, ** p<0.01, *** p<0.001"
         + (f" (illustrative only: n < {MIN_TESTED})" if small else ""),
-        fontsize=9,
     )
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
     return True
 
 
@@ -129,15 +127,21 @@ def intervals(summary: dict, path: Path, title: str) -> bool:
     for ax in axes.flat[len(panels) :]:
         ax.axis("off")
     axes.flat[0].legend(fontsize=7, loc="best")
-    fig.suptitle(
+    _save(
+        fig,
+        path,
         f"{title}: means with 95 % intervals over sessions (bootstrap; success rate: Wilson), "
         "per model (thin) and pooled (bold); p: pooled test over (model, seed) blocks",
-        fontsize=9,
     )
+    return True
+
+
+def _save(fig, path: Path, suptitle: str) -> None:
+    """A figure of panels under its title, written to `path` and closed."""
+    fig.suptitle(suptitle, fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
-    return True
 
 
 def _tick(level: str, factor: str, sessions: int) -> str:
