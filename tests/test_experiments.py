@@ -8,6 +8,8 @@ import csv
 import json
 from dataclasses import replace
 
+import pytest
+
 from torobo.configs import PAPER_MODELS
 from torobo.tools.cli import main
 from torobo.tools.interaction.induction import Inducer
@@ -124,6 +126,16 @@ def test_experiment_refuses_bad_inputs_before_running(tmp_path, capsys):
         assert main([*args, "--out", str(tmp_path / "x")]) == 2
         assert message in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
+
+
+@pytest.mark.parametrize("value", ["0", "1.5", "two"])
+def test_release_cycles_below_one_or_not_whole_are_refused(value, capsys):
+    """--release-cycles takes a whole number of at least 1, refused in one line by the parser."""
+    with pytest.raises(SystemExit) as exc:
+        main(["experiment", "1", "--release-cycles", value])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert f"--release-cycles: {value}: a whole number of cycles, at least 1" in err
 
 
 def test_experiment_gives_the_attempts_of_its_sessions_seed_for_seed(tmp_path):

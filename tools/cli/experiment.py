@@ -107,9 +107,25 @@ def add_session_arguments(p: argparse.ArgumentParser) -> None:
     )
     for flag, default, what in experimenter:
         p.add_argument(flag, type=float, default=default, help=what)
+    p.add_argument(
+        "--release-cycles",
+        type=_at_least_one,
+        default=d.release_cycles,
+        help="let go after this many guided cycles in a row below the release force",
+    )
     add_robot_arguments(p)
     add_record_argument(p, d.record)
     p.add_argument("--quiet", action="store_true", help="no progress display")
+
+
+def _at_least_one(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text}: a whole number of cycles, at least 1")
+    return value
 
 
 def _proposal(text: str) -> float | None:
@@ -134,6 +150,7 @@ def session_settings(args: argparse.Namespace, model: str) -> SessionSettings:
         damping=args.damping,
         force_limit=args.force_limit,
         release_force=args.release_force,
+        release_cycles=args.release_cycles,
         robot=args.robot,
         overrides=parse_settings(args.set),
         record=args.record,

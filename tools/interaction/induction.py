@@ -7,7 +7,8 @@ pattern classifier on the last cycles of the observed planner joints) and where 
 cycle began, picks the pattern to induce (`TransitionChooser`), and from the next cycle
 boundary moves both hands along that pattern's hand path (forward kinematics of its joint
 trajectory), cycle after cycle. It lets go once the robot goes along by itself (the mean hand
-force over the last guided cycle below `release_force`) or when the attempt's time is up.
+force of each of the last `release_cycles` guided cycles below `release_force`) or when the
+attempt's time is up.
 
 The hook lives on the simulation side: it uses the experimenter (forces on the robot's hands)
 and the observed angles only, never the planner's internals.
@@ -85,7 +86,9 @@ class Inducer(ExperimenterSignals):
         planner_every: control ticks per planner step.
         control_period: duration of one control tick [s].
         release_force: mean force per hand [N] over a guided cycle below which the robot is
-            taken to go along by itself, and is let go.
+            taken to go along by itself.
+        release_cycles: guided cycles in a row that must each be below `release_force`
+            before the experimenter lets go.
         classifier: settings of the pattern classifier.
     """
 
@@ -99,6 +102,7 @@ class Inducer(ExperimenterSignals):
         planner_every: int,
         control_period: float,
         release_force: float,
+        release_cycles: int = 1,
         classifier: ClassifierSettings | None = None,
     ) -> None:
         super().__init__(experimenter)
@@ -109,6 +113,7 @@ class Inducer(ExperimenterSignals):
         self.planner_every = planner_every
         self.planner_period = planner_every * control_period
         self.release_force = release_force
+        self.release_cycles = release_cycles
         self.classifier = classifier or ClassifierSettings()
         self.signals.append(
             Signal("attempt", "index of the attempt in progress, -1 between attempts")
@@ -177,16 +182,20 @@ class Inducer(ExperimenterSignals):
         self._current = attempt
 
     def _maybe_release(self, k: int) -> None:
-        """At step k: let go after a whole guided cycle of low force, or at the attempt's end.
-        The force of guided cycle n (steps g + nL .. g + (n+1)L) is complete when step
-        g + (n+1)L is observed."""
+        """At step k: let go after `release_cycles` whole guided cycles in a row of low force,
+        or at the attempt's end. The force of guided cycle n (steps g + nL .. g + (n+1)L) is
+        complete when step g + (n+1)L is observed."""
         attempt = self._current
         L = self.spec.cycle_length
         guided = k - attempt.guide_start
+        n = len(self._step_force)
         followed = (
-            guided >= L
+            guided >= self.release_cycles * L
             and guided % L == 0
-            and float(np.mean(self._step_force[-L:])) < self.release_force
+            and all(
+                float(np.mean(self._step_force[n - (c + 1) * L : n - c * L])) < self.release_force
+                for c in range(self.release_cycles)
+            )
         )
         if followed or k + 1 >= attempt.start + self.schedule.duration:
             self.experimenter.follow()

@@ -53,6 +53,8 @@ class SessionSettings:
             compliant arm through a pattern (`torobo bench backdrive`), so below it the robot
             is making the movement itself; at 8 N the experimenter let go of arms that then
             went back to their pattern.
+        release_cycles: guided cycles in a row, each below `release_force`, before the
+            experimenter lets go. Default 1 (our choice, the runs of the README).
         robot: robot YAML; overrides: dotted settings applied on top (the interaction's
             settings, configs/robots/interaction.yaml, first).
         record: `compact` (default: what the measures and figures need at the control rate,
@@ -76,6 +78,7 @@ class SessionSettings:
     damping: float = 15.0
     force_limit: float = 40.0
     release_force: float = 4.0
+    release_cycles: int = 1
     experimenter: str = "person"
     robot: str = str(DEFAULT_ROBOT)
     overrides: dict = field(default_factory=dict)
@@ -145,6 +148,7 @@ def run_session(
             planner_every=config.planner_period_ticks,
             control_period=1.0 / config.control.rate_hz,
             release_force=settings.release_force,
+            release_cycles=settings.release_cycles,
         )
         hooks = [inducer, *(extra_hooks(robot, experimenter) if extra_hooks else [])]
         loop = build_loop(

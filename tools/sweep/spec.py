@@ -71,6 +71,7 @@ SESSION_PARAMS: dict[str, tuple[object, object]] = {
     "damping": (AtLeast0, _SESSION.damping),
     "force_limit": (Positive, _SESSION.force_limit),
     "release_force": (AtLeast0, _SESSION.release_force),
+    "release_cycles": (Count, _SESSION.release_cycles),
     "record": (Literal[RECORD_LEVELS], _SESSION.record),
 }
 """A session's parameters a sweep may vary: type and default (`SessionSettings`')."""
