@@ -47,6 +47,18 @@ def _states(device) -> set:
     return set(device.node_states().values())
 
 
+def _held(device, within_s: float = 10.0) -> set:
+    """The nodes' states once every node holds, or as they are after `within_s` [s]: a
+    faulting host sends its hold without waiting for an answer, so the device's thread may
+    not have handled it yet when the host's write returns (the bound only ends a hang)."""
+    deadline = time.monotonic() + within_s
+    while _states(device) != {(NodeState.HOLD, ErrorCode.HOST_HOLD)}:
+        if time.monotonic() > deadline:
+            break
+        time.sleep(0.001)
+    return _states(device)
+
+
 def test_lifecycle_over_the_bus(config):
     """connect disables every node, activate enables them, write advances one period,
     read alone does not (lockstep), deactivate disables, close stops the device."""
@@ -158,8 +170,8 @@ def test_non_finite_command_faults_and_the_device_holds(config):
     assert robot.state is LifecycleState.FAULT
     assert robot.fault.joint == "left_arm/joint_4"
     assert "non-finite torque command" in robot.fault.reason
+    assert _held(device) == {(NodeState.HOLD, ErrorCode.HOST_HOLD)}
     before = robot.read()
-    assert _states(device) == {(NodeState.HOLD, ErrorCode.HOST_HOLD)}
     for _ in range(500):
         robot.write(Command.torque(np.zeros(robot.n_joints)))  # dropped; time passes
     after = robot.read()
