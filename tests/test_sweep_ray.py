@@ -163,7 +163,8 @@ def test_sessions_on_two_ray_workers_give_the_serial_table(tmp_path):
     assert "on 2 workers" in text
     run.check_loopback()
     run.check_gone()
-    assert run.niceness.get("ray::run_task") == {0}, run.niceness  # not Ray's default 15
+    # the sweep's own priority (that of this test's process), not Ray's default of 15 more
+    assert run.niceness.get("ray::run_task") == {os.nice(0)}, run.niceness
     assert (parallel / "attempts.csv").read_bytes() == (serial / "attempts.csv").read_bytes()
 
 
