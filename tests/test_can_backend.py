@@ -20,10 +20,10 @@ from tests.can_bench_tools import (
     run_pd,
 )
 from torobo.config import load_robot_config
+from torobo.hal.backends import make_robot, make_virtual_torobo
 from torobo.hal.can import CanRobot, DeviceNotReadyError
 from torobo.hal.can.messages import ErrorCode, NodeState
 from torobo.hal.errors import LifecycleError
-from torobo.hal.factory import make_robot, make_virtual_torobo
 from torobo.hal.mujoco import MujocoRobot
 from torobo.hal.robot import Command, LifecycleState
 
@@ -294,7 +294,7 @@ atexit.register(lambda: print("alive at exit:", [t.name for t in threading.enume
                                                  if t.name.startswith("virtual-torobo")]))
 from tests.can_bench_tools import private_config
 from torobo.hal.can import CanRobot
-from torobo.hal.factory import make_virtual_torobo
+from torobo.hal.backends import make_virtual_torobo
 config = private_config(pathlib.Path(sys.argv[1]), pacing="realtime", status_timeout=0.05)
 robot = CanRobot(config, device=make_virtual_torobo(config))
 robot.connect()

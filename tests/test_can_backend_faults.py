@@ -28,12 +28,12 @@ from tests.can_bench_tools import (
     run_pd,
 )
 from torobo.config import load_robot_config
+from torobo.hal.backends import make_virtual_torobo, simulation_config
 from torobo.hal.can import BusError, CanRobot, Codec, VirtualTorobo
 from torobo.hal.can.backend import CAN_ERR_BUSOFF
 from torobo.hal.can.messages import CommandSet, ErrorCode, NodeState, Status
 from torobo.hal.can.transport import bus_specs, open_bus
 from torobo.hal.config import MAX_LOCKSTEP_WAIT_S
-from torobo.hal.factory import make_virtual_torobo, simulation_config
 from torobo.hal.mujoco import MujocoRobot
 from torobo.hal.robot import Command, CommandMode, LifecycleState
 

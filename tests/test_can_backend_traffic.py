@@ -18,11 +18,11 @@ from tests.can_bench_tools import (
     private_config,
     reference_motion,
 )
+from torobo.hal.backends import make_virtual_torobo
 from torobo.hal.can import CanRobot, Codec
 from torobo.hal.can.arrangement import bus_loads
 from torobo.hal.can.bandwidth import frame_time
 from torobo.hal.can.messages import CommandSet, Heartbeat, NodeControl, Status, Sync
-from torobo.hal.factory import make_virtual_torobo
 from torobo.hal.robot import Command, CommandMode
 
 TICKS = 600

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from torobo.controllers.recording.recorder import load_run
-from torobo.hal import factory
+from torobo.hal import backends
 from torobo.hal.errors import HalError
 from torobo.hal.mujoco import MujocoRobot
 from torobo.tools.cli import main
@@ -118,7 +118,7 @@ def test_run_whose_robot_does_not_deactivate_exits_1_with_the_fault_recorded(
         def _do_deactivate(self):
             raise HalError("servo off of right_arm not confirmed")
 
-    monkeypatch.setattr(factory, "make_robot", Stuck)
+    monkeypatch.setattr(backends, "make_robot", Stuck)
     folder = tmp_path / "run"
     assert main(["run", "--duration", "0.05", "--out", str(folder), "--quiet"]) == 1
     out, err = capsys.readouterr()

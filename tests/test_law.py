@@ -16,7 +16,7 @@ from torobo.controllers.law import ExcessFilter, FastLaw, LawParams, ReferenceLa
 from torobo.controllers.planners.replay import ReplayPlanner
 from torobo.controllers.recording.recorder import load_run
 from torobo.estimators import RigidBodyDynamics, RneaResidual
-from torobo.hal.factory import make_robot
+from torobo.hal.backends import make_robot
 
 SETTINGS = {
     "controller.k_r": 0.6,

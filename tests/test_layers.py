@@ -60,6 +60,7 @@ ORDER = {
     "torobo.tools": ["interaction", "sweep", "view", "bench", "cli"],
 }
 HAL_BACKENDS = ("torobo.hal.can", "torobo.hal.master_controller", "torobo.hal.mujoco")
+REGISTRY = "torobo.hal.backends"
 
 
 def _modules() -> dict[str, Path]:
@@ -164,17 +165,81 @@ def test_parts_of_a_package_point_down(package):
 
 def test_hal_backends_do_not_know_each_other():
     """The MuJoCo, CAN and master-controller backends import neither each other nor the
-    factory; the HAL's interface, config and helpers import no backend: only the factory
-    knows them all."""
+    registry; the HAL's interface, config and helpers import no backend: only the registry
+    (`torobo.hal.backends`) knows them all."""
     for module, path in MODULES.items():
         if not _within(module, "torobo.hal"):
             continue
         mine = next((b for b in HAL_BACKENDS if _within(module, b)), None)
         for name in _ours(path):
-            assert name != "torobo.hal.factory" or mine is None or module == name, module
+            assert name != REGISTRY or mine is None or module == name, module
             backend = next((b for b in HAL_BACKENDS if _within(name, b)), None)
             if backend is not None and backend != mine:
-                assert module == "torobo.hal.factory", f"{module} imports {name}"
+                assert module == REGISTRY, f"{module} imports {name}"
+
+
+def _backend_type_dispatches(tree: ast.AST) -> list[int]:
+    """The lines that choose by a backend's type: a comparison (`==`, `!=`, `in`), a `match`
+    or a lookup keyed on `backend.type` (or on `self.type` in `BackendConfig`). Formatting
+    the type into a message, or taking the section it names, chooses nothing."""
+
+    def is_type(node: ast.AST, in_backend_config: bool) -> bool:
+        if not (isinstance(node, ast.Attribute) and node.attr == "type"):
+            return False
+        owner = node.value
+        named_backend = isinstance(owner, ast.Attribute) and owner.attr == "backend"
+        named_backend |= isinstance(owner, ast.Name) and owner.id == "backend"
+        return named_backend or (in_backend_config and ast.unparse(owner) == "self")
+
+    found = []
+
+    def visit(node: ast.AST, in_backend_config: bool) -> None:
+        if isinstance(node, ast.ClassDef):
+            in_backend_config = node.name == "BackendConfig"
+        keys: list[ast.AST] = []
+        if isinstance(node, ast.Compare):
+            keys = [node.left, *node.comparators]
+        elif isinstance(node, ast.Match):
+            keys = [node.subject]
+        elif isinstance(node, ast.Subscript):
+            keys = [node.slice]
+        elif isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute):
+            keys = node.args[:1] if node.func.attr in ("get", "pop") else []
+        if any(is_type(k, in_backend_config) for k in keys):
+            found.append(node.lineno)
+        for child in ast.iter_child_nodes(node):
+            visit(child, in_backend_config)
+
+    visit(tree, False)
+    return found
+
+
+def test_only_the_backend_registry_chooses_by_backend_type():
+    """No module but the registry (`torobo.hal.backends`) compares, matches or looks up
+    `backend.type`: what differs between backends is each one's registry entry and section,
+    so that a new backend is its folder, its section and one entry."""
+    for module, path in MODULES.items():
+        if module != REGISTRY:
+            lines = _backend_type_dispatches(ast.parse(path.read_text()))
+            assert not lines, f"{module} chooses by backend.type on line(s) {lines}"
+
+
+@pytest.mark.parametrize(
+    ("code", "chooses"),
+    [
+        ("if config.backend.type == 'can': pass", True),
+        ("ok = backend.type in ('can', 'mujoco')", True),
+        ("match cfg.backend.type:\n    case 'can': pass", True),
+        ("make = MAKERS[config.backend.type]", True),
+        ("make = MAKERS.get(config.backend.type)", True),
+        ("class BackendConfig:\n    def f(self):\n        return self.type != 'can'", True),
+        ("print(f'backend {config.backend.type}')", False),
+        ("class BackendConfig:\n    def f(self):\n        return getattr(self, self.type)", False),
+    ],
+)
+def test_the_backend_type_rule_sees_a_choice(code, chooses):
+    """The rule above finds each way of choosing by the type, and not a message."""
+    assert bool(_backend_type_dispatches(ast.parse(code))) == chooses
 
 
 def test_interaction_is_a_library():

@@ -15,8 +15,8 @@ from torobo.controllers.planners.replay import ReplayPlanner
 from torobo.controllers.recording.recorder import Recorder, load_run
 from torobo.controllers.runtime.clock import Lockstep
 from torobo.controllers.runtime.loop import ControlLoop
+from torobo.hal.backends import make_virtual_torobo
 from torobo.hal.can import CanRobot
-from torobo.hal.factory import make_virtual_torobo
 from torobo.hal.mujoco import MujocoRobot
 
 POSITION_TOLERANCE = 2e-4  # rad: a few steps of the simulated encoder (4.8e-5 rad)

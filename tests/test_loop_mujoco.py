@@ -14,7 +14,7 @@ from torobo.controllers.planners.hold import HoldPlanner
 from torobo.controllers.planners.replay import ReplayPlanner
 from torobo.controllers.recording.recorder import load_run
 from torobo.controllers.recording.ticks import PHASES
-from torobo.hal.factory import make_robot
+from torobo.hal.backends import make_robot
 
 ELBOW = "right_arm/joint_4"
 DT = 1e-3

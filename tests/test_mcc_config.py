@@ -9,8 +9,8 @@ import yaml
 from tests.mcc_tools import MCC_ROBOT
 from torobo.config import load_robot_config, override
 from torobo.configs import DEFAULT_ROBOT, ROBOTS_DIR
+from torobo.hal.backends import make_robot
 from torobo.hal.errors import ConfigError
-from torobo.hal.factory import make_robot
 from torobo.hal.master_controller import MasterControllerRobot
 
 

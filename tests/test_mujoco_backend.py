@@ -14,8 +14,8 @@ import pytest
 from torobo.config import load_robot_config
 from torobo.configs import DEFAULT_ROBOT, ROBOTS_DIR
 from torobo.hal import Command, ConfigError, LifecycleError, LifecycleState
+from torobo.hal.backends import make_robot
 from torobo.hal.config import ControlConfig, SensorConfig
-from torobo.hal.factory import make_robot
 from torobo.hal.mujoco import MujocoRobot, Wrench
 
 CONFIG = load_robot_config(DEFAULT_ROBOT)

@@ -161,7 +161,7 @@ def test_bundled_robot_tables_load_with_plain_np_load(tmp_path):
     from torobo.config import load_robot_config
     from torobo.configs import DEFAULT_ROBOT
     from torobo.controllers.planners.hold import HoldPlanner
-    from torobo.hal.factory import make_robot
+    from torobo.hal.backends import make_robot
 
     class Forces:
         signals = (Signal("hand_force", "N", ("lx", "ly", "lz", "rx", "ry", "rz")),)

@@ -19,8 +19,8 @@ from torobo.controllers.recording.recorder import load_run
 from torobo.controllers.recording.ticks import PHASES
 from torobo.controllers.runtime.clock import WallClock
 from torobo.controllers.runtime.watchdog import OverrunShare, Overspeed, TorqueChatter
+from torobo.hal.backends import make_robot
 from torobo.hal.errors import ConfigError
-from torobo.hal.factory import make_robot
 from torobo.hal.robot import LifecycleState
 from torobo.hal.testing import NullRobot
 

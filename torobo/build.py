@@ -24,9 +24,10 @@ from torobo.controllers.runtime.clock import Clock, DeviceClock, Lockstep, WallC
 from torobo.controllers.runtime.loop import ControlLoop
 from torobo.controllers.runtime.watchdog import WatchdogLimits
 from torobo.estimators import ExcessTorqueEstimator, RigidBodyDynamics
-from torobo.hal.factory import make_virtual_master_controllers
+from torobo.hal.backends import backend_entry, make_device, make_virtual_master_controllers
 from torobo.hal.master_controller import UNVERIFIED, VirtualMasterControllers
 from torobo.hal.robot import Robot
+from torobo.hal.simulated_device import SimulatedDevice
 
 MODES = ("lockstep", "realtime")
 
@@ -180,6 +181,16 @@ def force_following_settings(params: LawParams) -> dict[int, np.ndarray]:
     }
 
 
+def build_virtual_device(config: RobotConfig, **options) -> SimulatedDevice:
+    """The virtual device of `config`'s backend, with the stack's law (`DeviceLaw`) where the
+    device runs one (the master controllers' external force following); `options` go to the
+    device."""
+    virtual = backend_entry(config).device
+    if virtual is not None and virtual.runs_law:
+        options = {"follower": lambda: DeviceLaw(config), **options}
+    return make_device(config, **options)
+
+
 def build_virtual_master_controllers(config: RobotConfig, **options) -> VirtualMasterControllers:
     """The virtual master controllers of `config`, MuJoCo behind them and the stack's law
     (`DeviceLaw`) as their external force following; `options` go to the device."""
@@ -227,7 +238,7 @@ def build_loop(
 
     Args:
         config: the robot config the robot was made from.
-        robot: the robot (`torobo.hal.factory.make_robot(config)`, connected).
+        robot: the robot (`torobo.hal.backends.make_robot(config)`, connected).
         planner: the planner of `config.planner_joints`.
         folder: run folder to record into (None: no recording).
         mode: `lockstep` or `realtime` (default: `default_mode(config)`).

@@ -5,10 +5,11 @@ backend, rates, joints with limits and PID gains, planner joints, sensor noise;
 `torobo.hal.config`), the estimator's (`torobo.estimators.config`) and the controller's and
 safety limiter's (`torobo.controllers.law.config`). Each section checks itself; the checks
 that need the robot (per-joint mappings, gains against the control period, margins against
-the joint ranges, the CAN arrangement) run here, and the whole is checked against the MJCF
-model. `load_robot_config(path)` returns a validated `RobotConfig` or raises a `ConfigError`
-whose message names the file, the key path and what is wrong; `docs/robot-yaml.md` is
-generated from the schema (`torobo.schema_doc`).
+the joint ranges, the backend's arrangement: its CAN buses or its master controllers, by its
+entry in `torobo.hal.backends`) run here, and the whole is checked against the MJCF model.
+`load_robot_config(path)` returns a validated `RobotConfig` or raises a `ConfigError` whose
+message names the file, the key path and what is wrong; `docs/robot-yaml.md` is generated
+from the schema (`torobo.schema_doc`).
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from pydantic import Field, ValidationError, model_validator
 from torobo.controllers.law.config import ControllerConfig, SafetyConfig
 from torobo.estimators.config import EstimatorConfig
 from torobo.files import quote, read_yaml
+from torobo.hal.backends import backend_entry
 from torobo.hal.config import HalConfig
 from torobo.hal.errors import ConfigError
 from torobo.hal.model_check import check_against_model
@@ -38,13 +40,10 @@ class RobotConfig(HalConfig):
 
     @model_validator(mode="after")
     def _check_sections(self) -> RobotConfig:
+        backend_entry(self).check(self)  # its arrangement first: it may bound the rates
         self.estimator.check(self.joints, 1.0 / self.control.rate_hz)
         self.controller.check(self.planner_joints, self.control.rate_hz)
         self.safety.check(self.joints, self.control.rate_hz)
-        if self.backend.type == "can":
-            from torobo.hal.can.arrangement import check_arrangement  # cantools for CAN only
-
-            check_arrangement(self)
         if self.backend.device_compliance and self.controller.command != "position":
             raise ValueError(
                 "backend.master_controller.compliance: device-side compliance needs "

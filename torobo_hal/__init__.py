@@ -1,6 +1,8 @@
-"""Hardware abstraction: one robot interface, a MuJoCo and a CAN backend, and the HAL's
-sections of the robot YAML (loaded with every other section by `torobo.config`)."""
+"""Hardware abstraction: one robot interface, its backends (MuJoCo, CAN, the master
+controllers) registered by name in `backends.py`, and the HAL's sections of the robot YAML
+(loaded with every other section by `torobo.config`)."""
 
+from torobo.hal.backends import make_robot, make_virtual_torobo
 from torobo.hal.config import HalConfig
 from torobo.hal.errors import (
     CommandError,
@@ -11,7 +13,6 @@ from torobo.hal.errors import (
     RenderingUnavailableError,
     SimulationRequestError,
 )
-from torobo.hal.factory import make_robot, make_virtual_torobo
 from torobo.hal.robot import Command, CommandMode, Fault, JointState, LifecycleState, Robot
 
 __all__ = [

@@ -1,8 +1,9 @@
-"""The HAL's sections of the robot YAML: the robot's model, backend (MuJoCo or CAN), rates,
-every joint's home posture, limits and PID gains, the planner joints and the simulated sensor
-noise. The sections of the layers above (estimator, controller, safety) live with their
-owners; `torobo.config` composes them all into the robot YAML and loads it. Every field states
-its type and unit in its description; `docs/robot-yaml.md` is generated from them.
+"""The HAL's sections of the robot YAML: the robot's model, backend (MuJoCo, CAN or the master
+controllers, each with a section of its own), rates, every joint's home posture, limits and
+PID gains, the planner joints and the simulated sensor noise. The sections of the layers
+above (estimator, controller, safety) live with their owners; `torobo.config` composes them
+all into the robot YAML and loads it. Every field states its type and unit in its
+description; `docs/robot-yaml.md` is generated from them.
 
 Joint order everywhere in the stack is the order of the `joints` mapping in the YAML.
 """
@@ -99,7 +100,38 @@ class JointConfig(Section):
         return self
 
 
-class MujocoBackend(Section):
+class BackendSection(Section):
+    """A backend's own section of the robot YAML (`backend.<type>`): its settings, and the
+    answers to what the stack asks of every backend before it builds one (how the loop is
+    paced, where the sensor noise's seed is, which side runs the compliance). A backend is
+    registered with its section in `torobo.hal.backends`."""
+
+    @property
+    def lockstep(self) -> bool:
+        """True when the robot is a simulation that advances exactly one control period per
+        `write()`: a control loop may then run in lockstep."""
+        raise NotImplementedError
+
+    @property
+    def paces_itself(self) -> bool:
+        """True when the robot keeps the wall clock itself: its `write()` returns once the
+        control period is over, so a real-time loop takes its periods from the robot's clock
+        instead of sleeping."""
+        return False
+
+    @property
+    def noise_seed(self) -> int | None:
+        """The seed of the simulated sensor noise, None when the readings are a device's."""
+        return None
+
+    @property
+    def device_compliance(self) -> bool:
+        """True when the device runs the compliance: the host then sends the planner's
+        targets as the references."""
+        return False
+
+
+class MujocoBackend(BackendSection):
     pacing: Literal["lockstep", "realtime"] = Field(
         "lockstep",
         description="`lockstep`: physics as fast as possible; `realtime`: paced to the wall clock",
@@ -108,6 +140,18 @@ class MujocoBackend(Section):
     seed: Annotated[int, Field(ge=0, le=2**32 - 1)] = Field(
         0, description="seed of the simulated sensor noise; 32 bits"
     )
+
+    @property
+    def lockstep(self) -> bool:
+        return self.pacing == "lockstep"
+
+    @property
+    def paces_itself(self) -> bool:
+        return self.pacing == "realtime"
+
+    @property
+    def noise_seed(self) -> int | None:
+        return self.seed
 
 
 class CanBus(Section):
@@ -150,7 +194,7 @@ class Plausibility(Section):
     )
 
 
-class CanBackend(Section):
+class CanBackend(BackendSection):
     """The joint controllers on CAN FD buses (torobo_hal/can, protocol in docs/can.md)."""
 
     interface: Literal["virtual", "socketcan", "udp_loopback", "udp_multicast"] = Field(
@@ -247,6 +291,11 @@ class CanBackend(Section):
             )
         return self
 
+    @property
+    def lockstep(self) -> bool:
+        """A simulated device that steps once per command tick."""
+        return self.pacing == "lockstep"
+
 
 LOOPBACK = ("127.0.0.1", "::1", "localhost")
 
@@ -273,7 +322,7 @@ class MasterControllerLink(Section):
     )
 
 
-class MasterControllerBackend(Section):
+class MasterControllerBackend(BackendSection):
     """The vendor's master controllers, one per limb group, over Ethernet or USB serial
     (torobo_hal/master_controller, docs/master-controller.md)."""
 
@@ -356,6 +405,16 @@ class MasterControllerBackend(Section):
         default_factory=Plausibility, description="bounds of believable status values"
     )
 
+    @property
+    def lockstep(self) -> bool:
+        """A virtual controller that runs its physics up to each packet's timestamp."""
+        return self.pacing == "lockstep"
+
+    @property
+    def device_compliance(self) -> bool:
+        """The controllers' external force following runs the compliance."""
+        return self.compliance == "device"
+
     def check(self, joints: tuple[str, ...], rate_hz: float) -> None:
         """Against the robot: every joint on exactly one controller, names and links unique,
         the host rate within 100 Hz-1 kHz and a whole fraction of the device rate, the
@@ -416,6 +475,10 @@ class MasterControllerBackend(Section):
 
 
 class BackendConfig(Section):
+    """Which backend drives the robot, and each backend's section. A backend's section is a
+    field named as the backend, and the name is one of `type`'s; its entry in
+    `torobo.hal.backends` registers the rest (a test holds the two lists equal)."""
+
     type: Literal["mujoco", "can", "master_controller"] = Field(
         description="which backend drives the robot"
     )
@@ -426,42 +489,38 @@ class BackendConfig(Section):
     )
 
     @property
+    def section(self) -> BackendSection:
+        """The chosen backend's section (`backend.<type>`)."""
+        return getattr(self, self.type)
+
+    @property
     def lockstep(self) -> bool:
         """True when the robot is a simulation that advances exactly one control period per
-        `write()`: MuJoCo with pacing lockstep, or CAN with pacing lockstep (a simulated device
-        that steps once per command tick). A control loop may then run in lockstep."""
-        if self.type == "mujoco":
-            return self.mujoco.pacing == "lockstep"
-        if self.type == "master_controller":
-            return self.master_controller.pacing == "lockstep"
-        return self.can.pacing == "lockstep"
+        `write()` (its section says: MuJoCo, or a virtual CAN device or virtual master
+        controllers, with pacing lockstep). A control loop may then run in lockstep."""
+        return self.section.lockstep
 
     @property
     def paces_itself(self) -> bool:
-        """True when the robot keeps the wall clock itself: its `write()` returns once the
-        control period is over (MuJoCo with pacing realtime). A real-time loop then takes its
-        periods from the robot's clock instead of sleeping."""
-        return self.type == "mujoco" and self.mujoco.pacing == "realtime"
+        """True when the robot keeps the wall clock itself (MuJoCo with pacing realtime)."""
+        return self.section.paces_itself
 
     @property
     def seed(self) -> int | None:
         """The seed of the simulated sensor noise, None when the readings are a device's."""
-        return self.mujoco.seed if self.type == "mujoco" else None
-
-    @model_validator(mode="after")
-    def _check(self) -> BackendConfig:
-        if self.type == "can" and self.can is None:
-            raise ValueError("backend type `can` needs a `can` section")
-        if self.type == "master_controller" and self.master_controller is None:
-            raise ValueError("backend type `master_controller` needs a `master_controller` section")
-        return self
+        return self.section.noise_seed
 
     @property
     def device_compliance(self) -> bool:
         """True when the device runs the compliance (the master controllers' external force
         following): the host then sends the planner's targets as the references."""
-        mc = self.master_controller
-        return self.type == "master_controller" and mc.compliance == "device"
+        return self.section.device_compliance
+
+    @model_validator(mode="after")
+    def _check(self) -> BackendConfig:
+        if getattr(self, self.type) is None:
+            raise ValueError(f"backend type `{self.type}` needs a `{self.type}` section")
+        return self
 
 
 class ControlConfig(Section):
@@ -562,8 +621,6 @@ class HalConfig(Section):
                 raise ValueError(f"planner_joints[{i}]: `{j}` is not in joints")
         if len(set(self.planner_joints)) != len(self.planner_joints):
             raise ValueError("planner_joints: a joint is listed twice")
-        if self.backend.type == "master_controller":
-            self.backend.master_controller.check(self.joint_names, self.control.rate_hz)
         ratio = self.control.rate_hz / self.control.planner_rate_hz
         if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
             raise ValueError(

@@ -33,9 +33,8 @@ from torobo.config import RobotConfig, load_robot_config
 from torobo.configs import ROBOTS_DIR
 from torobo.controllers.runtime.statistics import summarize_durations
 from torobo.hal import Command
+from torobo.hal.backends import make_virtual_torobo, require_backend, simulation_config
 from torobo.hal.can import CanRobot
-from torobo.hal.errors import ConfigError
-from torobo.hal.factory import make_virtual_torobo
 from torobo.hal.mujoco import MujocoRobot
 from torobo.tools.bench.errors import BenchmarkError
 
@@ -125,8 +124,7 @@ def _realtime(robot: CanRobot, config: RobotConfig, ticks: int) -> dict:
 
 def run(args: argparse.Namespace) -> dict:
     config = load_robot_config(args.config)
-    if config.backend.type != "can":
-        raise ConfigError(f"{args.config}: the can benchmark needs a CAN robot YAML")
+    require_backend(config, "can", "the can benchmark")
     folder = Path(tempfile.mkdtemp(prefix="torobo-bench-can-"))
     tag = f"{random.randrange(1 << 30):x}"
     private = [
@@ -134,9 +132,7 @@ def run(args: argparse.Namespace) -> dict:
     ]
     cases: dict[str, dict] = {}
 
-    direct = config.model_copy(
-        update={"backend": config.backend.model_copy(update={"type": "mujoco"})}
-    )
+    direct = simulation_config(config)
     cases["mujoco"] = _lockstep(MujocoRobot(direct), direct, args.ticks)
 
     lockstep = _variant(

@@ -30,7 +30,7 @@ from torobo.configs import DEFAULT_ROBOT
 from torobo.controllers.planners.hold import HoldPlanner
 from torobo.controllers.recording.recorder import load_run
 from torobo.controllers.recording.ticks import Tick
-from torobo.hal.factory import make_robot
+from torobo.hal.backends import make_robot
 from torobo.tools.bench.errors import BenchmarkError
 
 REST_S = 1.0  # s at rest before the push (filters settle; noise measured here)

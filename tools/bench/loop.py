@@ -22,7 +22,7 @@ from torobo.build import build_dynamics, build_loop
 from torobo.config import load_robot_config, override
 from torobo.configs import DEFAULT_ROBOT
 from torobo.controllers.planners.hold import HoldPlanner
-from torobo.hal.factory import make_robot
+from torobo.hal.backends import make_robot
 from torobo.hal.robot import Command
 from torobo.hal.testing import NullRobot
 

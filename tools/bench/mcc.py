@@ -29,7 +29,7 @@ from torobo.config import RobotConfig, load_robot_config
 from torobo.configs import ROBOTS_DIR
 from torobo.controllers.runtime.statistics import summarize_durations
 from torobo.hal import Command
-from torobo.hal.errors import ConfigError
+from torobo.hal.backends import require_backend
 from torobo.hal.master_controller import MasterControllerRobot
 from torobo.tools.bench.errors import BenchmarkError
 
@@ -90,8 +90,7 @@ def _measure(config: RobotConfig, ticks: int, lockstep: bool) -> tuple[np.ndarra
 
 def run(args: argparse.Namespace) -> dict:
     config = load_robot_config(args.config)
-    if config.backend.type != "master_controller":
-        raise ConfigError(f"{args.config}: the mcc benchmark needs a master_controller robot")
+    require_backend(config, "master_controller", "the mcc benchmark")
     folder = Path(tempfile.mkdtemp(prefix="torobo-bench-mcc-"))
     cases = {
         (t, case): _variant(

@@ -6,7 +6,7 @@ import argparse
 
 from torobo.config import RobotConfig, load_robot_config
 from torobo.configs import DEFAULT_ROBOT
-from torobo.hal.can.arrangement import bus_loads
+from torobo.hal.backends import backend_entry
 from torobo.schema_doc import schema_markdown
 
 
@@ -35,10 +35,7 @@ def summary(config: RobotConfig) -> str:
     lines = [
         f"{config.path}: ok",
         f"robot    {config.name}, model {config.model_path.name}",
-        f"backend  {config.backend.type}"
-        + (f" ({config.backend.mujoco.pacing})" if config.backend.type == "mujoco" else "")
-        + (_can_summary(config) if config.backend.type == "can" else "")
-        + (_mcc_summary(config) if config.backend.type == "master_controller" else ""),
+        f"backend  {config.backend.type}{backend_entry(config).summary(config)}",
         f"rates    control {c.rate_hz:g} Hz, planner {c.planner_rate_hz:g} Hz "
         f"(every {config.planner_period_ticks} ticks)",
         f"planner  {', '.join(config.planner_joints)}",
@@ -53,31 +50,3 @@ def summary(config: RobotConfig) -> str:
             f"{j.velocity_limit:11.2f} {j.torque_limit:12.1f}"
         )
     return "\n".join(lines)
-
-
-def _can_summary(config: RobotConfig) -> str:
-    """Interface, pacing and every bus with its worst-case load (docs/can.md)."""
-    can = config.backend.can
-    lines = [f" ({can.interface}, {can.pacing}, device {can.device})"]
-    for i, (bus, load) in enumerate(zip(can.buses, bus_loads(config), strict=True)):
-        lines.append(
-            f"\n  bus {i} {bus.channel}: {len(bus.joints)} joints, {load.frames_per_s:.0f} "
-            f"frames/s, worst-case load {100 * load.load:.1f}% at {can.bitrate}/"
-            f"{can.data_bitrate} bit/s"
-        )
-    return "".join(lines)
-
-
-def _mcc_summary(config: RobotConfig) -> str:
-    """Transport, compliance and every controller, then what is still unverified
-    (docs/hardware.md)."""
-    from torobo.hal.master_controller.protocol import UNVERIFIED
-    from torobo.hal.master_controller.transport import link_specs
-
-    mc = config.backend.master_controller
-    lines = [f" ({mc.transport}, compliance {mc.compliance}, {mc.pacing}, device {mc.device})"]
-    for spec, c in zip(link_specs(mc), mc.controllers, strict=True):
-        lines.append(f"\n  controller {spec}: {len(c.joints)} joints")
-    lines.append("\n  unverified (check with `torobo probe`, docs/hardware.md):")
-    lines += [f"\n    {name}: {value}" for name, value in UNVERIFIED.items()]
-    return "".join(lines)

@@ -11,6 +11,7 @@ import signal
 import threading
 
 from torobo.config import load_robot_config
+from torobo.hal.backends import BACKENDS, backend_entry
 from torobo.hal.errors import ConfigError
 
 
@@ -27,56 +28,17 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     config = load_robot_config(args.config)
-    if config.backend.type == "master_controller":
-        return _serve(_master_controllers(config), args.duration)
-    can = config.backend.can
-    if config.backend.type != "can":
+    virtual = backend_entry(config).device
+    if virtual is None:
+        with_one = " or ".join(f"`{n}`" for n, b in BACKENDS.items() if b.device is not None)
         raise ConfigError(
-            f"{config.path}: backend.type: `torobo device` needs a `can` or "
-            "`master_controller` robot"
+            f"{config.path}: backend.type: `torobo device` needs a {with_one} robot"
         )
-    if can.interface == "virtual":
-        raise ConfigError(
-            f"{config.path}: backend.can.interface: a `virtual` bus lives inside one process; "
-            "use `udp_loopback` (or socketcan) to reach the device from another process, or "
-            "`device: virtual` to run it inside the host"
-        )
-    from torobo.hal.factory import make_virtual_torobo  # deferred: loads the simulation
+    virtual.check_remote(config)
+    from torobo.build import build_virtual_device  # deferred: loads the simulation
 
-    device = make_virtual_torobo(config)
-    buses = ", ".join(
-        f"{b.channel}" + (f":{can.udp_port + i}" if can.interface == "udp_multicast" else "")
-        for i, b in enumerate(can.buses)
-    )
-
-    def started() -> str:
-        return (
-            f"virtual Torobo: {len(config.joints)} joint controllers on {can.interface} "
-            f"{buses}, {can.pacing}, watchdog {1e3 * can.watchdog_timeout:g} ms; Ctrl-C to stop"
-        )
-
-    return _serve((device, started), args.duration)
-
-
-def _master_controllers(config):
-    mc = config.backend.master_controller
-    if mc.device == "virtual":
-        raise ConfigError(
-            f"{config.path}: backend.master_controller.device: `virtual` starts the "
-            "controllers inside the host; for a host in another process set `external`"
-        )
-    from torobo.build import build_virtual_master_controllers  # deferred: the simulation
-
-    device = build_virtual_master_controllers(config)
-
-    def started() -> str:
-        links = "; ".join(str(link.spec) for link in device.links)
-        return (
-            f"virtual master controllers: {links}; {mc.pacing}, {mc.device_rate_hz:g} Hz, "
-            f"watchdog {1e3 * mc.watchdog_timeout:g} ms; Ctrl-C to stop"
-        )
-
-    return device, started
+    device = build_virtual_device(config)
+    return _serve((device, lambda: virtual.banner(config, device)), args.duration)
 
 
 def _serve(device_and_banner, duration: float | None) -> int:

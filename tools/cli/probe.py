@@ -7,7 +7,7 @@ from __future__ import annotations
 import argparse
 
 from torobo.config import load_robot_config
-from torobo.hal.errors import ConfigError
+from torobo.hal.backends import require_backend
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -20,10 +20,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     config = load_robot_config(args.config)
-    if config.backend.type != "master_controller":
-        raise ConfigError(
-            f"{config.path}: backend.type: `torobo probe` needs a master_controller robot"
-        )
+    require_backend(config, "master_controller", "`torobo probe`")
     from torobo.hal.master_controller.probe import probe  # deferred: loads pyserial
 
     report = probe(config, args.packets, args.timeout)

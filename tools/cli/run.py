@@ -64,7 +64,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from torobo.build import build_loop, default_mode  # deferred: the whole stack
     from torobo.config import load_robot_config, override
-    from torobo.hal.factory import make_robot
+    from torobo.hal.backends import make_robot
     from torobo.tools.cli.progress import LoopBar, bars
     from torobo.tools.interaction.recording import recording
 

@@ -14,6 +14,7 @@ from torobo.config import RobotConfig, load_robot_config, load_settings, overrid
 from torobo.configs import DEFAULT_ROBOT, INTERACTION
 from torobo.controllers.runtime.loop import ControlLoop
 from torobo.controllers.runtime.statistics import RunResult
+from torobo.hal.backends import backend_entry
 from torobo.hal.mujoco import Effort, Experimenter, HandImpedance, MujocoRobot
 from torobo.pvrnn.checkpoint import PvrnnModel, load_model
 from torobo.pvrnn.planner import PvrnnPlanner
@@ -207,7 +208,7 @@ def load_session_model(path: str, config: RobotConfig) -> tuple[PvrnnModel, Teac
     Raises:
         InteractionError: saying which of these does not hold.
     """
-    if config.backend.type != "mujoco":
+    if not backend_entry(config).simulates_person:
         raise InteractionError(
             f"{config.path}: the simulated experimenter needs the MuJoCo backend (backend.type "
             f"is {config.backend.type}); on the real robot a person does the guiding"

@@ -16,6 +16,7 @@ from torobo.config import load_robot_config, load_settings, override
 from torobo.configs import INTERACTION
 from torobo.controllers.planners.hold import HoldPlanner
 from torobo.controllers.recording.recorder import load_run
+from torobo.hal.backends import backend_entry
 from torobo.hal.mujoco import Experimenter, HandImpedance, MujocoRobot
 from torobo.pvrnn.dataset import TeachingData
 from torobo.pvrnn.errors import DataError
@@ -75,7 +76,7 @@ def teach(
         )
     settings = {**load_settings(INTERACTION), "controller.k_r": 0.0, "backend.mujoco.seed": seed}
     config = override(load_robot_config(robot), {**settings, **(overrides or {})})
-    if config.backend.type != "mujoco":
+    if not backend_entry(config).simulates_person:
         raise DataError(
             f"{robot}: teaching by the simulated experimenter needs the MuJoCo backend; "
             "on the real robot, run it compliant (`torobo run CONFIG --planner hold --set "

@@ -4,7 +4,7 @@ Torobo device that answers as they do, backed by the MuJoCo simulation (docs/can
 Modules, one per concern: `torobo.dbc` + `codec.py` (the protocol: the one place to swap for
 the vendor's), `messages.py` (frames as plain data), `transport.py` (buses), `bandwidth.py`
 (bus load), `arrangement.py` (the robot YAML's buses checked), `backend.py` (`CanRobot`, the
-host side), `device.py` (`VirtualTorobo`, given its simulation by `torobo.hal.factory`).
+host side), `device.py` (`VirtualTorobo`, given its simulation by `torobo.hal.backends`).
 """
 
 from torobo.hal.can.arrangement import bus_loads, check_arrangement

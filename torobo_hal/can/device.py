@@ -6,7 +6,7 @@ the host backend is tested against it the way python-canopen tests a client agai
 simulated node. It runs in the host's process (`backend.can.device: virtual`, any interface)
 or in its own (`torobo device CONFIG`, udp_multicast). The simulation behind it is any robot of
 the HAL interface that advances one control period per `write()` (`make_virtual_torobo` in
-`torobo.hal.factory` gives it the MuJoCo backend); this module knows no backend.
+`torobo.hal.backends` gives it the MuJoCo backend); this module knows no backend.
 
 Per node (joint):
 
