@@ -10,9 +10,11 @@ from torobo.estimators.errors import EstimatorError, EstimatorSettingError, Mode
 from torobo.estimators.estimator import ExcessTorqueEstimator
 from torobo.estimators.filters import FirstOrderLowpass, SecondOrderLowpass
 from torobo.estimators.momentum_observer import MomentumObserver
+from torobo.estimators.registry import ESTIMATORS, make_estimator
 from torobo.estimators.rnea_residual import RneaResidual
 
 __all__ = [
+    "ESTIMATORS",
     "EstimatorError",
     "EstimatorSettingError",
     "ExcessTorqueEstimator",
@@ -22,4 +24,5 @@ __all__ = [
     "RigidBodyDynamics",
     "RneaResidual",
     "SecondOrderLowpass",
+    "make_estimator",
 ]

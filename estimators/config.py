@@ -1,6 +1,7 @@
 """The estimator section of the robot YAML: which excess-torque estimator runs and its
 settings, and the deadband and time filter the control law applies to its output. A new
-estimator is a module of this package and one `method` here."""
+estimator is a module of this package, its name in `method` here, and its entry in
+`torobo.estimators.registry`, which builds it."""
 
 from __future__ import annotations
 
@@ -9,10 +10,6 @@ from typing import Annotated, Literal
 
 from pydantic import Field
 
-from torobo.estimators.dynamics import RigidBodyDynamics
-from torobo.estimators.estimator import ExcessTorqueEstimator
-from torobo.estimators.momentum_observer import MomentumObserver
-from torobo.estimators.rnea_residual import RneaResidual
 from torobo.schema import (
     MAX_TORQUE,
     NonNegativeFloat,
@@ -90,13 +87,3 @@ class EstimatorConfig(Section):
                 f"estimator.observer_gain: {self.observer_gain} 1/s times the control period "
                 f"{period} s must be below 1 for a stable observer; lower the gain"
             )
-
-    def build(
-        self, dynamics: RigidBodyDynamics, dt: float, *, fast: bool = True
-    ) -> ExcessTorqueEstimator:
-        """The estimator of `method` on the robot's model, sampled every `dt` [s]; `fast`: its
-        fast path (the same numbers)."""
-        if self.method == "rnea":
-            return RneaResidual(dynamics, dt, self.acceleration_cutoff_hz, fast=fast)
-        cutoff = self.observer_cutoff_hz or None
-        return MomentumObserver(dynamics, dt, self.observer_gain, cutoff, fast=fast)

@@ -23,7 +23,7 @@ from torobo.controllers.recording.ticks import TickHook
 from torobo.controllers.runtime.clock import Clock, DeviceClock, Lockstep, WallClock
 from torobo.controllers.runtime.loop import ControlLoop
 from torobo.controllers.runtime.watchdog import WatchdogLimits
-from torobo.estimators import ExcessTorqueEstimator, RigidBodyDynamics
+from torobo.estimators import ExcessTorqueEstimator, RigidBodyDynamics, make_estimator
 from torobo.hal.backends import backend_entry, make_device, make_virtual_master_controllers
 from torobo.hal.master_controller import UNVERIFIED, VirtualMasterControllers
 from torobo.hal.robot import Robot
@@ -43,7 +43,7 @@ def build_estimator(
     """The excess-torque estimator of `config.estimator` over all joints (`fast`: its fast
     path, the same numbers)."""
     dt = 1.0 / config.control.rate_hz
-    return config.estimator.build(dynamics or build_dynamics(config), dt, fast=fast)
+    return make_estimator(config.estimator, dynamics or build_dynamics(config), dt, fast=fast)
 
 
 def build_law(config: RobotConfig) -> LawParams:
