@@ -1,4 +1,4 @@
-"""The master-controller section of the robot YAML: the bundled robot, the factory, and
+"""The master-controller section of the robot YAML: the bundled robot, the registry, and
 every input it refuses, with the message."""
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from torobo.hal.master_controller import MasterControllerRobot
 
 def test_bundled_mcc_robot_is_the_default_robot_on_master_controllers():
     """torobo_mcc.yaml validates and differs from torobo.yaml only in `backend`; the vendor's
-    ports on loopback, three controllers of 7, 7 and 6 joints; the factory makes the host."""
+    ports on loopback, three controllers of 7, 7 and 6 joints; the registry makes the host."""
     config = load_robot_config(MCC_ROBOT)
     mcc = yaml.safe_load(MCC_ROBOT.read_text())
     default = yaml.safe_load(DEFAULT_ROBOT.read_text())
