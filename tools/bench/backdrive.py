@@ -168,7 +168,8 @@ def induce(
             schedule,
             planner_every=every,
             control_period=1.0 / config.control.rate_hz,
-            release_force=0.0,
+            release_force=0.0,  # guides for the whole attempt: it never lets go early
+            release_cycles=1,
         )
         loop = build_loop(config, robot, planner, folder=folder, hooks=[inducer])
         result = loop.run(schedule.steps / config.control.planner_rate_hz)

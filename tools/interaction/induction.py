@@ -102,7 +102,7 @@ class Inducer(ExperimenterSignals):
         planner_every: int,
         control_period: float,
         release_force: float,
-        release_cycles: int = 1,
+        release_cycles: int,
         classifier: ClassifierSettings | None = None,
     ) -> None:
         super().__init__(experimenter)

@@ -55,7 +55,10 @@ class SessionSettings:
             is making the movement itself; at 8 N the experimenter let go of arms that then
             went back to their pattern.
         release_cycles: guided cycles in a row, each below `release_force`, before the
-            experimenter lets go. Default 1 (our choice, the runs of the README).
+            experimenter lets go. Default 2 (our choice): the paper's experimenter guided
+            until the robot carried on by itself, and one light cycle does not show that
+            (with 1, 14 of the 27 failures at w^i 0.01 of the replicated Experiment 1 were
+            arms let go after one light cycle that then went back; with 2, 1 of 19).
         robot: robot YAML; overrides: dotted settings applied on top (the interaction's
             settings, configs/robots/interaction.yaml, first).
         record: `compact` (default: what the measures and figures need at the control rate,
@@ -79,7 +82,7 @@ class SessionSettings:
     damping: float = 15.0
     force_limit: float = 40.0
     release_force: float = 4.0
-    release_cycles: int = 1
+    release_cycles: int = 2
     experimenter: str = "person"
     robot: str = str(DEFAULT_ROBOT)
     overrides: dict = field(default_factory=dict)
