@@ -8,8 +8,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from torobo.pvrnn.errors import ModelConfigError
+
+if TYPE_CHECKING:
+    from torobo.pvrnn.dataset import TeachingData  # numpy: a light module here stays light
 
 # The paper's planner joints (shoulder pitch and elbow of both arms) with their ranges [rad].
 PAPER_JOINTS = ("left_arm/joint_1", "left_arm/joint_4", "right_arm/joint_1", "right_arm/joint_4")
@@ -181,6 +185,40 @@ def parse_layers(text: str, w: list[float], beta: list[float]) -> tuple[LayerCon
     ws, betas = _per_layer("w", w, n), _per_layer("beta", beta, n)
     return tuple(
         LayerConfig(d, z, tau, wi, bi) for (d, z, tau), wi, bi in zip(sizes, ws, betas, strict=True)
+    )
+
+
+def floats(text: str, option: str) -> list[float]:
+    """One number, or one per layer separated by commas (`--w`, `--beta`).
+
+    Raises:
+        ModelConfigError: not numbers.
+    """
+    try:
+        return [float(x) for x in str(text).split(",")]
+    except ValueError:
+        raise ModelConfigError(
+            f"{option} {text}: give one number, or one per layer separated by commas"
+        ) from None
+
+
+def model_config(
+    data: TeachingData,
+    layers: str,
+    w: str,
+    beta: str,
+    n_soft: int,
+    soft_sigma: float,
+    prefix: str = "",
+) -> PvrnnConfig:
+    """The network to train on `data`: layers as `d:z:tau,...` (bottom first), w and beta as
+    one value or one per layer; errors name them with `prefix` (`--` for the options)."""
+    return PvrnnConfig(
+        layers=parse_layers(layers, floats(w, f"{prefix}w"), floats(beta, f"{prefix}beta")),
+        joint_names=data.joint_names,
+        joint_ranges=tuple(map(tuple, data.joint_ranges.tolist())),
+        n_soft=n_soft,
+        soft_sigma=soft_sigma,
     )
 
 

@@ -14,10 +14,10 @@ import sys
 from pathlib import Path
 
 from torobo.files import hold_folder
-from torobo.pvrnn.config import PvrnnConfig
+from torobo.pvrnn.config import PvrnnConfig, model_config
 from torobo.pvrnn.errors import CheckpointError, ModelConfigError
 from torobo.pvrnn.run import LOG_FILE, RUN_OPTIONS, TrainingRun, read_log, run_options
-from torobo.pvrnn.training import ENGINES, EpochLog, TrainSettings
+from torobo.pvrnn.training import ENGINES, EpochLog, TrainSettings, training_threads
 
 PLOT_FILE = "training.png"
 
@@ -109,8 +109,6 @@ class Given(argparse.Action):
 
 
 def run(args: argparse.Namespace) -> int:
-    from torobo.tools.sweep.training import training_threads  # deferred: numba
-
     with training_threads(args.threads):
         return _train(args)
 
@@ -141,8 +139,6 @@ def _train(args: argparse.Namespace) -> int:
 
 def _network(args: argparse.Namespace, data, layers: str) -> tuple[PvrnnConfig, TrainSettings]:
     """The network and training settings of the options, with the layers `layers`."""
-    from torobo.tools.sweep.training import model_config
-
     cfg = model_config(data, layers, args.w, args.beta, args.n_soft, args.soft_sigma, prefix="--")
     settings = TrainSettings(
         lr=args.lr, seed=args.seed, dtype=args.dtype, engine=args.engine, threads=args.threads

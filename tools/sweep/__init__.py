@@ -2,7 +2,7 @@
 (`tasks.py`, `sessions.py`, `training.py`) run in this process or on Ray (`runner.py`,
 `cluster.py`), journaled and tabled as they finish (`results.py`); the paper's experiments
 as predefined sweeps (`experiments.py`). The names below load their module on first use
-(`torobo.lazy`), so that `torobo train`, which uses `training.py` alone, does not load the
+(`torobo.lazy`), so that a task's module used alone (`training.py`) does not load the
 sessions' simulation (MuJoCo, Pinocchio, SciPy's signal processing: 180 MiB)."""
 
 from torobo.lazy import exports

@@ -6,24 +6,19 @@ MAE of its prior generation (`generate` and `analyze` inside the task)."""
 from __future__ import annotations
 
 import json
-from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
 from statistics import median
-
-from threadpoolctl import threadpool_limits
 
 from torobo.files import hold_folder
 from torobo.pvrnn import dataset
 from torobo.pvrnn.analysis import analyze
 from torobo.pvrnn.checkpoint import load_model, read_card
-from torobo.pvrnn.config import PvrnnConfig, parse_layers
-from torobo.pvrnn.dataset import TeachingData
-from torobo.pvrnn.errors import CheckpointError, ModelConfigError
+from torobo.pvrnn.config import model_config
+from torobo.pvrnn.errors import CheckpointError
 from torobo.pvrnn.generation import generate
 from torobo.pvrnn.run import LOG_FILE, TrainingRun, read_log
 from torobo.pvrnn.spec import TeachingSpec
-from torobo.pvrnn.training import TrainSettings
+from torobo.pvrnn.training import TrainSettings, training_threads
 from torobo.tools.sweep.errors import SweepError
 from torobo.tools.sweep.tasks import Task, file_digest, task_key
 
@@ -46,56 +41,6 @@ DEFAULTS = {
 """A training task's settings and their defaults (those of `torobo train`); `data` is the
 teaching data file. `generate_steps` > 0: generate that many steps from the prior (seed
 `generate_seed`) after training and analyse their transitions."""
-
-
-def floats(text: str, option: str) -> list[float]:
-    """One number, or one per layer separated by commas (`--w`, `--beta`).
-
-    Raises:
-        ModelConfigError: not numbers.
-    """
-    try:
-        return [float(x) for x in str(text).split(",")]
-    except ValueError:
-        raise ModelConfigError(
-            f"{option} {text}: give one number, or one per layer separated by commas"
-        ) from None
-
-
-def model_config(
-    data: TeachingData,
-    layers: str,
-    w: str,
-    beta: str,
-    n_soft: int,
-    soft_sigma: float,
-    prefix: str = "",
-) -> PvrnnConfig:
-    """The network to train on `data`: layers as `d:z:tau,...` (bottom first), w and beta as
-    one value or one per layer; errors name them with `prefix` (`--` for the options)."""
-    return PvrnnConfig(
-        layers=parse_layers(layers, floats(w, f"{prefix}w"), floats(beta, f"{prefix}beta")),
-        joint_names=data.joint_names,
-        joint_ranges=tuple(map(tuple, data.joint_ranges.tolist())),
-        n_soft=n_soft,
-        soft_sigma=soft_sigma,
-    )
-
-
-@contextmanager
-def training_threads(threads: int) -> Iterator[None]:
-    """The thread budget of a training: `threads` (`TrainSettings.threads`, the batch's two
-    halves at once; the reference sets torch's itself) checked, and BLAS on one thread (its
-    threads spin after each call and would take the cores from the training's: measured 0.20
-    s per epoch with both at two threads, 0.086 s with BLAS at one).
-
-    Raises:
-        ModelConfigError: fewer than one thread.
-    """
-    if threads < 1:
-        raise ModelConfigError(f"threads must be at least 1, got {threads}")
-    with threadpool_limits(1):
-        yield
 
 
 def training_task(params: dict, name: str) -> Task:
