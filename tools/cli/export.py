@@ -9,7 +9,7 @@ import argparse
 from pathlib import Path
 
 from torobo.pvrnn.run import LOG_FILE, export
-from torobo.tools.cli.train import PLOT_FILE, plot_log
+from torobo.tools.view.training import PLOT_FILE, plot_log
 
 
 def register(sub: argparse._SubParsersAction) -> None:

@@ -11,15 +11,13 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 from torobo.files import hold_folder
 from torobo.pvrnn.config import PvrnnConfig, model_config
 from torobo.pvrnn.errors import CheckpointError, ModelConfigError
-from torobo.pvrnn.run import LOG_FILE, RUN_OPTIONS, TrainingRun, read_log, run_options
+from torobo.pvrnn.run import LOG_FILE, RUN_OPTIONS, TrainingRun, run_options
 from torobo.pvrnn.training import ENGINES, EpochLog, TrainSettings, training_threads
-
-PLOT_FILE = "training.png"
+from torobo.tools.view.training import PLOT_FILE, plot_log
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -184,31 +182,3 @@ def _train_run(args: argparse.Namespace, run: TrainingRun) -> int:
         )
     print(f"saved {run.model_path} (epoch {run.trainer.epoch}) and {run.out / PLOT_FILE}")
     return 0
-
-
-def plot_log(log_path: Path, out: Path) -> None:
-    """Like the paper's training figure: KL of each layer (top first) and the prediction error
-    against the epoch, log scale."""
-    if not log_path.is_file():
-        return
-    log = read_log(log_path)
-    if not log.get("epoch"):
-        return
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    kl_keys = sorted((k for k in log if k.startswith("kl_layer")), reverse=True)
-    panels = [(k, f"KL divergence, layer {k[len('kl_layer') :]}") for k in kl_keys]
-    panels.append(("pred_error", "prediction error"))
-    fig, axes = plt.subplots(
-        1, len(panels), figsize=(4 * len(panels), 3.2), constrained_layout=True
-    )
-    for ax, (key, title), letter in zip(axes, panels, "abcdefgh", strict=False):
-        ax.semilogy(log["epoch"], log[key], lw=1)
-        ax.set_title(f"({letter}) {title}")
-        ax.set_xlabel("epoch")
-        ax.grid(True, which="both", alpha=0.3)
-    fig.savefig(out, dpi=120)
-    plt.close(fig)
