@@ -20,7 +20,7 @@ import numpy as np
 
 from torobo.configs import DEFAULT_MODEL
 from torobo.tools.bench.errors import BenchmarkError
-from torobo.tools.interaction.experiments import model_names
+from torobo.tools.sweep.experiments import model_names
 from torobo.tools.sweep.runner import backend, run_sweep
 from torobo.tools.sweep.spec import SessionGrid, session_tasks
 

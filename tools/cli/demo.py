@@ -24,11 +24,11 @@ from torobo.tools.cli.experiment import (
     run_as_sweep,
     tell_failures,
 )
-from torobo.tools.cli.inputs import add_rerun_argument
+from torobo.tools.cli.inputs import add_rerun_argument, stamped
 from torobo.tools.interaction.errors import InteractionError
-from torobo.tools.interaction.experiments import Condition, stamped
 from torobo.tools.interaction.statistics import summary_text
 from torobo.tools.interaction.video import VideoRecorder
+from torobo.tools.sweep.experiments import Condition
 
 DEMO = {"steps": 420, "first": 60, "every": 120}
 

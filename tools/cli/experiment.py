@@ -21,13 +21,17 @@ import argparse
 from pathlib import Path
 
 from torobo.configs import PAPER_MODELS
-from torobo.tools.cli.inputs import add_record_argument, add_robot_arguments, parse_settings
+from torobo.tools.cli.inputs import (
+    add_record_argument,
+    add_robot_arguments,
+    parse_settings,
+    stamped,
+)
 from torobo.tools.cli.sweep import add_where_arguments, where
-from torobo.tools.interaction.experiments import grid, model_names, stamped
 from torobo.tools.interaction.schedule import Schedule
 from torobo.tools.interaction.session import EXPERIMENTERS, SessionSettings
 from torobo.tools.interaction.statistics import summary_text
-from torobo.tools.sweep.experiments import run_experiment
+from torobo.tools.sweep.experiments import grid, model_names, run_experiment
 
 
 def register(sub: argparse._SubParsersAction) -> None:

@@ -1,9 +1,11 @@
 """What the command line's options name, read into objects: `--set KEY=VALUE` settings, and
-teaching specs in YAML or JSON; and the options several commands share."""
+teaching specs in YAML or JSON; the options several commands share, and their default output
+folder."""
 
 from __future__ import annotations
 
 import argparse
+import datetime
 import json
 from pathlib import Path
 
@@ -75,3 +77,8 @@ def add_robot_arguments(p: argparse.ArgumentParser) -> None:
         help="override a robot YAML setting (repeatable, on top of the interaction's), e.g. "
         "controller.k_p=0.004",
     )
+
+
+def stamped(name: str) -> Path:
+    """A new output folder `out/<name>-<date>-<time>` (runs never overwrite each other)."""
+    return Path("out") / f"{name}-{datetime.datetime.now():%Y%m%d-%H%M%S}"

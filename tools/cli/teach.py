@@ -60,8 +60,8 @@ def run(args: argparse.Namespace) -> int:
     from torobo.hal.mujoco import HandImpedance  # deferred: the simulation and the network
     from torobo.pvrnn.checkpoint import load_model
     from torobo.pvrnn.spec import TeachingSpec
+    from torobo.tools.cli.inputs import stamped
     from torobo.tools.cli.progress import LoopBar, bars
-    from torobo.tools.interaction.experiments import stamped
     from torobo.tools.interaction.teaching import teach, teaching_seconds
 
     spec = (

@@ -1,6 +1,6 @@
 """The paper's kinaesthetic interaction in simulation, as a library (no command line here):
-the experimenter's schedule and conduct, sessions, kinaesthetic teaching, the experiments,
-their metrics, statistics and figures, and a session's video. The names below load their
+the experimenter's schedule and conduct, sessions, kinaesthetic teaching, the sessions'
+metrics, statistics and figures, and a session's video. The names below load their
 module on first use (`torobo.lazy`): the command line's light commands import no torch."""
 
 from torobo.lazy import exports
@@ -9,7 +9,6 @@ __getattr__ = exports(
     __name__,
     {
         "errors": ("InteractionError",),
-        "experiments": ("Condition", "grid", "model_names"),
         "induction": ("Attempt", "ExperimenterSignals", "Inducer"),
         "metrics": ("AttemptMeasures", "measure"),
         "schedule": ("Schedule", "TransitionChooser", "transitions"),
@@ -22,7 +21,6 @@ __getattr__ = exports(
 __all__ = [
     "Attempt",
     "AttemptMeasures",
-    "Condition",
     "ExperimenterSignals",
     "Inducer",
     "InteractionError",
@@ -31,10 +29,8 @@ __all__ = [
     "SessionSettings",
     "Taught",
     "TransitionChooser",
-    "grid",
     "load_session_model",
     "measure",
-    "model_names",
     "run_session",
     "summarize",
     "summary_text",

@@ -39,9 +39,9 @@ from torobo.controllers.recording.levels import LEVELS as RECORD_LEVELS
 from torobo.errors import ToroboError
 from torobo.files import read_yaml
 from torobo.pvrnn.fast import DTYPES, ENGINES
-from torobo.tools.interaction.experiments import model_names
 from torobo.tools.interaction.session import EXPERIMENTERS, SessionSettings
 from torobo.tools.sweep.errors import SweepError
+from torobo.tools.sweep.experiments import model_names
 from torobo.tools.sweep.sessions import session_task, settings_of
 from torobo.tools.sweep.tasks import Task
 from torobo.tools.sweep.training import DEFAULTS, training_task
