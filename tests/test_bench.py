@@ -1,15 +1,22 @@
 """`torobo bench loop | estimator | mujoco_tick | experimenter` on tiny settings: each runs,
 writes the JSON it prints, and reports durations that are positive and ordered.
-(`bench pvrnn` and `bench can` are exercised in test_cli_pvrnn.py and test_bench_can.py.)"""
+(`bench pvrnn` and `bench can` are exercised in test_cli_pvrnn.py and test_bench_can.py.)
+Every benchmark module follows the registry's protocol."""
 
 from __future__ import annotations
 
+import inspect
 import json
 import os
+from pathlib import Path
 
 import pytest
 
+from torobo.tools.bench import registry
 from torobo.tools.cli import main
+
+# The modules of tools/bench/ that measure nothing.
+HELPERS = {"__init__", "errors", "registry", "timing"}
 
 
 def _check_summary(s: dict) -> None:
@@ -46,3 +53,28 @@ def test_bench_writes_its_json(args, tmp_path, capsys):
         for case in result["cases"].values():
             _check_summary(case["per_tick"])
             assert case["per_tick"]["n"] == 3
+
+
+def test_every_benchmark_module_is_registered():
+    """Each module of tools/bench/ but its helpers is a benchmark named in the registry."""
+    folder = Path(registry.__file__).parent
+    modules = {p.stem for p in folder.glob("*.py")} - HELPERS
+    assert modules == set(registry.BENCHMARKS)
+
+
+@pytest.mark.parametrize("name", registry.BENCHMARKS)
+def test_every_benchmark_follows_the_protocol(name):
+    """Each benchmark's module has `add_arguments(parser)` and `run(args)`, one argument
+    each, and a docstring whose first line is its help."""
+    module = registry.load(name)
+    assert isinstance(module, registry.Benchmark)
+    for function in (module.add_arguments, module.run):
+        assert len(inspect.signature(function).parameters) == 1, function
+    assert (module.__doc__ or "").strip()
+
+
+def test_a_module_without_the_protocol_is_refused(monkeypatch):
+    """The registry refuses a module that lacks `run`, naming the benchmark."""
+    monkeypatch.setattr(registry.importlib, "import_module", lambda name: inspect)
+    with pytest.raises(TypeError, match="benchmark loop"):
+        registry.load("loop")
