@@ -1,6 +1,6 @@
 """PV-RNN: model, training and its run format, online error regression and the planner of the
-control loop, prior generation, teaching data and its analysis (numpy and torch only: no
-robot code).
+control loop, prior generation, teaching data and its analysis, the bundled teaching spec
+(`specs/`) (numpy and torch only: no robot code).
 
 The names below load their module on first use (PEP 562), so that importing a light module
 of the package (the teaching spec, the analysis) does not load torch."""

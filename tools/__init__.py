@@ -1,2 +1,3 @@
-"""What the user runs: the `torobo` command line (`cli/`), the paper's interaction experiments
-as a library (`interaction/`) and the benchmarks (`bench/`)."""
+"""What the user runs: the `torobo` command line (`cli/`), the paper's interaction sessions as
+a library (`interaction/`), grids of sessions and trainings with the paper's experiments among
+them (`sweep/`), views of run folders (`view/`) and the benchmarks (`bench/`)."""

@@ -1,6 +1,6 @@
-"""Hardware abstraction: one robot interface, its backends (MuJoCo, CAN, the master
-controllers) registered by name in `backends.py`, and the HAL's sections of the robot YAML
-(loaded with every other section by `torobo.config`)."""
+"""Hardware abstraction: one robot interface, its backends (MuJoCo: `mujoco/`, CAN: `can/`,
+the master controllers: `master_controller/`) registered by name in `backends.py`, and the
+HAL's sections of the robot YAML (loaded with every other section by `torobo.config`)."""
 
 from torobo.hal.backends import make_robot, make_virtual_torobo
 from torobo.hal.config import HalConfig
