@@ -12,7 +12,7 @@ from pathlib import Path
 
 from torobo.configs import DEFAULT_MODEL, DEFAULT_ROBOT
 from torobo.pvrnn.errors import DataError
-from torobo.tools.cli.inputs import load_spec, parse_settings
+from torobo.tools.cli.inputs import load_spec, parse_settings, stamped
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -60,7 +60,6 @@ def run(args: argparse.Namespace) -> int:
     from torobo.hal.mujoco import HandImpedance  # deferred: the simulation and the network
     from torobo.pvrnn.checkpoint import load_model
     from torobo.pvrnn.spec import TeachingSpec
-    from torobo.tools.cli.inputs import stamped
     from torobo.tools.cli.progress import LoopBar, bars
     from torobo.tools.interaction.teaching import teach, teaching_seconds
 
