@@ -12,7 +12,7 @@ from pathlib import Path
 
 from torobo.configs import DEFAULT_MODEL, DEFAULT_ROBOT
 from torobo.pvrnn.errors import DataError
-from torobo.tools.cli.inputs import load_spec, parse_settings
+from torobo.tools.cli.inputs import load_spec, parse_settings, stamped
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -61,7 +61,6 @@ def run(args: argparse.Namespace) -> int:
     from torobo.pvrnn.checkpoint import load_model
     from torobo.pvrnn.spec import TeachingSpec
     from torobo.tools.cli.progress import LoopBar, bars
-    from torobo.tools.interaction.experiments import stamped
     from torobo.tools.interaction.teaching import teach, teaching_seconds
 
     spec = (
