@@ -22,7 +22,6 @@ MAX_ATTRIBUTES = 20
 NOT_YET_SPLIT = {
     "torobo.hal.master_controller.device.VirtualMasterControllers",
     "torobo.hal.master_controller.backend.MasterControllerRobot",
-    "torobo.hal.can.device.VirtualTorobo",
     "torobo.hal.mujoco.backend.MujocoRobot",
     "torobo.hal.mujoco.experimenter.Experimenter",
     "torobo.controllers.runtime.loop.ControlLoop",

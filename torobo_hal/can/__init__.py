@@ -8,7 +8,9 @@ is on the buses, for host and device alike), `backend.py` (`CanRobot`, the host 
 `command_limits.py`, `inbox.py` (frames in, sorted), `node_tracker.py` (the nodes' own reports),
 `device_clock.py` (device time unwrapped), `statuses.py` (a request's statuses collected and
 checked) and `stats.py`), `device.py` (`VirtualTorobo`, given its simulation by
-`torobo.hal.factory`).
+`torobo.hal.factory`, built from `joint_controllers.py` (each node's state machine and servo
+law), `request_sequence.py` (the order of the host's requests), `node_frames.py` (the frames
+the nodes send) and `device_stats.py`).
 """
 
 from torobo.hal.can.arrangement import bus_loads, check_arrangement

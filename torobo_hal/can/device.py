@@ -44,47 +44,20 @@ from dataclasses import dataclass, field
 import can
 import numpy as np
 
+from torobo.hal.can.bus_map import BusMap
 from torobo.hal.can.codec import Codec
+from torobo.hal.can.device_stats import DeviceStats
 from torobo.hal.can.errors import BusError, ProtocolError
-from torobo.hal.can.messages import (
-    CommandSet,
-    ErrorCode,
-    Heartbeat,
-    NodeControl,
-    NodeState,
-    Request,
-    Status,
-    Sync,
-)
+from torobo.hal.can.joint_controllers import JointControllers
+from torobo.hal.can.messages import CommandSet, ErrorCode, NodeControl, NodeState, Sync
+from torobo.hal.can.node_frames import NodeFrames
+from torobo.hal.can.request_sequence import RequestSequence, Verdict
 from torobo.hal.can.transport import BusSpec, Transport, open_bus
 from torobo.hal.config import HalConfig
-from torobo.hal.robot import Command, CommandMode, LifecycleState, Robot
+from torobo.hal.robot import Command, LifecycleState, Robot
 from torobo.hal.simulated_device import READ_POLL, SimulatedDevice
 
 _RESTART = object()  # inbox marker: simulate a power cycle of every node
-
-
-@dataclass
-class DeviceStats:
-    """What the device saw, per bus.
-
-    Args:
-        requests: requests (command sets and SYNCs) answered.
-        duplicates: requests whose counter repeated the previous one, ignored.
-        stale: requests with an older counter (late), ignored.
-        lost: requests skipped over (the counter jumped).
-        bad_frames: frames that did not decode.
-        partial_ticks: lockstep ticks run without this bus's request.
-        overruns: realtime: control periods the device fell behind the wall clock (caught up).
-    """
-
-    requests: np.ndarray
-    duplicates: np.ndarray
-    stale: np.ndarray
-    lost: np.ndarray
-    bad_frames: np.ndarray
-    partial_ticks: np.ndarray
-    overruns: int = 0
 
 
 @dataclass
@@ -98,6 +71,12 @@ class _Tick:
 
 class VirtualTorobo(SimulatedDevice):
     """The joint controllers of a robot YAML's robot, simulated.
+
+    Built from parts with one concern each: where the joints are (`BusMap`, the host's own),
+    each node's state machine and servo law (`JointControllers`), the order of the host's
+    requests on each bus (`RequestSequence`) and the frames the nodes send (`NodeFrames`).
+    What stays here is the running: gathering a lockstep tick, stepping the simulation,
+    answering.
 
     Args:
         config: the robot config (`backend.can` gives buses, node ids, pacing, watchdog).
@@ -122,29 +101,13 @@ class VirtualTorobo(SimulatedDevice):
         self._can = config.backend.can
         self._open_bus = open_bus
         self._codec = codec or Codec()
-        names = config.joint_names
-        self.joint_names = names
-        self._slots = [np.array([names.index(j) for j in b.joints]) for b in self._can.buses]
-        self._node = np.array([self._can.node_ids[j] for j in names])
-        self._joint_at = [
-            {int(self._node[j]): int(j) for j in slots} for slots in self._slots
-        ]  # per bus: node id -> joint
-        self._torque_limit = config.joint_array("torque_limit")
-        limits = np.array([j.position_limits for j in config.joints.values()], dtype=float)
-        self._position_lo, self._position_hi = limits[:, 0], limits[:, 1]
-        self._kp = np.array([j.pid.kp for j in config.joints.values()])
-        self._kd = np.array([j.pid.kd for j in config.joints.values()])
-        self._wanted = self._codec.frame_ids(
-            "NODE_CONTROL", "SYNC", "COMMAND_TORQUE", "COMMAND_POSITION"
-        )
-        self._time_wrap = self._codec.signal_range("STATUS", "time")[1] + self._codec.resolution(
-            "STATUS", "time"
-        )
-        self._ranges = {
-            s: self._codec.signal_range("STATUS", s) for s in ("position", "velocity", "torque")
-        }
-        n_buses = len(self._slots)
+        self.joint_names = config.joint_names
+        self._map = BusMap(config, self._codec)
+        n_buses = self._map.n_buses
         self.stats = DeviceStats(*(np.zeros(n_buses, dtype=np.int64) for _ in range(6)))
+        self._nodes = JointControllers(config)
+        self._sequence = RequestSequence(n_buses, self._codec, self.stats)
+        self._frames = NodeFrames(self._codec, self._map.node, self._can.heartbeat_hz)
         self._transport: Transport | None = None
         self._plant = None
         self._tick: _Tick | None = None  # lockstep: the host tick being gathered
@@ -160,7 +123,8 @@ class VirtualTorobo(SimulatedDevice):
 
     def node_states(self) -> dict[str, tuple[NodeState, ErrorCode]]:
         """Every joint's controller state and error, as the device sees them."""
-        return {n: (self._state[j], self._error[j]) for j, n in enumerate(self.joint_names)}
+        nodes = self._nodes
+        return {n: (nodes.state[j], nodes.error[j]) for j, n in enumerate(self.joint_names)}
 
     @property
     def time(self) -> float:
@@ -174,9 +138,9 @@ class VirtualTorobo(SimulatedDevice):
         self._reading = self._plant.read()
         self._reset_nodes()
         self._transport = Transport(self._can, self._open_bus)
-        self._start_readers(len(self._slots), self._read)
+        self._start_readers(self._map.n_buses, self._read)
         self._send_heartbeats(boot=True)
-        self._next_heartbeat = time.perf_counter() + 1.0 / self._can.heartbeat_hz
+        self._frames.start_heartbeats(time.perf_counter())
 
     def _close(self) -> None:
         self._stop_readers()
@@ -189,14 +153,14 @@ class VirtualTorobo(SimulatedDevice):
     def _read(self, b: int) -> tuple | None:
         """The host's next frame (or error frame) on bus `b`, for the inbox."""
         msg = self._transport.recv(b, READ_POLL)
-        if msg is not None and (msg.arbitration_id in self._wanted or msg.is_error_frame):
+        if msg is not None and (msg.arbitration_id in self._map.host_ids or msg.is_error_frame):
             return (b, msg)
         return None
 
     def _run_lockstep(self) -> None:
         while True:
             now = time.perf_counter()
-            wait = self._next_heartbeat - now
+            wait = self._frames.next_heartbeat - now
             if self._tick is not None:
                 wait = min(wait, self._tick.deadline - now)
             if not self._serve_one(max(wait, 0.0)):
@@ -207,7 +171,7 @@ class VirtualTorobo(SimulatedDevice):
 
     def _due(self, end: float) -> float:
         self._heartbeat_if_due()
-        return min(end, self._next_heartbeat)
+        return min(end, self._frames.next_heartbeat)
 
     def _handle(self, item) -> None:
         """One inbox item from a reader, or a marker."""
@@ -230,26 +194,14 @@ class VirtualTorobo(SimulatedDevice):
 
     # -- requests --------------------------------------------------------------------------
     def _on_request(self, b: int, f: Sync | CommandSet, data: bytes) -> None:
-        """A request of the host: take it, or drop it as a duplicate or stale. One counter
-        carrying two different frames is a second sender on the bus (one host counts each
-        counter once): every node of the bus holds, so that neither stream moves it."""
-        last = self._last_request[b]
-        done = self._last_tick
-        if last is None and done is not None and self._codec.counter_delta(f.counter, done) <= 0:
-            last = done  # lockstep: that tick already ran without this bus; this is late
-        if last is not None:
-            d = self._codec.counter_delta(f.counter, last)
-            if d == 0:
-                self.stats.duplicates[b] += 1
-                if self._last_data[b] is not None and data != self._last_data[b]:
-                    for j in self._slots[b]:
-                        self._latch(j, ErrorCode.SECOND_STREAM)
-                return
-            if d < 0:
-                self.stats.stale[b] += 1
-                return
-            self.stats.lost[b] += d - 1
-        self._last_request[b], self._last_data[b] = f.counter, data
+        """A request of the host: take it, or drop it as a duplicate or stale. A second sender
+        on the bus holds every node of the bus, so that neither stream moves it."""
+        verdict = self._sequence.judge(b, f.counter, data)
+        if verdict is Verdict.SECOND_STREAM:
+            for j in self._map.slots[b]:
+                self._latch(j, ErrorCode.SECOND_STREAM)
+        if verdict is not Verdict.FRESH:
+            return
         if self._can.pacing == "realtime":
             if isinstance(f, CommandSet):
                 self._apply(b, f)
@@ -260,18 +212,17 @@ class VirtualTorobo(SimulatedDevice):
         if self._tick is None:
             self._tick = _Tick(f.counter, time.perf_counter() + self._partial_wait)
         self._tick.requests[b] = f
-        if len(self._tick.requests) == len(self._slots):
+        if len(self._tick.requests) == self._map.n_buses:
             self._complete_tick()
 
     def _complete_tick(self) -> None:
         """Lockstep: apply the tick's commands, run one period if the tick asks, answer."""
         tick, self._tick = self._tick, None
-        self._last_tick = tick.counter
-        for b in range(len(self._slots)):
+        self._sequence.last_tick = tick.counter
+        for b in range(self._map.n_buses):
             if b not in tick.requests:
                 self.stats.partial_ticks[b] += 1
-                self._last_request[b] = tick.counter  # its request is late or lost
-                self._last_data[b] = None
+                self._sequence.missed(b, tick.counter)  # its request is late or lost
         advance = False
         for b, f in tick.requests.items():
             if isinstance(f, CommandSet):
@@ -286,74 +237,21 @@ class VirtualTorobo(SimulatedDevice):
 
     def _apply(self, b: int, f: CommandSet) -> None:
         """Take one bus's command set: each enabled node gets its slot."""
-        slots = self._slots[b]
-        if len(f.values) != len(slots):
-            for j in slots:
-                self._latch(j, ErrorCode.ARRANGEMENT)
-            return
-        if f.mode is CommandMode.TORQUE:
-            lo, hi = -self._torque_limit, self._torque_limit
-        else:
-            lo, hi = self._position_lo, self._position_hi
-        now = self._reading.time
-        for j, v in zip(slots, f.values, strict=True):
-            if self._state[j] is not NodeState.ENABLED:
-                continue
-            if not lo[j] <= v <= hi[j]:
-                self._latch(j, ErrorCode.COMMAND_RANGE)
-                continue
-            self._mode[j], self._value[j], self._fresh_at[j] = f.mode, v, now
+        r = self._reading
+        self._nodes.apply(self._map.slots[b], f, r.time, r.position)
 
     def _on_control(self, b: int, f: NodeControl) -> None:
         """Requests are idempotent, so a duplicate is counted and applied again. A control
         frame starts a new request sequence on its bus (a new host counts from anywhere)."""
-        if f.counter == self._last_control[b]:
-            self.stats.duplicates[b] += 1
-        self._last_control[b] = f.counter
-        self._last_request[b], self._last_data[b] = None, None
-        self._last_tick = None
-        targets = self._slots[b] if f.node == 0 else [self._joint_at[b].get(f.node)]
-        q = self._reading.position
-        for j in targets:
-            if j is None:
-                continue
-            state = self._state[j]
-            if f.request is Request.HOLD:
-                self._latch(j, ErrorCode.HOST_HOLD)
-            elif f.request is Request.ENABLE and state is NodeState.DISABLED:
-                self._state[j], self._mode[j], self._hold_at[j] = NodeState.ENABLED, None, q[j]
-            elif f.request is Request.DISABLE and state is NodeState.ENABLED:
-                self._state[j], self._mode[j], self._hold_at[j] = NodeState.DISABLED, None, q[j]
-            elif f.request is Request.CLEAR_FAULT and state is NodeState.HOLD:
-                self._state[j], self._error[j], self._hold_at[j] = (
-                    NodeState.DISABLED,
-                    ErrorCode.NONE,
-                    q[j],
-                )
+        self._sequence.control(b, f.counter)
+        targets = self._map.slots[b] if f.node == 0 else [self._map.joint_at(b, f.node)]
+        self._nodes.control(f.request, targets, self._reading.position)
 
     # -- physics ---------------------------------------------------------------------------
     def _step(self) -> None:
         """One control period of the simulation under every node's behaviour."""
         r = self._reading
-        for j in range(len(self.joint_names)):
-            if (
-                self._state[j] is NodeState.ENABLED
-                and self._mode[j] is not None
-                and r.time - self._fresh_at[j] > self._can.watchdog_timeout + 1e-9
-            ):
-                self._latch(j, ErrorCode.WATCHDOG)
-        target = self._hold_at.copy()
-        torque_mode = np.zeros(len(self.joint_names), dtype=bool)
-        for j in range(len(self.joint_names)):
-            if self._state[j] is NodeState.ENABLED and self._mode[j] is not None:
-                if self._mode[j] is CommandMode.TORQUE:
-                    torque_mode[j] = True
-                else:
-                    target[j] = self._value[j]
-        servo = self._kp * (target - r.position) - self._kd * r.velocity
-        tau = np.clip(
-            np.where(torque_mode, self._value, servo), -self._torque_limit, self._torque_limit
-        )
+        tau = self._nodes.torque(r.time, r.position, r.velocity, self._can.watchdog_timeout)
         self._plant.write(Command.torque(tau))
         if self._plant.state is LifecycleState.FAULT and not self._plant_failed:
             self._plant_failed = True
@@ -363,66 +261,37 @@ class VirtualTorobo(SimulatedDevice):
 
     def _latch(self, j: int, error: ErrorCode) -> None:
         """Enter HOLD at the current posture (a hold already latched keeps its reason)."""
-        if self._state[j] is NodeState.HOLD:
-            return
-        self._state[j], self._error[j], self._mode[j] = NodeState.HOLD, error, None
-        self._hold_at[j] = self._reading.position[j]
+        self._nodes.latch(j, error, self._reading.position[j])
 
     def _reset_nodes(self) -> None:
         """Power-up state of every node (and of the protocol counters)."""
-        n = len(self.joint_names)
-        self._state = [NodeState.DISABLED] * n
-        self._error = [ErrorCode.NONE] * n
-        self._mode: list[CommandMode | None] = [None] * n
-        self._value = np.zeros(n)
-        self._fresh_at = np.zeros(n)
-        self._hold_at = (
-            self._reading.position.copy()
-            if self._plant is not None
-            else self.config.joint_array("home")
+        hold_at = (
+            self._reading.position if self._plant is not None else self.config.joint_array("home")
         )
-        self._last_request: list[int | None] = [None] * len(self._slots)
-        self._last_data: list[bytes | None] = [None] * len(self._slots)  # its frame's bytes
-        self._last_tick: int | None = None  # lockstep: counter of the last tick run
-        self._last_control: list[int | None] = [None] * len(self._slots)
-        self._heartbeat_counter = np.zeros(n, dtype=np.int64)
+        self._nodes.reset(hold_at)
+        self._sequence.reset()
+        self._frames.reset()
         self._plant_failed = False
 
     # -- frames out ------------------------------------------------------------------------
     def _answer(self, b: int, counter: int) -> None:
         """Every node of bus `b` reports its status, echoing the request's counter."""
         self.stats.requests[b] += 1
-        r = self._reading
-        (plo, phi), (vlo, vhi), (tlo, thi) = (
-            self._ranges[s] for s in ("position", "velocity", "torque")
-        )
-        t = r.time % self._time_wrap
-        for j in self._slots[b]:
-            status = Status(
-                node=int(self._node[j]),
-                counter=counter,
-                state=self._state[j],
-                error=self._error[j],
-                position=min(max(float(r.position[j]), plo), phi),  # saturate what the frame
-                velocity=min(max(float(r.velocity[j]), vlo), vhi),  # cannot carry: the host
-                torque=min(max(float(r.torque[j]), tlo), thi),  # sees an implausible value
-                time=t,
-            )
+        nodes = self._nodes
+        for j in self._map.slots[b]:
+            status = self._frames.status(j, counter, nodes.state[j], nodes.error[j], self._reading)
             self._send(b, status)
 
     def _heartbeat_if_due(self) -> None:
-        now = time.perf_counter()
-        if now >= self._next_heartbeat:
+        if self._frames.heartbeat_due(time.perf_counter()):
             self._send_heartbeats(boot=False)
-            self._next_heartbeat = max(self._next_heartbeat + 1.0 / self._can.heartbeat_hz, now)
 
     def _send_heartbeats(self, *, boot: bool) -> None:
-        for b, slots in enumerate(self._slots):
+        nodes = self._nodes
+        for b, slots in enumerate(self._map.slots):
             for j in slots:
-                c = int(self._heartbeat_counter[j])
-                self._heartbeat_counter[j] = (c + 1) % self._codec.counter_modulus
-                state = NodeState.BOOT if boot else self._state[j]
-                self._send(b, Heartbeat(int(self._node[j]), c, state, self._error[j]))
+                state = NodeState.BOOT if boot else nodes.state[j]
+                self._send(b, self._frames.heartbeat(j, state, nodes.error[j]))
 
     def _send(self, b: int, frame) -> None:
         # A real node whose bus is down sends nothing; the host sees the silence.
