@@ -21,7 +21,6 @@ MAX_ATTRIBUTES = 20
 # shrinks. Nothing else may join it.
 NOT_YET_SPLIT = {
     "torobo.hal.master_controller.device.VirtualMasterControllers",
-    "torobo.hal.master_controller.backend.MasterControllerRobot",
     "torobo.hal.mujoco.backend.MujocoRobot",
     "torobo.hal.mujoco.experimenter.Experimenter",
     "torobo.controllers.runtime.loop.ControlLoop",

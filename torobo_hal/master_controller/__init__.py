@@ -5,15 +5,15 @@ as they do, backed by the MuJoCo simulation (docs/master-controller.md).
 Modules, one per concern: `protocol.py` (the packet layout as one table, the unverified
 details in one table), `crc.py`, `codec.py` (packets <-> bytes), `messages.py` (packets as
 plain data), `transport.py` (links), `trajectory.py` (via-point trajectories), `backend.py`
-(`MasterControllerRobot`, the host side), `device.py` (`VirtualMasterControllers`, given its
-simulation and its force-following law by its builder).
+(`MasterControllerRobot`, the host side, built from `controller_map.py` (which joints each
+controller owns), `references.py` (commands clipped to references), `host_stamps.py` (the host's
+timestamps), `activation.py` (what activation sets), `status_receiver.py` (the status answering
+a packet), `status_check.py` (what is wrong in it), `tick_statuses.py` (a tick's statuses),
+`readings.py` (the joint state taken) and `stats.py`), `device.py` (`VirtualMasterControllers`,
+given its simulation and its force-following law by its builder).
 """
 
-from torobo.hal.master_controller.backend import (
-    MasterControllerRobot,
-    MasterControllerStats,
-    describe_errors,
-)
+from torobo.hal.master_controller.backend import MasterControllerRobot
 from torobo.hal.master_controller.codec import PacketCodec
 from torobo.hal.master_controller.device import ForceFollowing, VirtualMasterControllers
 from torobo.hal.master_controller.errors import (
@@ -23,6 +23,8 @@ from torobo.hal.master_controller.errors import (
     PacketError,
 )
 from torobo.hal.master_controller.protocol import UNVERIFIED
+from torobo.hal.master_controller.stats import MasterControllerStats
+from torobo.hal.master_controller.status_check import describe_errors
 
 __all__ = [
     "UNVERIFIED",

@@ -39,37 +39,31 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from functools import partial
 from typing import Protocol
 
 import numpy as np
 
 from torobo.hal.config import HalConfig
 from torobo.hal.errors import ConfigError
-from torobo.hal.master_controller.codec import PacketCodec
-from torobo.hal.master_controller.errors import LinkError, NotConfirmedError, PacketError
+from torobo.hal.master_controller.activation import settings
+from torobo.hal.master_controller.controller_map import ControllerMap, advice
+from torobo.hal.master_controller.errors import LinkError, NotConfirmedError
+from torobo.hal.master_controller.host_stamps import HostStamps
 from torobo.hal.master_controller.messages import (
-    CommandPacket,
     ControlMode,
-    JointCommand,
     JointOrder,
     StatusPacket,
 )
-from torobo.hal.master_controller.protocol import UNVERIFIED
+from torobo.hal.master_controller.readings import Readings
+from torobo.hal.master_controller.references import References
+from torobo.hal.master_controller.stats import MasterControllerStats
+from torobo.hal.master_controller.status_check import MODE_CODE, Problem, StatusCheck
+from torobo.hal.master_controller.status_receiver import StatusReceiver
+from torobo.hal.master_controller.tick_statuses import TickCollector
 from torobo.hal.master_controller.transport import Link, LinkSpec, link_specs, open_link
 from torobo.hal.plausibility import PlausibilityCheck
-from torobo.hal.robot import Command, CommandMode, JointState, LifecycleState, Robot, RobotStats
-
-_SERVO_ON = UNVERIFIED.system_modes["servo_on"]
-_MODE_CODE = {ControlMode(k): v for k, v in UNVERIFIED.control_modes.items()}
-_GAINS = (
-    (JointOrder.KP, "kp"),
-    (JointOrder.KI, "ki"),
-    (JointOrder.KD, "kd"),
-    (JointOrder.WINDUP_LIMIT, "i_limit"),
-)
-
-Problem = tuple[str | None, str]  # (joint or None, what happened in plain words)
+from torobo.hal.robot import Command, JointState, LifecycleState, Robot
 
 
 class LocalDevice(Protocol):
@@ -82,31 +76,17 @@ class LocalDevice(Protocol):
     def stop(self) -> None: ...
 
 
-@dataclass
-class MasterControllerStats(RobotStats):
-    """RobotStats plus what the links saw, per controller (config order of
-    `backend.master_controller.controllers`).
-
-    Args:
-        requests: command packets sent to every controller (ticks and lifecycle commands).
-        lost: statuses that did not come in time; the controller's last values were held.
-        stale: statuses echoing an older command (late), ignored.
-        bad: packets that failed the length, header or CRC check.
-        ahead: statuses echoing a host timestamp this host has not sent (a fault).
-        resends: commands sent again for want of confirmation.
-    """
-
-    requests: int = 0
-    lost: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
-    stale: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
-    bad: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
-    ahead: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
-    resends: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
-
-
 class MasterControllerRobot(Robot):
     """A robot YAML's robot driven through its master controllers
     (`backend.type: master_controller`).
+
+    Built from parts with one concern each: which joints each controller owns
+    (`ControllerMap`), the references clipped to the limits (`References`), the host's
+    timestamps (`HostStamps`), the settings of activation (`activation.settings`), the status
+    answering a packet (`StatusReceiver`), what is wrong in it (`StatusCheck`, with the
+    shared `PlausibilityCheck`), a tick's statuses (`TickCollector`) and the joint state the
+    plausible ones carry (`Readings`). What stays here is the lifecycle, the confirmation of
+    commands and the turning of problems into faults.
 
     Args:
         config: the validated robot config; `backend.master_controller` gives the links.
@@ -137,41 +117,22 @@ class MasterControllerRobot(Robot):
         self._device = device
         self._open_link = open_link
         self.force_following = force_following
-        names = self.joint_names
-        self.controllers = tuple(c.name for c in mc.controllers)
-        self._slots = [np.array([names.index(j) for j in c.joints]) for c in mc.controllers]
-        self._codecs = [PacketCodec(len(c.joints)) for c in mc.controllers]
-        self._controller_of = np.zeros(self.n_joints, dtype=np.int64)
-        for c, slots in enumerate(self._slots):
-            self._controller_of[slots] = c
-        self._kt = config.per_joint(mc.torque_constant, names)
-        self._torque_limit = config.joint_array("torque_limit")
-        limits = np.array([j.position_limits for j in config.joints.values()], dtype=float)
-        self._lo, self._hi = limits[:, 0], limits[:, 1]
-        self._period_us = round(1.0 / config.control.rate_hz / UNVERIFIED.timestamp_s)
+        self._map = ControllerMap(config)
+        self.controllers = self._map.names
+        self._references = References(config)
+        self._stamps = HostStamps(mc.pacing == "lockstep", config.control.rate_hz)
         self.plausibility = PlausibilityCheck(config, mc.plausibility)
-        m = len(self._slots)
-        self.stats = MasterControllerStats(
-            clamped=np.zeros(self.n_joints, dtype=np.int64),
-            lost=np.zeros(m, dtype=np.int64),
-            stale=np.zeros(m, dtype=np.int64),
-            bad=np.zeros(m, dtype=np.int64),
-            ahead=np.zeros(m, dtype=np.int64),
-            resends=np.zeros(m, dtype=np.int64),
-        )
+        self.stats = MasterControllerStats.zeros(self.n_joints, len(self._map))
+        self._receiver = StatusReceiver(self._map, self.stats, mc.max_resends, mc.confirm_timeout)
+        self._check = StatusCheck(self._map, self.joint_names, self.plausibility)
+        self._readings = Readings(self._map, config.joint_array("home"), self.plausibility)
         self._links: list[Link] = []
         self._specs: list[LinkSpec] = link_specs(mc)
-        self._q = config.joint_array("home")
-        self._dq = np.zeros(self.n_joints)
-        self._tau = np.zeros(self.n_joints)
-        self._clock = np.full(m, -1, dtype=np.int64)  # each controller's last clock [counts]
-        self._stamp = 0  # last host timestamp sent
-        self._tick_us: int | None = None  # lockstep: device time the next tick runs until
         self._pending: int | None = None  # stamp of the tick whose statuses are not in yet
         self._sent_at = 0.0
-        self._missed = np.zeros(m, dtype=np.int64)
-        self._bad: list[str | None] = [None] * m  # why the last packets did not decode
-        self.last_status: list[StatusPacket | None] = [None] * m
+        self._ticks = TickCollector(
+            mc, self._map, self._receiver, self._check, self._readings, self.stats
+        )
 
     @property
     def mode(self) -> ControlMode:
@@ -183,6 +144,11 @@ class MasterControllerRobot(Robot):
         controller = getattr(self.config, "controller", None)
         command = controller.command if controller is not None else "torque"
         return ControlMode.CURRENT if command == "torque" else ControlMode.POSITION
+
+    @property
+    def last_status(self) -> list[StatusPacket | None]:
+        """Each controller's last status taken (None before its first)."""
+        return self._readings.last_status
 
     # -- lifecycle -------------------------------------------------------------------------
     def connect(self) -> None:
@@ -199,7 +165,7 @@ class MasterControllerRobot(Robot):
         tells a lockstep controller that one control period passed."""
         if self.state is LifecycleState.FAULT:
             self._collect(quiet=True)
-            self._send_all([self._none()] * len(self._slots), self._next_stamp(tick=True))
+            self._send_all([()] * len(self._map), self._stamps.next(tick=True))
             return
         super().write(command)
 
@@ -209,53 +175,35 @@ class MasterControllerRobot(Robot):
                 self._device.start()
                 self._specs = [link.spec for link in self._device.links]
             for c, spec in enumerate(self._specs):
-                codec = self._codecs[c]
+                codec = self._map.codecs[c]
                 self._links.append(self._open_link(spec, codec.status_size, codec.check))
-            self._exchange("answer", lambda c: self._none())
-            self._exchange("servo off", lambda c: self._all(c, JointOrder.SERVO_OFF))
+            self._exchange("answer", lambda c: ())
+            self._exchange("servo off", lambda c: self._map.all(c, JointOrder.SERVO_OFF))
         except BaseException:
             self._release()
             raise
 
     def _do_activate(self) -> None:
         self._collect(quiet=True)
-        joints = list(self.config.joints.values())
-        for order, gain in _GAINS:
-            values = np.array([getattr(j.pid, gain) for j in joints])
-            self._exchange(order.name.lower(), lambda c, o=order, v=values: self._each(c, o, v))
-        if self.force_following is not None:
-            for number, values in self.force_following.items():
-                self._exchange(
-                    f"force-following parameter {number}",
-                    lambda c, n=number, v=values: self._each(
-                        c, JointOrder.ARBITRARY_PARAMETER, v, first=float(n)
-                    ),
-                )
-        code = float(_MODE_CODE[self.mode])
-        self._exchange(
-            f"control mode {self.mode.value}",
-            lambda c: self._all(c, JointOrder.CONTROL_MODE, (code,)),
-        )
-        statuses = self._exchange("servo on", lambda c: self._all(c, JointOrder.SERVO_ON))
-        problems = [p for c, s in enumerate(statuses) for p in self._check(c, s, servo=True)]
+        for what, joints_for in settings(self.config, self._map, self.mode, self.force_following):
+            self._exchange(what, joints_for)
+        statuses = self._exchange("servo on", lambda c: self._map.all(c, JointOrder.SERVO_ON))
+        problems = [p for c, s in enumerate(statuses) for p in self._check.faults(c, s, self.mode)]
         if problems:
-            self._exchange("servo off", lambda c: self._all(c, JointOrder.SERVO_OFF))
+            self._exchange("servo off", lambda c: self._map.all(c, JointOrder.SERVO_OFF))
             raise NotConfirmedError("activate(): " + "; ".join(p[1] for p in problems))
 
     def _do_deactivate(self) -> None:
         self._collect(quiet=True)
-        self._send_all(
-            [self._all(c, JointOrder.SERVO_OFF) for c in range(len(self._slots))],
-            self._next_stamp(),
-        )
+        self._send_all(self._map.every(JointOrder.SERVO_OFF), self._stamps.next())
         self._collect(quiet=True)
 
     def _do_clear_fault(self) -> None:
         self._collect(quiet=True)
         self.plausibility.reset()  # a controller that restarted counts its clock afresh
-        self._exchange("error reset", lambda c: self._all(c, JointOrder.RESET))
-        self._exchange("servo off", lambda c: self._all(c, JointOrder.SERVO_OFF))
-        self._missed[:] = 0
+        self._exchange("error reset", lambda c: self._map.all(c, JointOrder.RESET))
+        self._exchange("servo off", lambda c: self._map.all(c, JointOrder.SERVO_OFF))
+        self._ticks.reset()
         problems = self._errors_reported()
         if problems:
             raise NotConfirmedError("clear_fault(): " + "; ".join(p[1] for p in problems))
@@ -265,24 +213,25 @@ class MasterControllerRobot(Robot):
 
     def _do_safe_stop(self) -> None:
         """Every controller holds: position mode starts where each joint is."""
-        code = float(_MODE_CODE[ControlMode.POSITION])
-        packets = [self._all(c, JointOrder.CONTROL_MODE, (code,)) for c in range(len(self._slots))]
+        code = float(MODE_CODE[ControlMode.POSITION])
         self._pending = None
-        self._send_all(packets, self._next_stamp(), quiet=True)
+        packets = self._map.every(JointOrder.CONTROL_MODE, (code,))
+        self._send_all(packets, self._stamps.next(), quiet=True)
 
     def _now(self) -> float:
-        return max(0, int(self._clock.max())) * UNVERIFIED.timestamp_s
+        return self._readings.now()
 
     # -- I/O -------------------------------------------------------------------------------
     def _do_read(self) -> JointState:
         if self._pending is None:
             quiet = self.state is LifecycleState.FAULT
-            self._send_all([self._none()] * len(self._slots), self._next_stamp(), quiet=quiet)
+            self._send_all([()] * len(self._map), self._stamps.next(), quiet=quiet)
         problems = self._collect(quiet=self.state is LifecycleState.FAULT)
         if problems and self.state is not LifecycleState.FAULT:
             joint, reason = problems[0]
             self.raise_fault(reason, joint)
-        return JointState(self._now(), self._q.copy(), self._dq.copy(), self._tau.copy())
+        r = self._readings
+        return JointState(self._now(), r.q.copy(), r.dq.copy(), r.tau.copy())
 
     def _do_write(self, command: Command) -> None:
         if self._pending is not None:  # two writes without a read: collect the first
@@ -290,64 +239,19 @@ class MasterControllerRobot(Robot):
             if problems:
                 self.raise_fault(problems[0][1], problems[0][0])
                 return
-        value = command.value
-        if command.mode is CommandMode.TORQUE:
-            lo, hi, order, scale = (
-                -self._torque_limit,
-                self._torque_limit,
-                JointOrder.CURRENT,
-                self._kt,
-            )
-        else:
-            lo, hi, order, scale = self._lo, self._hi, JointOrder.POSITION, 1.0
-        outside = (value < lo) | (value > hi)
+        order, reference, outside = self._references.of(command)
         if outside.any():
             self.stats.clamped += outside
-        reference = np.clip(value, lo, hi) / scale
-        packets = [self._each(c, order, reference) for c in range(len(self._slots))]
-        self._send_all(packets, self._next_stamp(tick=True))
+        packets = [self._map.each(c, order, reference) for c in range(len(self._map))]
+        self._send_all(packets, self._stamps.next(tick=True))
 
     # -- packets ---------------------------------------------------------------------------
-    def _none(self) -> tuple[JointCommand, ...]:
-        return ()
-
-    def _all(self, c: int, order: JointOrder, values=(0.0,)) -> tuple[JointCommand, ...]:
-        return tuple(JointCommand(order, tuple(values)) for _ in self._slots[c])
-
-    def _each(
-        self, c: int, order: JointOrder, values: np.ndarray, first: float | None = None
-    ) -> tuple[JointCommand, ...]:
-        """One entry per joint of controller `c`, its value from `values` (config order);
-        `first` goes before it (a parameter number)."""
-        return tuple(
-            JointCommand(order, (float(values[j]),) if first is None else (first, float(values[j])))
-            for j in self._slots[c]
-        )
-
-    def _next_stamp(self, tick: bool = False) -> int:
-        """The next host timestamp. Lockstep: a tick's stamp is the device time it runs
-        until; other packets stay inside the current device period. Realtime: host clock."""
-        if self._mc.pacing == "lockstep":
-            base = self._tick_us if self._tick_us is not None else 0
-            if tick:
-                self._tick_us = base + self._period_us
-                stamp = self._tick_us
-            else:
-                stamp = max(self._stamp + 1, base + 1)
-        else:
-            stamp = max(self._stamp + 1, time.monotonic_ns() // 1000)
-        self._stamp = stamp
-        return stamp
-
     def _send_all(self, joints_per_controller, stamp: int, *, quiet: bool = False) -> list[bytes]:
         """Send one packet to every controller; returns the bytes (for resends)."""
         self._pending, self._sent_at = stamp, time.perf_counter()
         self.stats.requests += 1
-        sent = []
-        for c, joints in enumerate(joints_per_controller):
-            packet = CommandPacket(stamp, joints or tuple(JointCommand() for _ in self._slots[c]))
-            data = self._codecs[c].encode_command(packet)
-            sent.append(data)
+        sent = [self._map.encode(c, j, stamp) for c, j in enumerate(joints_per_controller)]
+        for c, data in enumerate(sent):
             self._send(c, data, quiet)
         return sent
 
@@ -356,7 +260,7 @@ class MasterControllerRobot(Robot):
             self._links[c].send(data)
         except LinkError as exc:
             if not quiet:
-                raise NotConfirmedError(f"{exc}: {self._advice(c)}") from None
+                raise NotConfirmedError(f"{exc}: {advice(self._specs[c])}") from None
 
     def _exchange(self, what: str, joints_for: Callable[[int], tuple]) -> list[StatusPacket]:
         """A confirmed command to every controller: resent to those whose status does not
@@ -365,198 +269,54 @@ class MasterControllerRobot(Robot):
         Raises:
             NotConfirmedError: naming the controllers that never confirmed.
         """
-        stamp = self._next_stamp()
-        sent = self._send_all([joints_for(c) for c in range(len(self._slots))], stamp)
+        stamp = self._stamps.next()
+        m = len(self._map)
+        sent = self._send_all([joints_for(c) for c in range(m)], stamp)
         self._pending = None
-        statuses: list[StatusPacket | None] = [None] * len(self._slots)
+        statuses: list[StatusPacket | None] = [None] * m
         problems: list[Problem] = []
-        for c in range(len(self._slots)):
-            for attempt in range(self._mc.max_resends + 1):
-                if attempt:
-                    self.stats.resends[c] += 1
-                    self._send(c, sent[c], quiet=False)
-                deadline = time.perf_counter() + self._mc.confirm_timeout
-                statuses[c] = self._receive(c, stamp, deadline, problems)
-                if statuses[c] is not None:
-                    break
+        for c in range(m):
+            resend = partial(self._send, c, sent[c], quiet=False)
+            last = self._stamps.last
+            statuses[c] = self._receiver.confirm(self._links[c], c, stamp, last, resend, problems)
         silent = [c for c, s in enumerate(statuses) if s is None]
         if silent:
             raise NotConfirmedError(
                 "; ".join(
                     f"{self._specs[c]} did not confirm {what} after {self._mc.max_resends} "
                     f"resends ({1e3 * self._mc.confirm_timeout:g} ms each): "
-                    f"{self._advice(c)}"
+                    f"{advice(self._specs[c])}"
                     for c in silent
                 )
             )
         for c, s in enumerate(statuses):
-            problems += self._implausible(c, s)
+            problems += self._check.implausible(c, s, self.stats.requests)
         if problems:
             raise NotConfirmedError(f"{what}: " + "; ".join(p[1] for p in problems))
         for c, s in enumerate(statuses):
-            self._take(c, s)
-        if self._mc.pacing == "lockstep" and self._tick_us is None:
-            self._tick_us = int(self._clock.max())
+            self._readings.take(c, s, self.stats.requests)
+        self._stamps.meet(int(self._readings.clock.max()))
         return statuses
-
-    def _receive(
-        self, c: int, stamp: int, deadline: float, problems: list[Problem]
-    ) -> StatusPacket | None:
-        """The status of controller `c` that echoes `stamp`, or None by the deadline. One
-        echoing a stamp this host has not sent yet is a problem (a second host, or a
-        corrupted packet); one echoing an older stamp is stale."""
-        while True:
-            try:
-                data = self._links[c].recv(deadline - time.perf_counter())
-            except LinkError:
-                return None
-            if data is None:
-                return None
-            try:
-                status = self._codecs[c].decode_status(data)
-            except PacketError as exc:
-                self.stats.bad[c] += 1
-                self._bad[c] = str(exc)
-                continue
-            if status.host_timestamp == stamp:
-                self._bad[c] = None
-                return status
-            if status.host_timestamp < stamp:
-                self.stats.stale[c] += 1
-            elif status.host_timestamp > self._stamp:
-                self.stats.ahead[c] += 1
-                problems.append(
-                    (
-                        self._mc.controllers[c].joints[0],
-                        f"the controller {self.controllers[c]} answers host timestamp "
-                        f"{status.host_timestamp}, which this host has not sent (it is at "
-                        f"{self._stamp}): a second host or a corrupted packet; stop it "
-                        "before clear_fault()",
-                    )
-                )
 
     def _collect(self, quiet: bool = False) -> list[Problem]:
         """Wait for every controller's status of the pending tick; what went wrong."""
         stamp, self._pending = self._pending, None
         if stamp is None:
             return []
-        timeout = (
-            self._mc.lockstep_timeout if self._mc.pacing == "lockstep" else self._mc.status_timeout
+        mode = self.mode if self.state is LifecycleState.ACTIVE and not quiet else None
+        last = self._stamps.last
+        return self._ticks.collect(
+            self._links, self._specs, stamp, last, self._sent_at, quiet=quiet, mode=mode
         )
-        if quiet:
-            timeout = min(timeout, self._mc.status_timeout)
-        deadline = self._sent_at + timeout
-        problems: list[Problem] = []
-        for c in range(len(self._slots)):
-            status = self._receive(c, stamp, deadline, problems)
-            if status is None:
-                self.stats.lost[c] += 1
-                self._missed[c] += 1
-                if self._missed[c] > self._mc.max_missed_status and not quiet:
-                    joints = self._mc.controllers[c].joints
-                    bad = f"; the last did not decode: {self._bad[c]}" if self._bad[c] else ""
-                    problems.append(
-                        (
-                            joints[0],
-                            f"no status from the controller {self._specs[c]} for "
-                            f"{self._missed[c]} ticks in a row (each waited "
-                            f"{1e3 * timeout:g} ms{bad}): its joints {', '.join(joints)} are "
-                            f"not under control: {self._advice(c)}",
-                        )
-                    )
-                continue
-            self._missed[c] = 0
-            implausible = self._implausible(c, status)
-            if not quiet:
-                active = self.state is LifecycleState.ACTIVE
-                problems += implausible or self._check(c, status, servo=active)
-            if not implausible and (quiet or not problems):
-                self._take(c, status)
-        return [] if quiet else problems
-
-    def _check(self, c: int, s: StatusPacket, *, servo: bool) -> list[Problem]:
-        """What is wrong in a fresh status of controller `c`, joint by joint."""
-        problems: list[Problem] = []
-        name = self.controllers[c]
-        want = _MODE_CODE[self.mode]
-        for k, js in enumerate(s.joints):
-            joint = self.joint_names[self._slots[c][k]]
-            if js.error_bits:
-                problems.append(
-                    (
-                        joint,
-                        f"the controller {name} reports {joint}: {describe_errors(js.error_bits)}",
-                    )
-                )
-            elif servo and js.system_mode != _SERVO_ON:
-                problems.append(
-                    (
-                        joint,
-                        f"the controller {name} reports {joint} servo-off while the robot "
-                        "is active (it restarted, or was switched off by someone else)",
-                    )
-                )
-            elif servo and js.control_mode != want:
-                problems.append(
-                    (
-                        joint,
-                        f"the controller {name} reports {joint} in control mode "
-                        f"{js.control_mode}, not {self.mode.value} ({want}) as set",
-                    )
-                )
-        return problems
-
-    def _implausible(self, c: int, s: StatusPacket) -> list[Problem]:
-        """The first joint of a fresh status of controller `c` that the shared plausibility
-        check refuses, with why (a status is taken whole or not at all)."""
-        t = s.timestamp * UNVERIFIED.timestamp_s
-        for k, js in enumerate(s.joints):
-            j = int(self._slots[c][k])
-            why = self.plausibility.check(
-                j, js.position, js.velocity, js.effort, t, self.stats.requests
-            )
-            if why:
-                joint = self.joint_names[j]
-                return [
-                    (
-                        joint,
-                        f"the status of {joint} from the controller {self.controllers[c]} {why}",
-                    )
-                ]
-        return []
-
-    def _take(self, c: int, s: StatusPacket) -> None:
-        """A plausible status of controller `c` becomes its joints' state."""
-        t = s.timestamp * UNVERIFIED.timestamp_s
-        for k, js in enumerate(s.joints):
-            self.plausibility.take(int(self._slots[c][k]), js.position, t, self.stats.requests)
-        slots = self._slots[c]
-        self._q[slots] = [j.position for j in s.joints]
-        self._dq[slots] = [j.velocity for j in s.joints]
-        self._tau[slots] = [j.effort for j in s.joints]
-        self._clock[c] = s.timestamp
-        self.last_status[c] = s
 
     def _errors_reported(self) -> list[Problem]:
         """Latched errors in the statuses just taken."""
         return [
             p
-            for c, s in enumerate(self.last_status)
+            for c, s in enumerate(self._readings.last_status)
             if s is not None
-            for p in self._check(c, s, servo=False)
+            for p in self._check.faults(c, s, None)
         ]
-
-    def _advice(self, c: int) -> str:
-        spec = self._specs[c]
-        if spec.transport == "serial":
-            return (
-                f"is the controller powered, the USB cable in and {spec.device} the right "
-                f"device at {spec.baud_rate} baud (or `torobo device` running)?"
-            )
-        return (
-            f"is the controller powered, {spec.address}:{spec.port} right and reachable (or "
-            "`torobo device` running)?"
-        )
 
     def _release(self) -> None:
         for link in self._links:
@@ -564,14 +324,3 @@ class MasterControllerRobot(Robot):
         self._links = []
         if self._device is not None:
             self._device.stop()
-
-
-def describe_errors(bits: int) -> str:
-    """The error bits of a joint in words (`UNVERIFIED.error_bits`)."""
-    known = UNVERIFIED.error_bits
-    words = [
-        f"{known[b][1]} (error bit {b}, {known[b][0]})" if b in known else f"error bit {b}"
-        for b in range(32)
-        if bits >> b & 1
-    ]
-    return "; ".join(words)

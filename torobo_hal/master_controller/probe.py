@@ -15,12 +15,12 @@ import time
 from dataclasses import dataclass, field
 
 from torobo.hal.config import HalConfig
-from torobo.hal.master_controller.backend import describe_errors
 from torobo.hal.master_controller.codec import PacketCodec
 from torobo.hal.master_controller.crc import CATALOGUE, Crc16
 from torobo.hal.master_controller.errors import LinkError, PacketError
 from torobo.hal.master_controller.messages import CommandPacket, JointCommand, StatusPacket
 from torobo.hal.master_controller.protocol import HEADER, UNVERIFIED
+from torobo.hal.master_controller.status_check import describe_errors
 from torobo.hal.master_controller.transport import LinkSpec, link_specs, open_link
 
 
