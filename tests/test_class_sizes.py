@@ -23,7 +23,6 @@ NOT_YET_SPLIT = {
     "torobo.hal.master_controller.device.VirtualMasterControllers",
     "torobo.hal.mujoco.backend.MujocoRobot",
     "torobo.hal.mujoco.experimenter.Experimenter",
-    "torobo.controllers.runtime.loop.ControlLoop",
 }
 
 

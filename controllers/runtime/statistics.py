@@ -4,6 +4,7 @@ benchmarks), the tick durations of a run, the loop's statistics and how the run 
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -76,6 +77,49 @@ class LoopStats:
     control_s: dict = field(default_factory=dict)
     planner_s: dict = field(default_factory=dict)
     limiter: dict = field(default_factory=dict)
+
+
+class RunCounters:
+    """What the ticks of a run did so far: ticks run, the index of the last tick's control
+    period, the ticks' durations, and the wall time since the run began."""
+
+    def __init__(self) -> None:
+        self.n = 0  # ticks run
+        self.period = -1  # index of the last tick's control period
+        self.durations = TickDurations()
+        self.wall0: float | None = None  # wall time the run began [s]
+
+    def start(self) -> None:
+        """The run begins now (wall time)."""
+        self.wall0 = time.perf_counter()
+
+    def stats(self, period_s: float, clock, schedule, limiter) -> LoopStats:
+        """The loop's statistics: these counters with the clock's (overruns, skipped
+        periods), the planner schedule's (steps, misses, compute times) and the limiter's
+        (ticks it changed a target, per rule), at control period `period_s` [s]."""
+        wall = (time.perf_counter() - self.wall0) if self.wall0 is not None else 0.0
+        sim = (self.period + 1) * period_s
+        tick_s, stack_s, control_s = self.durations.summaries()
+        return LoopStats(
+            ticks=self.n,
+            periods=self.period + 1,
+            overruns=clock.overruns,
+            skipped_periods=clock.skipped,
+            planner_steps=schedule.steps,
+            planner_misses=schedule.runner.misses,
+            sim_time_s=sim,
+            wall_time_s=wall,
+            realtime_factor=sim / wall if wall > 0 else math.nan,
+            tick_s=tick_s,
+            stack_s=stack_s,
+            control_s=control_s,
+            planner_s=summarize_durations(schedule.compute_s),
+            limiter={
+                "speed": int(limiter.speed.sum()),
+                "tracking": int(limiter.tracking.sum()),
+                "range": int(limiter.range.sum()),
+            },
+        )
 
 
 @dataclass
