@@ -5,12 +5,18 @@ as they do, backed by the MuJoCo simulation (docs/master-controller.md).
 Modules, one per concern: `protocol.py` (the packet layout as one table, the unverified
 details in one table), `crc.py`, `codec.py` (packets <-> bytes), `messages.py` (packets as
 plain data), `transport.py` (links), `trajectory.py` (via-point trajectories), `backend.py`
-(`MasterControllerRobot`, the host side, built from `controller_map.py` (which joints each
-controller owns), `references.py` (commands clipped to references), `host_stamps.py` (the host's
-timestamps), `activation.py` (what activation sets), `status_receiver.py` (the status answering
-a packet), `status_check.py` (what is wrong in it), `tick_statuses.py` (a tick's statuses),
-`readings.py` (the joint state taken) and `stats.py`), `device.py` (`VirtualMasterControllers`,
-given its simulation and its force-following law by its builder).
+(`MasterControllerRobot`, the host side), `device.py` (`VirtualMasterControllers`, given its
+simulation and its force-following law by its builder).
+
+Their parts: of the host, `controller_map.py` (which joints each controller owns, also the
+device's), `references.py` (commands clipped to references), `host_stamps.py` (the host's
+timestamps), `activation.py` (what activation sets), `status_receiver.py` (the status
+answering a packet), `status_check.py` (what is wrong in it), `tick_statuses.py` (a tick's
+statuses), `readings.py` (the joint state taken) and `stats.py`; of the device,
+`joint_drives.py` (the joints' drive state and orders), `joint_parameters.py` (their parameter
+table and registers), `drive_law.py` (the torque of a period), `packet_order.py` (resends,
+replays), `lockstep_gate.py` (the shared lockstep physics), `status_report.py` and
+`device_stats.py`.
 """
 
 from torobo.hal.master_controller.backend import MasterControllerRobot
