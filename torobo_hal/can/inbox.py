@@ -104,7 +104,7 @@ class Inbox:
             return None
         return self._of_node(b, frame) if isinstance(frame, Heartbeat) else None
 
-    def _of_node(self, b: int, frame: Status | Heartbeat):
+    def _of_node(self, b: int, frame: Status | Heartbeat) -> tuple[int, Status | Heartbeat] | None:
         j = self._map.joint_at(b, frame.node)
         if j is None:
             self._stats.foreign[b] += 1

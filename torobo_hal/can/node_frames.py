@@ -8,6 +8,7 @@ import numpy as np
 
 from torobo.hal.can.codec import Codec
 from torobo.hal.can.messages import ErrorCode, Heartbeat, NodeState, Status
+from torobo.hal.robot import JointState
 
 
 class NodeFrames:
@@ -34,7 +35,9 @@ class NodeFrames:
         """Power-up: every node's heartbeat counter from 0."""
         self._heartbeat_counter = np.zeros(len(self._node), dtype=np.int64)
 
-    def status(self, j: int, counter: int, state: NodeState, error: ErrorCode, reading) -> Status:
+    def status(
+        self, j: int, counter: int, state: NodeState, error: ErrorCode, reading: JointState
+    ) -> Status:
         """Joint `j`'s status answering request `counter` from a reading of the simulation.
         A value the frame cannot carry is saturated: the host sees an implausible value."""
         (plo, phi), (vlo, vhi), (tlo, thi) = self._ranges

@@ -46,15 +46,14 @@ from __future__ import annotations
 import contextlib
 import queue
 import time
-from collections.abc import Callable, Mapping
-from typing import Protocol
+from collections.abc import Callable
 
 import numpy as np
 
 from torobo.hal.config import HalConfig
 from torobo.hal.master_controller.controller_map import ControllerMap
 from torobo.hal.master_controller.device_stats import DeviceStats
-from torobo.hal.master_controller.drive_law import DriveLaw
+from torobo.hal.master_controller.drive_law import DriveLaw, ForceFollowing
 from torobo.hal.master_controller.errors import LinkError, PacketError
 from torobo.hal.master_controller.joint_drives import BIT, JointDrives
 from torobo.hal.master_controller.joint_parameters import JointParameters, base_parameters
@@ -72,23 +71,6 @@ from torobo.hal.master_controller.status_report import joint_statuses
 from torobo.hal.master_controller.transport import Link, link_specs, serve_link
 from torobo.hal.robot import Command, LifecycleState, Robot
 from torobo.hal.simulated_device import READ_POLL, SimulatedDevice
-
-
-class ForceFollowing(Protocol):
-    """The law of the external-force-following mode over all joints (config order)."""
-
-    def defaults(self) -> dict[int, np.ndarray]:
-        """Its settings by parameter number (`UNVERIFIED.parameters`), per joint."""
-
-    def reset(self, q: np.ndarray, settings: Mapping[int, np.ndarray]) -> None:
-        """Start afresh at position `q` [rad] with the settings (and PID gains, parameter
-        numbers 1-4) by number, per joint."""
-
-    def step(
-        self, q: np.ndarray, dq: np.ndarray, effort: np.ndarray, reference: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """One device period: (torque [N m], target [rad], excess torque [N m]) from the
-        measured state and effort and the host's position references [rad]."""
 
 
 class VirtualMasterControllers(SimulatedDevice):

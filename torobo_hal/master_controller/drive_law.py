@@ -5,12 +5,33 @@ external-force-following law."""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from typing import Protocol
+
 import numpy as np
 
 from torobo.hal.config import HalConfig
 from torobo.hal.master_controller.joint_drives import JointDrives
 from torobo.hal.master_controller.messages import ControlMode
 from torobo.hal.master_controller.trajectory import RUNNING
+from torobo.hal.robot import JointState
+
+
+class ForceFollowing(Protocol):
+    """The law of the external-force-following mode over all joints (config order)."""
+
+    def defaults(self) -> dict[int, np.ndarray]:
+        """Its settings by parameter number (`UNVERIFIED.parameters`), per joint."""
+
+    def reset(self, q: np.ndarray, settings: Mapping[int, np.ndarray]) -> None:
+        """Start afresh at position `q` [rad] with the settings (and PID gains, parameter
+        numbers 1-4) by number, per joint."""
+
+    def step(
+        self, q: np.ndarray, dq: np.ndarray, effort: np.ndarray, reference: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """One device period: (torque [N m], target [rad], excess torque [N m]) from the
+        measured state and effort and the host's position references [rad]."""
 
 
 class DriveLaw:
@@ -20,11 +41,11 @@ class DriveLaw:
         config: the robot config (`pid` gains of the hold, torque limits, limits, the torque
             constant of `backend.master_controller`).
         period: the device period [s].
-        follower: the external-force-following law (`device.ForceFollowing`), or None (the
+        follower: the external-force-following law, or None (the
             mode holds instead).
     """
 
-    def __init__(self, config: HalConfig, period: float, follower) -> None:
+    def __init__(self, config: HalConfig, period: float, follower: ForceFollowing | None) -> None:
         mc = config.backend.master_controller
         self._kt = config.per_joint(mc.torque_constant, config.joint_names)
         self._torque_limit = config.joint_array("torque_limit")
@@ -35,7 +56,7 @@ class DriveLaw:
         self._period = period
         self._follower = follower
 
-    def torque(self, d: JointDrives, reading, now: float) -> np.ndarray:
+    def torque(self, d: JointDrives, reading: JointState, now: float) -> np.ndarray:
         """The torques of one period at device time `now` [s] from `reading` (the
         simulation's JointState), clipped to the limits; the drives keep the torque, the
         target, the excess torque and the velocity."""

@@ -9,6 +9,7 @@ from torobo.hal.master_controller.joint_drives import MODE_CODE, JointDrives
 from torobo.hal.master_controller.messages import JointStatus
 from torobo.hal.master_controller.protocol import PARAMETERS as _P
 from torobo.hal.master_controller.protocol import UNVERIFIED
+from torobo.hal.robot import JointState
 
 TEMPERATURE = 30.0  # degC: the virtual motors stay at room temperature
 _SERVO = UNVERIFIED.system_modes
@@ -17,7 +18,7 @@ _SERVO = UNVERIFIED.system_modes
 def joint_statuses(
     d: JointDrives,
     slots: np.ndarray,
-    reading,
+    reading: JointState,
     acceleration: np.ndarray,
     current: np.ndarray,
     com_status: int,
