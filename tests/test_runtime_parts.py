@@ -101,3 +101,34 @@ def test_instrument_wraps_each_part_under_its_name():
     assert part.update() == "updated"
     hooks[0](None)
     assert seen == ["estimator", "hooks"]
+
+
+def test_a_finished_loop_is_freed_without_the_cycle_collector(tmp_path):
+    """No part of a run refers back to its loop: dropped after its run, the loop and its
+    hooks are freed at once (a live stream's file is complete when the command returns)."""
+    import gc
+    import weakref
+
+    from torobo.build import build_loop
+    from torobo.controllers.planners.hold import HoldPlanner
+
+    config = load_robot_config(DEFAULT_ROBOT)
+    robot = NullRobot(config)
+    robot.connect()
+
+    class Hook:
+        signals = ()
+
+        def __call__(self, tick):
+            return None
+
+    hook = Hook()
+    loop = build_loop(config, robot, HoldPlanner(), folder=tmp_path / "run", hooks=[hook])
+    assert loop.run(0.05).status in ("completed", "fault")
+    freed = weakref.ref(loop), weakref.ref(hook)
+    gc.disable()
+    try:
+        del loop, hook
+        assert [ref() for ref in freed] == [None, None]
+    finally:
+        gc.enable()

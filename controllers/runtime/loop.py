@@ -311,4 +311,5 @@ class ControlLoop:
             q.copy(),
         )
         hold = round(self.stop_hold_s / self.period)
-        self._phases = RunPhases(robot, self._tick, self._latch, self.recorder, self.stats, hold)
+        # no part refers back to the loop: one let go of is freed at once, with its hooks
+        self._phases = RunPhases(robot, self._tick, self._latch, self.recorder, hold)

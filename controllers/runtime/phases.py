@@ -26,7 +26,6 @@ class RunPhases:
         tick: one control tick.
         latch: the run's stop and fault record.
         recorder: the run's recorder (a recording error stops the run), or None.
-        stats: the loop's statistics so far (for `progress`).
         hold_periods: control periods to hold after a stop request or a fault.
     """
 
@@ -36,14 +35,12 @@ class RunPhases:
         tick: ControlTick,
         latch: FaultLatch,
         recorder: Recorder | None,
-        stats: Callable[[], LoopStats],
         hold_periods: int,
     ) -> None:
         self._robot = robot
         self._tick = tick
         self._latch = latch
         self._recorder = recorder
-        self._stats = stats
         self._hold_periods = hold_periods
 
     def run(
@@ -101,7 +98,7 @@ class RunPhases:
             if fault is not None and phase != "fault":
                 return fault
             if progress is not None and time.perf_counter() >= next_progress:
-                progress(self._stats())
+                progress(self._tick.stats())
                 next_progress += progress_every_s
             if self._recorder is not None and self._recorder.error and phase != "fault":
                 return self._latch.safe_stop(f"recording failed: {self._recorder.error}")
