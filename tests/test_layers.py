@@ -23,8 +23,9 @@ TEST_HELPERS = tuple(
 )
 
 # What each layer may import of ours (the root package's modules are layers of their own:
-# errors, schema and files at the bottom, config, build and schema_doc composing the layers above).
-BASE = {"torobo.errors", "torobo.schema", "torobo.files", "torobo.lazy"}
+# errors, schema, files and compiling at the bottom, config, build and schema_doc composing the
+# layers above).
+BASE = {"torobo.errors", "torobo.schema", "torobo.files", "torobo.lazy", "torobo.compiling"}
 LIBRARY = {*BASE, "torobo.configs", "torobo.hal", "torobo.estimators", "torobo.controllers"}
 ALLOWED = {
     "torobo": {"torobo.errors"},
@@ -32,10 +33,11 @@ ALLOWED = {
     "torobo.schema": set(),
     "torobo.files": {"torobo.errors"},
     "torobo.lazy": set(),
+    "torobo.compiling": set(),
     "torobo.configs": set(),
     "torobo.hal": BASE,
     "torobo.estimators": BASE,
-    "torobo.pvrnn": {"torobo.errors", "torobo.files", "torobo.lazy"},
+    "torobo.pvrnn": {"torobo.errors", "torobo.files", "torobo.lazy", "torobo.compiling"},
     "torobo.controllers": {
         *BASE,
         "torobo.configs",
@@ -126,14 +128,14 @@ def test_arrows_point_down(module):
 def test_pvrnn_imports_no_robot_code():
     """Every pvrnn module imports only the standard library, numpy, torch, safetensors, numba
     (the compiled fast path), SciPy's BLAS (which numba's products call) and threadpoolctl
-    (BLAS on the fast path's threads), pvrnn itself, the error root, the bounded file readers
-    and the lazy package face (arrows point down)."""
+    (BLAS on the fast path's threads), pvrnn itself, the error root, the bounded file readers,
+    the lazy package face and the kernels' warm-up announcement (arrows point down)."""
     allowed = set(sys.stdlib_module_names) | {"numpy", "torch", "safetensors", "numba"}
     allowed |= {"scipy", "threadpoolctl"}
     for module, path in MODULES.items():
         if _within(module, "torobo.pvrnn"):
             for name in _imports(path):
-                base = ("torobo.errors", "torobo.files", "torobo.lazy")
+                base = ("torobo.errors", "torobo.files", "torobo.lazy", "torobo.compiling")
                 ours = _within(name, "torobo.pvrnn") or name in base
                 assert ours or name.split(".")[0] in allowed, f"{module} imports {name}"
 
