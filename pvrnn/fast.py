@@ -18,6 +18,7 @@ import numpy as np
 import scipy.linalg.cython_blas  # noqa: F401  (see _BLAS)
 from threadpoolctl import ThreadpoolController
 
+from torobo.compiling import announced
 from torobo.pvrnn import kernels
 from torobo.pvrnn.config import PvrnnConfig
 from torobo.pvrnn.params import Params
@@ -430,6 +431,33 @@ class FastWindow:
         self.net = PackedNet(model.cfg, dtype).load(model.params)
         self._kernel_net = self.net.kernel_net()
         self._space: _WindowSpace | None = None
+        self._compile()
+
+    def _compile(self) -> None:
+        """Compile the kernels for this network's layers and dtype now (or load them from the
+        cache), with one iteration on a window of one step of zeros: not in the loop's first
+        planner step. The workspace of that run is dropped, so that the first window starts
+        from a new one, as it would without this run."""
+        cfg, dt = self.cfg, self.dtype
+        layers = cfg.layers
+        A = lambda: [np.zeros((1, 1, la.z), dt) for la in layers]  # noqa: E731
+        S = lambda: [np.zeros((1, la.d), dt) for la in layers]  # noqa: E731
+        w = [la.w for la in layers]
+        with announced("the PV-RNN kernels"):
+            self.run(
+                A(),
+                A(),
+                np.zeros((1, 1, cfg.n_joints, cfg.n_soft)),
+                np.zeros((1, 1)),
+                np.zeros((2, 1, 2, sum(cfg.z_sizes))),
+                (S(), S()),
+                True,
+                w,
+                w,
+                0.1,
+                1e-4,
+            )
+        self._space = None
 
     def __deepcopy__(self, memo) -> FastWindow:
         """A new engine of the same model: the workspaces are scratch, and a copy would lose
@@ -466,7 +494,7 @@ class FastWindow:
             at_start,
             inputs.state,
             kernels.Targets(inputs.Q, inputs.qlogq, space.mask, kl_weight),
-            (lr, 0.9, 0.999, adam_eps),
+            (float(lr), 0.9, 0.999, float(adam_eps)),  # floats: the types compiled for
             eps.shape[0] - 1,
             space.fit.forward,
             space.fit.backward(*space.gA),
