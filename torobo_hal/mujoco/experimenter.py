@@ -50,6 +50,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from torobo.compiling import announced, compile_for
 from torobo.hal.config import HalConfig
 from torobo.hal.errors import ConfigError, ExperimenterError, SimulationRequestError
 from torobo.hal.mujoco import grip_kernel as kernel
@@ -733,6 +734,8 @@ class _Grip(Perturbation):
         self._effort = effort
         self._path: CartesianPath | None = None
         self._load(None)
+        with announced("the experimenter's kernel"):  # now, not in the loop's first tick
+            compile_for(kernel.grip_step, 0.0, 0.0, 0.0, False, data.qfrc_applied, *self._arguments)
 
     def apply(self, model, data, qfrc):
         e = self._experimenter
