@@ -15,6 +15,7 @@ import numba
 import numpy as np
 import scipy.linalg
 
+from torobo.compiling import announced
 from torobo.estimators.errors import EstimatorSettingError
 
 
@@ -108,7 +109,8 @@ class SecondOrderLowpass:
         self.rate: np.ndarray | None = None
         if fast:  # compile (or load from the cache) now, not at the first sample
             z = np.zeros(1)
-            _second_order(z, z.copy(), z, self._coefficients)
+            with announced("the estimator's filter kernel"):
+                _second_order(z, z.copy(), z, self._coefficients)
 
     @property
     def delay_s(self) -> float:

@@ -1,11 +1,16 @@
 """The kernels' warm-up: a compilation is told on stderr with its time, a load from numba's
-cache is quiet, and `compile_for` compiles without running."""
+cache is quiet, `compile_for` compiles without running, and after the parts are built the
+loop of `torobo run --planner pvrnn` and of a session (`torobo demo`, `torobo experiment`)
+compiles and loads no kernel once the robot is activated: everything it calls was compiled
+before."""
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
+import textwrap
 
 import numba
 import numpy as np
@@ -71,3 +76,74 @@ def test_compile_for_compiles_without_running():
     assert fill.signatures == [(numba.typeof(out), numba.float64)]
     assert np.all(out == 0.0)
 
+
+LOOPS = """
+import json
+import sys
+from pathlib import Path
+
+from numba.core.dispatcher import Dispatcher
+
+from torobo.configs import DEFAULT_MODEL
+from torobo.hal.robot import Robot
+from torobo.tools.cli.main import main
+from torobo.tools.interaction.schedule import Schedule
+from torobo.tools.interaction.session import SessionSettings, run_session
+
+
+def loaded():
+    out = {}
+    for name, module in list(sys.modules.items()):
+        if name.startswith("torobo"):
+            for value in list(vars(module).values()):
+                if isinstance(value, Dispatcher):
+                    f = value.py_func
+                    out[f"{f.__module__}.{f.__qualname__}"] = len(value.overloads)
+    return out
+
+
+before, added = {}, {}
+activate = Robot.activate
+
+
+def activated(self):
+    before.clear()
+    before.update(loaded())
+    activate(self)
+
+
+Robot.activate = activated
+
+
+def check(what):
+    new = {k: n - before.get(k, 0) for k, n in loaded().items() if n > before.get(k, 0)}
+    added[what] = new
+
+
+out = Path(sys.argv[1])
+command = ["run", "--planner", "pvrnn", "--duration", "0.3", "--quiet", "--out", str(out / "run")]
+assert main(command) == 0
+check("torobo run")
+schedule = Schedule(first=2, every=12, duration=10, steps=12)
+run_session(SessionSettings(model=str(DEFAULT_MODEL), schedule=schedule), out / "session")
+check("session")
+print(json.dumps(added))
+"""
+
+
+def test_the_loops_compile_nothing_after_their_parts_are_built(tmp_path):
+    """In a new process (nothing compiled or loaded yet), the kernels each part compiles (or
+    loads from the cache) where it is built are all the loop calls: from the robot's
+    activation to the end of the run no kernel gets a new variant, in `torobo run --planner
+    pvrnn` nor in a session with an attempt."""
+    script = tmp_path / "loops.py"
+    script.write_text(textwrap.dedent(LOOPS))
+    done = subprocess.run(
+        [sys.executable, str(script), str(tmp_path)],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+    )
+    assert done.returncode == 0, done.stderr[-3000:]
+    added = json.loads(done.stdout.strip().splitlines()[-1])
+    assert added == {"torobo run": {}, "session": {}}

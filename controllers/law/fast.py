@@ -16,6 +16,7 @@ import math
 import numba
 import numpy as np
 
+from torobo.compiling import announced
 from torobo.controllers.errors import NonFiniteTargetError
 from torobo.controllers.law.excess_filter import ExcessTorque
 from torobo.controllers.law.law import LawOutput, LawParams
@@ -186,23 +187,28 @@ class FastLaw:
         self._compile()
 
     def _compile(self) -> None:
-        """Compile (or load from the cache) before the loop starts, never in its first tick."""
+        """Compile (or load from the cache) before the loop starts, never in its first tick:
+        for the readings q, dq as robots hand them over, writable or read-only (MuJoCo's)."""
         z = np.zeros(self._params.shape[1])
-        _kernel(
-            z,
-            z,
-            z,
-            z,
-            z,
-            z,
-            self._params,
-            self._band_pass,
-            self._state.copy(),
-            self._out.copy(),
-            self._counts.copy(),
-            self._flags.copy(),
-            self._alpha,
-        )
+        frozen = z.copy()
+        frozen.flags.writeable = False
+        with announced("the control law's kernel"):
+            for q in (z, frozen):
+                _kernel(
+                    z,
+                    q,
+                    q,
+                    z,
+                    z,
+                    z,
+                    self._params,
+                    self._band_pass,
+                    self._state.copy(),
+                    self._out.copy(),
+                    self._counts.copy(),
+                    self._flags.copy(),
+                    self._alpha,
+                )
 
     def reset(self, q: np.ndarray) -> None:
         self._state[:] = 0.0

@@ -120,7 +120,6 @@ class ControlLoop:
         self.params = law
         self.period = law.dt
         self.planner_every = planner_every
-        self.watchdog_limits = watchdog
         self.planner_indices = law.planner_indices
         self.mode = mode
         self.feedforward = feedforward
@@ -140,6 +139,11 @@ class ControlLoop:
         self.stop_hold_s = stop_hold_s
         self.fast = fast
         self.law: ControlLaw | None = None
+        # built here, before the run activates the robot: its kernels' compilation (or cache
+        # load) never keeps an activated robot waiting for a command (the law's: `_prepare`)
+        self._watchdog = Watchdog(
+            watchdog, law.torque_limit, law.dt, robot.joint_names, self.clock.realtime
+        )
         self.planner_diagnostics: dict = {}
         self.theta_bar: np.ndarray | None = None
         self._stop_reason: str | None = None
@@ -255,13 +259,15 @@ class ControlLoop:
     # -- setup -----------------------------------------------------------------------------
     def _prepare(self) -> None:
         robot = self.robot
+        # built when the run starts (`fast` may change until then), before the robot is
+        # activated: its kernel's compilation (or cache load) keeps no robot waiting
+        self.law = (FastLaw if self.fast else ReferenceLaw)(self.params)
         if robot.state is LifecycleState.INACTIVE:
             robot.activate()
         state = robot.read()
         q = np.array(state.position, dtype=float)
         theta = q[self.planner_indices]
         self.estimator.reset()
-        self.law = (FastLaw if self.fast else ReferenceLaw)(self.params)
         self.law.reset(q)
         self.planner.reset(theta.copy())
         self.reference.reset(theta)
@@ -269,13 +275,6 @@ class ControlLoop:
         self._hold_target = q.copy()
         runner = ThreadedRunner(self.planner) if self.clock.realtime else InlineRunner(self.planner)
         self._schedule = PlannerSchedule(runner, self.planner_every, self.planner_indices)
-        self._watchdog = Watchdog(
-            self.watchdog_limits,
-            self.params.torque_limit,
-            self.period,
-            robot.joint_names,
-            self.clock.realtime,
-        )
         self._overruns = 0  # the clock's overruns at the last tick
         self._n = 0
         self._period = -1

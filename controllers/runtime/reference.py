@@ -30,6 +30,7 @@ from typing import Literal
 import numba
 import numpy as np
 
+from torobo.compiling import announced
 from torobo.controllers.errors import ControllerError
 
 Interpolation = Literal["hold", "smooth"]
@@ -79,8 +80,9 @@ class PlannerReference:
         self._checks = np.array([np.linspace(0.0, T, CHECKS + 1) for T in durations])
         if fast:  # compile (or load from the cache) now, not in the loop's first planner step
             z = np.zeros(1)
-            _search(z, z, z, z, z, z, False, self._powers, self._checks)
-            _samples(np.zeros((6, 1)), dt, 1)
+            with announced("the planner reference's kernels"):
+                _search(z, z, z, z, z, z, False, self._powers, self._checks)
+                _samples(np.zeros((6, 1)), dt, 1)
 
     def reset(self, theta: np.ndarray) -> None:
         """Start at rest at the measured planner-joint angles `theta` [rad]."""

@@ -23,6 +23,8 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from torobo.compiling import announced
+
 
 @dataclass(frozen=True)
 class WatchdogLimits:
@@ -258,16 +260,20 @@ class Watchdog:
         joint_names: tuple[str, ...],
         realtime: bool,
     ) -> None:
-        self.chatter = TorqueChatter(
-            torque_limit,
-            limits.max_torque_reversals,
-            max(1, round(limits.chatter_window_s / dt)),
-            dt,
-            joint_names,
-        )
-        self.overspeed = Overspeed(
-            limits.velocity_limit, limits.overspeed_factor, limits.max_overspeed_ticks, joint_names
-        )
+        with announced("the watchdog's kernels"):
+            self.chatter = TorqueChatter(
+                torque_limit,
+                limits.max_torque_reversals,
+                max(1, round(limits.chatter_window_s / dt)),
+                dt,
+                joint_names,
+            )
+            self.overspeed = Overspeed(
+                limits.velocity_limit,
+                limits.overspeed_factor,
+                limits.max_overspeed_ticks,
+                joint_names,
+            )
         self.overruns = (
             OverrunShare(limits.max_overrun_share, max(1, round(limits.overrun_window_s / dt)), dt)
             if realtime

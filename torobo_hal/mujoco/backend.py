@@ -40,6 +40,7 @@ import mujoco
 import numba
 import numpy as np
 
+from torobo.compiling import announced
 from torobo.hal.config import HalConfig
 from torobo.hal.errors import ConfigError, LifecycleError, SimulationRequestError
 from torobo.hal.mujoco.actuators import JointActuators
@@ -161,18 +162,19 @@ class MujocoRobot(Robot):
         self._ctrl = data.ctrl
         self._bad_acceleration = data.warning[mujoco.mjtWarning.mjWARN_BADQACC]  # live view
         options = self.config.backend.mujoco
-        self._sensors = JointSensors(
-            self.config.sensors, options.seed, self.n_joints, fast=self.fast
-        )
         self._command = np.empty(self.n_joints)  # fast: the clipped command
-        if self.fast:  # compile (or load from the cache) now, not at the first write
-            _clip(
-                self._command,
-                self._torque_lo,
-                self._torque_limit,
-                self._command,
-                self.stats.clamped.copy(),
+        with announced("the MuJoCo backend's kernels"):
+            self._sensors = JointSensors(
+                self.config.sensors, options.seed, self.n_joints, fast=self.fast
             )
+            if self.fast:  # compile (or load from the cache) now, not at the first write
+                _clip(
+                    self._command,
+                    self._torque_lo,
+                    self._torque_limit,
+                    self._command,
+                    self.stats.clamped.copy(),
+                )
         self._perturbations = Perturbations(model, data)
         self._pacer = Pacer(options.pacing == "realtime", self.period)
         self._frames = FrameRenderer(model)
