@@ -25,7 +25,7 @@ from torobo.tools.cli.inputs import add_record_argument, add_robot_arguments, pa
 from torobo.tools.cli.sweep import add_where_arguments, where
 from torobo.tools.interaction.experiments import grid, model_names, stamped
 from torobo.tools.interaction.schedule import Schedule
-from torobo.tools.interaction.session import EXPERIMENTERS, SessionSettings
+from torobo.tools.interaction.session import EXPERIMENTERS, SessionSettings, warm_up
 from torobo.tools.interaction.statistics import summary_text
 from torobo.tools.sweep.experiments import run_experiment
 
@@ -159,8 +159,11 @@ def session_settings(args: argparse.Namespace, model: str) -> SessionSettings:
 
 def run_as_sweep(args: argparse.Namespace, experiment: int, conditions: list, out: Path, **kw):
     """`run_experiment` as a sweep, under its progress bar over the sessions (none with
-    --quiet): the summary and the sweep's report."""
+    --quiet): the summary and the sweep's report. First the kernels' warm-up (`warm_up`), so
+    that a fresh install's compilation is told line by line before the bar, and happens once
+    (the sweep's workers load it from the cache)."""
     settings = session_settings(args, conditions[0].model)
+    warm_up(settings)
     return run_experiment(experiment, conditions, settings, out, quiet=args.quiet, **kw)
 
 

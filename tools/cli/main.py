@@ -80,6 +80,10 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
         "a short simulated interaction on the bundled defaults (the main job)",
     ),
     "teach": ("torobo.tools.cli.teach", "record teaching data by moving the compliant robot"),
+    "warm-up": (
+        "torobo.tools.cli.warm_up",
+        "compile the kernels now, which the first run of a fresh install does otherwise",
+    ),
 }
 
 

@@ -5,13 +5,15 @@ induce pattern transitions. Lockstep: the result depends on the seed only."""
 from __future__ import annotations
 
 import json
+import tempfile
+import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 from torobo.build import build_loop
 from torobo.config import RobotConfig, load_robot_config, load_settings, override
-from torobo.configs import DEFAULT_ROBOT, INTERACTION
+from torobo.configs import DEFAULT_MODEL, DEFAULT_ROBOT, INTERACTION
 from torobo.controllers.runtime.loop import ControlLoop
 from torobo.controllers.runtime.statistics import RunResult
 from torobo.hal.mujoco import Effort, Experimenter, HandImpedance, MujocoRobot
@@ -180,6 +182,23 @@ def run_session(
         )
     )
     return SessionResult(settings, result, inducer.attempts, folder, spec)
+
+
+WARM_UP = Schedule(first=0, every=2, duration=1, steps=1)
+"""A session of one planner step with an attempt in it: every part of a session built and run."""
+
+
+def warm_up(settings: SessionSettings | None = None) -> float:
+    """Compile every kernel of a session (or load them from numba's cache) now, each group
+    with its line on stderr (`torobo.compiling`): a session of one planner step on
+    `settings` (default: the bundled model and robot), recorded into a temporary folder.
+    The same kernels serve `torobo run` with the PV-RNN on a robot of the same kernels'
+    types. Returns its wall time [s]."""
+    settings = settings or SessionSettings(model=str(DEFAULT_MODEL))
+    t0 = time.perf_counter()
+    with tempfile.TemporaryDirectory() as tmp:
+        run_session(replace(settings, schedule=WARM_UP), Path(tmp) / "session")
+    return time.perf_counter() - t0
 
 
 def session_planner(
