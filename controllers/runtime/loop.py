@@ -120,6 +120,7 @@ class ControlLoop:
         self.params = law
         self.period = law.dt
         self.planner_every = planner_every
+        self.watchdog_limits = watchdog
         self.planner_indices = law.planner_indices
         self.mode = mode
         self.feedforward = feedforward
@@ -139,11 +140,6 @@ class ControlLoop:
         self.stop_hold_s = stop_hold_s
         self.fast = fast
         self.law: ControlLaw | None = None
-        # built here, before the run activates the robot: its kernels' compilation (or cache
-        # load) never keeps an activated robot waiting for a command (the law's: `_prepare`)
-        self._watchdog = Watchdog(
-            watchdog, law.torque_limit, law.dt, robot.joint_names, self.clock.realtime
-        )
         self.planner_diagnostics: dict = {}
         self.theta_bar: np.ndarray | None = None
         self._stop_reason: str | None = None
@@ -259,9 +255,16 @@ class ControlLoop:
     # -- setup -----------------------------------------------------------------------------
     def _prepare(self) -> None:
         robot = self.robot
-        # built when the run starts (`fast` may change until then), before the robot is
-        # activated: its kernel's compilation (or cache load) keeps no robot waiting
+        # built when the run starts (`fast` and `clock` may change until then), before the
+        # robot is activated: their kernels' compilation (or cache load) keeps no robot waiting
         self.law = (FastLaw if self.fast else ReferenceLaw)(self.params)
+        self._watchdog = Watchdog(
+            self.watchdog_limits,
+            self.params.torque_limit,
+            self.period,
+            robot.joint_names,
+            self.clock.realtime,
+        )
         if robot.state is LifecycleState.INACTIVE:
             robot.activate()
         state = robot.read()
