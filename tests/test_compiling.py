@@ -1,8 +1,8 @@
 """The kernels' warm-up: a compilation is told on stderr with its time, a load from numba's
 cache is quiet, `compile_for` compiles without running, and after the parts are built the
-loop of `torobo run --planner pvrnn` and of a session (`torobo demo`, `torobo experiment`)
-compiles and loads no kernel once the robot is activated: everything it calls was compiled
-before."""
+loop of `torobo run --planner pvrnn`, of a session (`torobo demo`, `torobo experiment`) and
+over the master controllers compiles and loads no kernel once the robot is activated:
+everything it calls was compiled before."""
 
 from __future__ import annotations
 
@@ -11,11 +11,15 @@ import os
 import subprocess
 import sys
 import textwrap
+from pathlib import Path
 
 import numba
 import numpy as np
+import pytest
 
 from torobo.compiling import announced, compile_for
+
+ROOT = Path(__file__).resolve().parents[1]
 
 KERNEL = """
 from numba import njit
@@ -84,11 +88,7 @@ from pathlib import Path
 
 from numba.core.dispatcher import Dispatcher
 
-from torobo.configs import DEFAULT_MODEL
 from torobo.hal.robot import Robot
-from torobo.tools.cli.main import main
-from torobo.tools.interaction.schedule import Schedule
-from torobo.tools.interaction.session import SessionSettings, run_session
 
 
 def loaded():
@@ -120,30 +120,59 @@ def check(what):
     added[what] = new
 
 
-out = Path(sys.argv[1])
-command = ["run", "--planner", "pvrnn", "--duration", "0.3", "--quiet", "--out", str(out / "run")]
-assert main(command) == 0
-check("torobo run")
-schedule = Schedule(first=2, every=12, duration=10, steps=12)
-run_session(SessionSettings(model=str(DEFAULT_MODEL), schedule=schedule), out / "session")
-check("session")
+case, out = sys.argv[1], Path(sys.argv[2])
+if case == "torobo run":
+    from torobo.tools.cli.main import main
+
+    command = ["run", "--planner", "pvrnn", "--duration", "0.3", "--quiet", "--out", str(out)]
+    assert main(command) == 0
+    check(case)
+elif case == "session":
+    from torobo.configs import DEFAULT_MODEL
+    from torobo.tools.interaction.schedule import Schedule
+    from torobo.tools.interaction.session import SessionSettings, run_session
+
+    schedule = Schedule(first=2, every=12, duration=10, steps=12)
+    run_session(SessionSettings(model=str(DEFAULT_MODEL), schedule=schedule), out)
+    check(case)
+else:
+    sys.path.insert(0, sys.argv[3])
+    from tests.mcc_tools import mcc_config
+    from torobo.build import build_loop, build_virtual_master_controllers
+    from torobo.controllers.planners.hold import HoldPlanner
+    from torobo.hal.master_controller import MasterControllerRobot
+
+    for compliance in ("host", "device"):
+        folder = out / compliance
+        folder.mkdir(parents=True)
+        controller = {"command": "position"} if compliance == "device" else {}
+        config = mcc_config(folder, compliance=compliance, controller=controller)
+        robot = MasterControllerRobot(config, device=build_virtual_master_controllers(config))
+        robot.connect()
+        result = build_loop(config, robot, HoldPlanner()).run(0.3)
+        robot.close()
+        assert result.status == "completed", result.reason
+        check(f"{case}, {compliance} compliance")
 print(json.dumps(added))
 """
 
 
-def test_the_loops_compile_nothing_after_their_parts_are_built(tmp_path):
+@pytest.mark.parametrize("case", ["torobo run", "session", "master controllers"])
+def test_a_loop_compiles_nothing_once_the_robot_is_activated(tmp_path, case):
     """In a new process (nothing compiled or loaded yet), the kernels each part compiles (or
     loads from the cache) where it is built are all the loop calls: from the robot's
     activation to the end of the run no kernel gets a new variant, in `torobo run --planner
-    pvrnn` nor in a session with an attempt."""
+    pvrnn` (MuJoCo), in a session with an attempt (`torobo demo`, `torobo experiment`) and
+    over the (virtual) master controllers with the compliance on either side."""
     script = tmp_path / "loops.py"
     script.write_text(textwrap.dedent(LOOPS))
     done = subprocess.run(
-        [sys.executable, str(script), str(tmp_path)],
+        [sys.executable, str(script), case, str(tmp_path / "out"), str(ROOT)],
         cwd=tmp_path,
         capture_output=True,
         text=True,
     )
     assert done.returncode == 0, done.stderr[-3000:]
     added = json.loads(done.stdout.strip().splitlines()[-1])
-    assert added == {"torobo run": {}, "session": {}}
+    assert added
+    assert not any(added.values()), added
