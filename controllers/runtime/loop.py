@@ -251,18 +251,9 @@ class ControlLoop:
     # -- setup -----------------------------------------------------------------------------
     def _prepare(self) -> None:
         robot = self.robot
-        if robot.state is LifecycleState.INACTIVE:
-            robot.activate()
-        state = robot.read()
-        q = np.array(state.position, dtype=float)
-        theta = q[self.planner_indices]
-        self.estimator.reset()
+        # built when the run starts (`fast` and `clock` may change until then), before the
+        # robot is activated: their kernels' compilation (or cache load) keeps no robot waiting
         law = (FastLaw if self.fast else ReferenceLaw)(self.params)
-        law.reset(q)
-        self.planner.reset(theta.copy())
-        self.reference.reset(theta)
-        runner = ThreadedRunner(self.planner) if self.clock.realtime else InlineRunner(self.planner)
-        schedule = PlannerSchedule(runner, self.planner_every, self.planner_indices)
         watchdog = Watchdog(
             self.watchdog_limits,
             self.params.torque_limit,
@@ -270,6 +261,17 @@ class ControlLoop:
             robot.joint_names,
             self.clock.realtime,
         )
+        if robot.state is LifecycleState.INACTIVE:
+            robot.activate()
+        state = robot.read()
+        q = np.array(state.position, dtype=float)
+        theta = q[self.planner_indices]
+        self.estimator.reset()
+        law.reset(q)
+        self.planner.reset(theta.copy())
+        self.reference.reset(theta)
+        runner = ThreadedRunner(self.planner) if self.clock.realtime else InlineRunner(self.planner)
+        schedule = PlannerSchedule(runner, self.planner_every, self.planner_indices)
         self._latch.start(float(state.time))
         ticks = planner_table = None
         if self.recorder is not None:
