@@ -251,16 +251,7 @@ class ControlLoop:
     # -- setup -----------------------------------------------------------------------------
     def _prepare(self) -> None:
         robot = self.robot
-        # built when the run starts (`fast` and `clock` may change until then), before the
-        # robot is activated: their kernels' compilation (or cache load) keeps no robot waiting
-        law = (FastLaw if self.fast else ReferenceLaw)(self.params)
-        watchdog = Watchdog(
-            self.watchdog_limits,
-            self.params.torque_limit,
-            self.period,
-            robot.joint_names,
-            self.clock.realtime,
-        )
+        law, watchdog = _law_and_watchdog(self)  # before the robot is activated
         if robot.state is LifecycleState.INACTIVE:
             robot.activate()
         state = robot.read()
@@ -315,3 +306,18 @@ class ControlLoop:
         hold = round(self.stop_hold_s / self.period)
         # no part refers back to the loop: one let go of is freed at once, with its hooks
         self._phases = RunPhases(robot, self._tick, self._latch, self.recorder, hold)
+
+
+def _law_and_watchdog(loop: ControlLoop) -> tuple[ControlLaw, Watchdog]:
+    """The run's control law and watchdog, built when the run starts (`fast` and `clock` may
+    change until then) and before the robot is activated: their kernels' compilation (or
+    cache load) keeps no robot waiting."""
+    law = (FastLaw if loop.fast else ReferenceLaw)(loop.params)
+    watchdog = Watchdog(
+        loop.watchdog_limits,
+        loop.params.torque_limit,
+        loop.period,
+        loop.robot.joint_names,
+        loop.clock.realtime,
+    )
+    return law, watchdog
