@@ -11,6 +11,8 @@ import pytest
 
 from torobo.tools.cli import main
 
+pytestmark = pytest.mark.integration
+
 
 def _check_summary(s: dict) -> None:
     assert 0 < s["median_s"] <= s["p99_s"] <= s["max_s"]

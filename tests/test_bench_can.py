@@ -4,7 +4,11 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from torobo.tools.cli import main
+
+pytestmark = pytest.mark.integration
 
 
 def test_bench_can_writes_json(tmp_path, capsys):

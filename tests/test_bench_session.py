@@ -74,6 +74,7 @@ def test_bad_settings_are_refused_in_one_line(args, message, capsys):
     assert "Traceback" not in err
 
 
+@pytest.mark.integration
 def test_a_plain_and_an_instrumented_session_of_a_few_steps():
     """In process: the plain run's figures are positive and consistent; the instrumented
     run's parts are positive where the session has them and add up to its ticks."""

@@ -16,6 +16,7 @@ import uuid
 from pathlib import Path
 
 import numpy as np
+import pytest
 import yaml
 
 from tests.can_bench_tools import BusSniffer, can_robot_yaml
@@ -24,6 +25,8 @@ from torobo.configs import ROBOTS_DIR
 from torobo.hal.can import CanRobot
 from torobo.hal.can.messages import ErrorCode, Heartbeat, NodeState
 from torobo.hal.robot import LifecycleState
+
+pytestmark = pytest.mark.integration
 
 ROOT = Path(__file__).resolve().parents[1]
 

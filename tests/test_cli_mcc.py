@@ -21,6 +21,8 @@ from torobo.configs import DEFAULT_ROBOT, ROBOTS_DIR
 from torobo.controllers.recording.recorder import load_run
 from torobo.tools.cli import main
 
+pytestmark = pytest.mark.integration
+
 POSITION_TOLERANCE = 2e-4  # rad
 TORQUE_TOLERANCE = 0.05  # N m
 

@@ -19,6 +19,8 @@ from tests.folder_holder import held_by_another_process
 from tests.pvrnn_helpers import own_spec
 from torobo.tools.cli import main
 
+pytestmark = pytest.mark.integration
+
 torch.set_num_threads(1)  # the test machine's cores are shared
 
 

@@ -4,12 +4,15 @@ records the run, prints a summary; bad planner arguments are one-line errors."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from torobo.controllers.recording.recorder import load_run
 from torobo.hal import backends
 from torobo.hal.errors import HalError
 from torobo.hal.mujoco import MujocoRobot
 from torobo.tools.cli import main
+
+pytestmark = pytest.mark.integration
 
 
 def test_run_replay_records_and_summarizes(tmp_path, capsys):

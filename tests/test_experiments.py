@@ -17,6 +17,8 @@ from torobo.tools.interaction.metrics import measure
 from torobo.tools.interaction.schedule import Schedule
 from torobo.tools.interaction.session import SessionSettings, run_session
 
+pytestmark = pytest.mark.integration
+
 
 def test_demo_completes_on_a_reduced_setting(tmp_path, capsys):
     """`torobo demo` on a short schedule writes the attempts, the summary and the figures."""

@@ -33,6 +33,8 @@ from torobo.hal.can.messages import (
 )
 from torobo.hal.robot import Command, CommandMode, LifecycleState
 
+pytestmark = pytest.mark.integration
+
 CODEC = Codec()
 NEXT_STATE = {
     Request.ENABLE: NodeState.ENABLED,

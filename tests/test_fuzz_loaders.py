@@ -37,6 +37,8 @@ from torobo.pvrnn.errors import CheckpointError, DataError
 from torobo.pvrnn.params import init_params
 from torobo.pvrnn.spec import TeachingSpec
 
+pytestmark = pytest.mark.integration
+
 FUZZ_EXAMPLES = 2000
 """Generated inputs per loader in the default run (README: the fuzz counts)."""
 

@@ -22,6 +22,8 @@ from torobo.tools.interaction.metrics import excess_torque
 from torobo.tools.interaction.session import SessionSettings
 from torobo.tools.view.stream import kinematics_of
 
+pytestmark = pytest.mark.integration
+
 PULL = (0.0, 0.0, 0.5)  # the mouse 50 cm above the right hand
 START, LENGTH, DURATION = 2.0, 3.0, 6.0  # drag from 2 s to 5 s of a 6 s run
 

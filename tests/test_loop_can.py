@@ -5,6 +5,7 @@ the direct MuJoCo backend."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from tests.can_bench_tools import private_config
 from torobo.build import build_dynamics, build_estimator, build_law, build_watchdog
@@ -18,6 +19,8 @@ from torobo.controllers.runtime.loop import ControlLoop
 from torobo.hal.backends import make_virtual_torobo
 from torobo.hal.can import CanRobot
 from torobo.hal.mujoco import MujocoRobot
+
+pytestmark = pytest.mark.integration
 
 POSITION_TOLERANCE = 2e-4  # rad: a few steps of the simulated encoder (4.8e-5 rad)
 TORQUE_TOLERANCE = 0.05  # N m: estimated excess torque, against a deadband of 0.5 N m

@@ -18,6 +18,8 @@ from torobo.hal.master_controller import MasterControllerRobot, NotConfirmedErro
 from torobo.hal.mujoco import MujocoRobot
 from torobo.hal.robot import LifecycleState
 
+pytestmark = pytest.mark.integration
+
 POSITION_TOLERANCE = 2e-4  # rad: a few steps of the simulated encoder (4.8e-5 rad)
 TORQUE_TOLERANCE = 0.05  # N m: estimated excess torque, against a deadband of 0.5 N m
 PUSH = {"controller.k_p": 0.004}  # rad per N m: the arm yields to a push

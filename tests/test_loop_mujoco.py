@@ -16,6 +16,8 @@ from torobo.controllers.recording.recorder import load_run
 from torobo.controllers.recording.ticks import PHASES
 from torobo.hal.backends import make_robot
 
+pytestmark = pytest.mark.integration
+
 ELBOW = "right_arm/joint_4"
 DT = 1e-3
 

@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from torobo.build import build_loop
 from torobo.config import load_robot_config
@@ -21,6 +22,8 @@ from torobo.controllers.recording.recorder import load_run
 from torobo.controllers.runtime import process
 from torobo.controllers.runtime.clock import WallClock
 from torobo.hal.testing import NullRobot
+
+pytestmark = pytest.mark.integration
 
 ROOT = Path(__file__).resolve().parents[1]
 

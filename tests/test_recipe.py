@@ -8,7 +8,11 @@ import re
 import shlex
 from pathlib import Path
 
+import pytest
+
 from torobo.tools.cli import main
+
+pytestmark = pytest.mark.integration
 
 README = Path(__file__).resolve().parents[1] / "README.md"
 SMALL = {  # the recipe's commands on sizes a test can afford

@@ -19,6 +19,8 @@ from torobo.tools.interaction.errors import InteractionError
 from torobo.tools.interaction.schedule import Schedule
 from torobo.tools.interaction.session import SessionSettings, run_session
 
+pytestmark = pytest.mark.integration
+
 SHORT = Schedule(first=60, every=100, duration=80, steps=250)  # attempts at steps 60 and 160
 
 

@@ -14,6 +14,8 @@ from torobo.controllers.recording.recorder import load_run
 from torobo.tools.interaction.schedule import Schedule
 from torobo.tools.interaction.session import SessionSettings, run_session
 
+pytestmark = pytest.mark.integration
+
 SCHEDULE = Schedule(first=20, every=40, duration=15, steps=35)
 WALL_CLOCK = ("tick_s", "io_s", "compute_s")
 

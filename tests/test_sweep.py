@@ -174,6 +174,7 @@ def test_an_interrupted_sweep_resumes_where_it_stopped(tmp_path, monkeypatch):
     assert pq.read_table(tmp_path / "rows.parquet").to_pylist() == [t.params for t in tasks]
 
 
+@pytest.mark.integration
 def test_sweep_of_sessions_serial_end_to_end(tmp_path, capsys):
     """`torobo sweep --serial` runs every session, writes the attempts with all their
     parameters, the summary by the swept parameter and its figures; a rerun skips them all."""

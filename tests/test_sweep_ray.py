@@ -31,7 +31,10 @@ from torobo.tools.cli import main
 from torobo.tools.sweep.cluster import LOOPBACK_ENV, ray_installed
 from torobo.tools.sweep.results import JOURNAL
 
-pytestmark = pytest.mark.skipif(not ray_installed(), reason="Ray is the `sweep` extra")
+pytestmark = [
+    pytest.mark.integration,
+    pytest.mark.skipif(not ray_installed(), reason="Ray is the `sweep` extra"),
+]
 
 TINY = {"first": 20, "every": 31, "duration": 30, "steps": 50}
 GRID = {

@@ -8,6 +8,8 @@ from torobo.configs import DEFAULT_MODEL
 from torobo.tools.interaction.schedule import Schedule
 from torobo.tools.interaction.session import SessionSettings, run_session
 
+pytestmark = pytest.mark.integration
+
 
 def test_video_of_a_session(tmp_path):
     """The video recorder films the robot with the experimenter's hands marked and writes an
