@@ -87,6 +87,7 @@ def test_lifecycle_over_the_bus(config):
     robot.close()  # twice is fine
 
 
+@pytest.mark.integration
 def test_torque_loop_tracks_direct_mujoco(config):
     """A PD loop in torque mode over the bus follows the direct MuJoCo backend's trajectory
     within two encoder steps (1e-4 rad) for 1.5 s: the bus adds only its 1 urad quantization."""
@@ -105,6 +106,7 @@ def test_torque_loop_tracks_direct_mujoco(config):
     assert np.abs(over_can - in_mujoco).max() <= TORQUE_TOLERANCE
 
 
+@pytest.mark.integration
 def test_position_mode_tracks_direct_mujoco(config):
     """Position targets over the bus (the device's position loop) follow the direct MuJoCo
     backend's POSITION mode within 2e-3 rad for 1 s."""
@@ -303,6 +305,7 @@ print("running", robot.read().time >= 0, flush=True)
 """
 
 
+@pytest.mark.integration
 def test_a_device_left_running_is_stopped_at_exit(tmp_path):
     """A host that never closes its real-time virtual Torobo (a test that failed before its
     close) exits cleanly: the device's daemon thread is stopped at exit, before finalization

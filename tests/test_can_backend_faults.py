@@ -88,6 +88,7 @@ def _j(config, name: str) -> int:
     return config.joint_names.index(name)
 
 
+@pytest.mark.integration
 def test_rare_status_drops_are_held_and_counted(config):
     """Single lost statuses (three joints, at different ticks) are tolerated: the last value is
     held for one tick, each loss is counted for its joint, and the motion stays within 1e-3 rad
@@ -104,6 +105,7 @@ def test_rare_status_drops_are_held_and_counted(config):
     assert np.abs(q - _direct(config, 500)).max() < 1e-3
 
 
+@pytest.mark.integration
 def test_burst_of_lost_statuses_faults_naming_the_joint(config):
     """Three statuses of the elbow lost in a row (more than max_missed_status = 2) fault the
     robot, naming the joint, its node and bus; every node then holds."""
@@ -121,6 +123,7 @@ def test_burst_of_lost_statuses_faults_naming_the_joint(config):
     robot.close()
 
 
+@pytest.mark.integration
 def test_delayed_status_is_counted_late_and_stale(config):
     """A status that comes one tick late counts as lost in its tick and stale when it arrives;
     no fault."""
@@ -149,6 +152,7 @@ def test_duplicated_statuses_change_nothing(config):
     assert np.abs(q - _direct(config, 300)).max() <= 1e-4
 
 
+@pytest.mark.integration
 def test_controller_repeating_stale_data_faults(config):
     """A controller that keeps sending its previous status (an old counter) instead of a fresh
     one faults the robot: its data is stale."""

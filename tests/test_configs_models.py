@@ -38,6 +38,7 @@ def test_bundled_model_is_the_papers_network(name):
 INTERACTION_PROPOSAL = 0.1  # the error regression of the interaction (SessionSettings.proposal)
 
 
+@pytest.mark.integration
 @pytest.mark.parametrize("name", list(PAPER_MODELS))
 def test_error_regression_beats_repeating_the_last_step(name):
     """On unseen teaching data (another seed: A, then C, then D), a bundled model's one-step

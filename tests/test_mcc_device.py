@@ -161,6 +161,7 @@ def test_velocity_mode_moves_at_the_reference_speed(host):
     assert s.joints[ELBOW].position - start == pytest.approx(-0.1, abs=0.01)
 
 
+@pytest.mark.integration
 @pytest.mark.parametrize(
     ("order", "values"),
     [
@@ -189,6 +190,7 @@ def test_trajectory_via_points(host, order, values):
     assert s.joints[ELBOW].position == pytest.approx(0.9, abs=0.06)
 
 
+@pytest.mark.integration
 def test_move_home(host):
     """Move home runs the joint back to its home posture."""
     _servo_on(host, "position")

@@ -59,6 +59,7 @@ def _held(device, controller_joints) -> bool:
     )
 
 
+@pytest.mark.integration
 @pytest.mark.parametrize(("fault", "word"), [(_flip, "CRC"), (_truncate, "truncated")])
 def test_a_bad_status_is_held_over_and_three_in_a_row_fault(tmp_path, fault, word):
     """One status that fails the CRC or comes truncated is counted and the last values are
@@ -198,6 +199,7 @@ def test_a_restarted_controller_faults_the_robot(tmp_path):
     robot.close()
 
 
+@pytest.mark.integration
 def test_one_of_three_controllers_goes_silent(tmp_path):
     """The torso controller stops answering (its cable pulled): after three missed ticks the
     robot faults naming it and its joints; the arms hold under their controllers and the

@@ -201,6 +201,7 @@ def test_bad_settings_and_observations(untrained, spec):
         planner.reset(np.zeros(5))
 
 
+@pytest.mark.integration
 def test_planner_on_the_fast_path_never_loads_torch(tmp_path, untrained):
     """A process that loads a checkpoint and plans with the fast engine (as `torobo run
     --planner pvrnn`, the proposal regression included) has not imported torch; choosing the

@@ -122,6 +122,7 @@ def _check_consistent(ticks: np.ndarray) -> None:
     assert np.all(np.isfinite(ticks["q.right_arm/joint_4"]))
 
 
+@pytest.mark.integration
 def test_hard_kill_keeps_recorded_rows_readable(tmp_path):
     """A loop killed with SIGKILL mid-run leaves ticks.npy loading with every flushed row,
     consecutive and complete, and run.json saying it was still running."""
@@ -136,6 +137,7 @@ def test_hard_kill_keeps_recorded_rows_readable(tmp_path):
     assert load_run(folder).planner is not None
 
 
+@pytest.mark.integration
 def test_ctrl_c_holds_then_stops_and_keeps_everything(tmp_path):
     """SIGINT stops the loop safely: a hold phase is recorded, the status says interrupted,
     and every tick the loop counted is on disk."""
