@@ -15,6 +15,8 @@ import pytest
 from torobo.tools.bench import registry
 from torobo.tools.cli import main
 
+pytestmark = pytest.mark.integration
+
 # The modules of tools/bench/ that measure nothing.
 HELPERS = {"__init__", "errors", "registry", "timing"}
 
