@@ -16,7 +16,9 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 PYPROJECT = tomllib.loads((ROOT / "pyproject.toml").read_text())
-FOLDERS = PYPROJECT["tool"]["setuptools"]["package-dir"]  # package: folder
+# package: folder (the root package's own, and each folder linked into torobo/ as a subpackage)
+LINKS = sorted(p for p in (ROOT / "torobo").iterdir() if p.is_symlink())
+FOLDERS = {"torobo": "torobo"} | {f"torobo.{p.name}": str(p.readlink().name) for p in LINKS}
 OLD_NAMES = ("torobo_hal", "estimators", "controllers", "pvrnn", "tools", "configs")
 TEST_HELPERS = tuple(
     p.stem for p in (ROOT / "tests").glob("*.py") if not p.stem.startswith("test_")
@@ -105,7 +107,10 @@ def _within(module: str, package: str) -> bool:
 
 
 def test_one_import_root():
-    """pyproject installs every package folder, each under `torobo` and nothing else."""
+    """pyproject installs every package folder, each under `torobo` and nothing else; each
+    folder is linked into torobo/ by a relative link to a top-level folder of the project."""
+    assert set(FOLDERS.values()) == {*OLD_NAMES, "torobo"}
+    assert all(not p.readlink().is_absolute() and p.resolve().parent == ROOT for p in LINKS)
     listed = set(PYPROJECT["tool"]["setuptools"]["packages"])
     packages = {m for m, p in MODULES.items() if p.name == "__init__.py"}
     assert listed == packages
