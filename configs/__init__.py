@@ -4,6 +4,10 @@ trained PV-RNN models of the paper's experiments (`configs/models/paper/model<k>
 
 from pathlib import Path
 
+from torobo.import_root import require_name
+
+require_name(__name__, "torobo.configs")
+
 ROBOTS_DIR = Path(__file__).parent / "robots"
 DEFAULT_ROBOT = ROBOTS_DIR / "torobo.yaml"
 INTERACTION = ROBOTS_DIR / "interaction.yaml"

@@ -15,6 +15,9 @@ from torobo.controllers.errors import (
 )
 from torobo.controllers.recording import Recorder, Signal, Tick, TickHook, load_run
 from torobo.controllers.runtime import ControlLoop, LoopStats, RunResult
+from torobo.import_root import require_name
+
+require_name(__name__, "torobo.controllers")
 
 __all__ = [
     "ControlLoop",

@@ -11,6 +11,9 @@ from torobo.estimators.estimator import ExcessTorqueEstimator
 from torobo.estimators.filters import FirstOrderLowpass, SecondOrderLowpass
 from torobo.estimators.momentum_observer import MomentumObserver
 from torobo.estimators.rnea_residual import RneaResidual
+from torobo.import_root import require_name
+
+require_name(__name__, "torobo.estimators")
 
 __all__ = [
     "EstimatorError",

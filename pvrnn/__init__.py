@@ -5,7 +5,10 @@ robot code).
 The names below load their module on first use (PEP 562), so that importing a light module
 of the package (the teaching spec, the analysis) does not load torch."""
 
+from torobo.import_root import require_name
 from torobo.lazy import exports
+
+require_name(__name__, "torobo.pvrnn")
 
 _MODULES = {
     "analysis": ("ClassifierSettings", "analyze", "analyze_sequences", "classify"),

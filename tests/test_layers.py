@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import ast
 import re
+import subprocess
 import sys
 import tomllib
 from pathlib import Path
@@ -26,7 +27,8 @@ TEST_HELPERS = tuple(
 
 # What each layer may import of ours (the root package's modules are layers of their own:
 # errors, schema and files at the bottom, config, build and schema_doc composing the layers above).
-BASE = {"torobo.errors", "torobo.schema", "torobo.files", "torobo.lazy"}
+# (import_root: the check of each top-level face that it is loaded by its `torobo.` name.)
+BASE = {"torobo.errors", "torobo.schema", "torobo.files", "torobo.lazy", "torobo.import_root"}
 LIBRARY = {*BASE, "torobo.configs", "torobo.hal", "torobo.estimators", "torobo.controllers"}
 ALLOWED = {
     "torobo": {"torobo.errors"},
@@ -34,10 +36,11 @@ ALLOWED = {
     "torobo.schema": set(),
     "torobo.files": {"torobo.errors"},
     "torobo.lazy": set(),
-    "torobo.configs": set(),
+    "torobo.import_root": set(),
+    "torobo.configs": {"torobo.import_root"},
     "torobo.hal": BASE,
     "torobo.estimators": BASE,
-    "torobo.pvrnn": {"torobo.errors", "torobo.files", "torobo.lazy"},
+    "torobo.pvrnn": {"torobo.errors", "torobo.files", "torobo.lazy", "torobo.import_root"},
     "torobo.controllers": {
         *BASE,
         "torobo.configs",
@@ -132,13 +135,13 @@ def test_pvrnn_imports_no_robot_code():
     """Every pvrnn module imports only the standard library, numpy, torch, safetensors, numba
     (the compiled fast path), SciPy's BLAS (which numba's products call) and threadpoolctl
     (BLAS on the fast path's threads), pvrnn itself, the error root, the bounded file readers
-    and the lazy package face (arrows point down)."""
+    the lazy package face and the import root's check (arrows point down)."""
     allowed = set(sys.stdlib_module_names) | {"numpy", "torch", "safetensors", "numba"}
     allowed |= {"scipy", "threadpoolctl"}
     for module, path in MODULES.items():
         if _within(module, "torobo.pvrnn"):
             for name in _imports(path):
-                base = ("torobo.errors", "torobo.files", "torobo.lazy")
+                base = ("torobo.errors", "torobo.files", "torobo.lazy", "torobo.import_root")
                 ours = _within(name, "torobo.pvrnn") or name in base
                 assert ours or name.split(".")[0] in allowed, f"{module} imports {name}"
 
@@ -237,3 +240,18 @@ def test_no_bare_top_level_import_of_ours():
         for name in OLD_NAMES:
             assert f'"-m", "{name}"' not in text, where
             assert f"-m {name} " not in text, where
+
+
+@pytest.mark.parametrize("folder", OLD_NAMES)
+def test_a_folder_by_its_own_name_is_refused(folder):
+    """From the project's root, where each folder is on the path, `import pvrnn` fails and
+    names the right import (it would load a second copy, whose classes are not ours)."""
+    home = next(package for package, f in FOLDERS.items() if f == folder)
+    run = subprocess.run(
+        [sys.executable, "-c", f"import {folder}"], cwd=ROOT, capture_output=True, text=True
+    )
+    assert run.returncode == 1
+    assert run.stderr.splitlines()[-1] == (
+        f"ImportError: {folder!r} is the folder of the package {home!r}: import {home} instead "
+        f"(as {folder!r} it would be a second copy, whose classes and errors are not torobo's)"
+    )

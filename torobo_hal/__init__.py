@@ -13,6 +13,9 @@ from torobo.hal.errors import (
 )
 from torobo.hal.factory import make_robot, make_virtual_torobo
 from torobo.hal.robot import Command, CommandMode, Fault, JointState, LifecycleState, Robot
+from torobo.import_root import require_name
+
+require_name(__name__, "torobo.hal")
 
 __all__ = [
     "Command",
