@@ -5,34 +5,36 @@ robot code).
 The names below load their module on first use (PEP 562), so that importing a light module
 of the package (the teaching spec, the analysis) does not load torch."""
 
+from typing import TYPE_CHECKING
+
 from torobo.import_root import require_name
 from torobo.lazy import exports
 
 require_name(__name__, "torobo.pvrnn")
 
-_MODULES = {
-    "analysis": ("ClassifierSettings", "analyze", "analyze_sequences", "classify"),
-    "checkpoint": ("Checkpoint", "PvrnnModel", "load_checkpoint", "load_model"),
-    "config": ("LayerConfig", "PvrnnConfig", "paper_config"),
-    "dataset": ("TeachingData",),
-    "encoding": ("SoftmaxEncoding",),
-    "errors": (
-        "AnalysisError",
-        "CheckpointError",
-        "DataError",
-        "ModelConfigError",
-        "PvrnnError",
-        "RegressionError",
-        "TrainingError",
-    ),
-    "generation": ("Generated", "generate"),
-    "planner": ("PvrnnPlanner",),
-    "regression": ("ErrorRegression", "RegressionSettings", "regress_sequence"),
-    "run": ("TrainingRun",),
-    "spec": ("TeachingSpec", "paper_spec"),
-    "training": ("EpochLog", "Trainer", "TrainSettings"),
-}
-__getattr__ = exports(__name__, _MODULES)
+if TYPE_CHECKING:
+    from torobo.pvrnn.analysis import ClassifierSettings, analyze, analyze_sequences, classify
+    from torobo.pvrnn.checkpoint import Checkpoint, PvrnnModel, load_checkpoint, load_model
+    from torobo.pvrnn.config import LayerConfig, PvrnnConfig, paper_config
+    from torobo.pvrnn.dataset import TeachingData
+    from torobo.pvrnn.encoding import SoftmaxEncoding
+    from torobo.pvrnn.errors import (
+        AnalysisError,
+        CheckpointError,
+        DataError,
+        ModelConfigError,
+        PvrnnError,
+        RegressionError,
+        TrainingError,
+    )
+    from torobo.pvrnn.generation import Generated, generate
+    from torobo.pvrnn.planner import PvrnnPlanner
+    from torobo.pvrnn.regression import ErrorRegression, RegressionSettings, regress_sequence
+    from torobo.pvrnn.run import TrainingRun
+    from torobo.pvrnn.spec import TeachingSpec, paper_spec
+    from torobo.pvrnn.training import EpochLog, Trainer, TrainSettings
+
+__getattr__ = exports(__name__, __file__)
 
 __all__ = [
     "AnalysisError",

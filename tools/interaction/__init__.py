@@ -3,21 +3,26 @@ the experimenter's schedule and conduct, sessions, kinaesthetic teaching, the ex
 their metrics, statistics and figures, and a session's video. The names below load their
 module on first use (`torobo.lazy`): the command line's light commands import no torch."""
 
+from typing import TYPE_CHECKING
+
 from torobo.lazy import exports
 
-__getattr__ = exports(
-    __name__,
-    {
-        "errors": ("InteractionError",),
-        "experiments": ("Condition", "grid", "model_names"),
-        "induction": ("Attempt", "ExperimenterSignals", "Inducer"),
-        "metrics": ("AttemptMeasures", "measure"),
-        "schedule": ("Schedule", "TransitionChooser", "transitions"),
-        "session": ("SessionResult", "SessionSettings", "load_session_model", "run_session"),
-        "statistics": ("summarize", "summary_text"),
-        "teaching": ("Taught", "teach"),
-    },
-)
+if TYPE_CHECKING:
+    from torobo.tools.interaction.errors import InteractionError
+    from torobo.tools.interaction.experiments import Condition, grid, model_names
+    from torobo.tools.interaction.induction import Attempt, ExperimenterSignals, Inducer
+    from torobo.tools.interaction.metrics import AttemptMeasures, measure
+    from torobo.tools.interaction.schedule import Schedule, TransitionChooser, transitions
+    from torobo.tools.interaction.session import (
+        SessionResult,
+        SessionSettings,
+        load_session_model,
+        run_session,
+    )
+    from torobo.tools.interaction.statistics import summarize, summary_text
+    from torobo.tools.interaction.teaching import Taught, teach
+
+__getattr__ = exports(__name__, __file__)
 
 __all__ = [
     "Attempt",

@@ -5,16 +5,16 @@ as predefined sweeps (`experiments.py`). The names below load their module on fi
 (`torobo.lazy`), so that `torobo train`, which uses `training.py` alone, does not load the
 sessions' simulation (MuJoCo, Pinocchio, SciPy's signal processing: 180 MiB)."""
 
+from typing import TYPE_CHECKING
+
 from torobo.lazy import exports
 
-__getattr__ = exports(
-    __name__,
-    {
-        "errors": ("SweepError",),
-        "runner": ("SweepReport", "backend", "run_sweep"),
-        "spec": ("load_sweep",),
-        "tasks": ("Task",),
-    },
-)
+if TYPE_CHECKING:
+    from torobo.tools.sweep.errors import SweepError
+    from torobo.tools.sweep.runner import SweepReport, backend, run_sweep
+    from torobo.tools.sweep.spec import load_sweep
+    from torobo.tools.sweep.tasks import Task
+
+__getattr__ = exports(__name__, __file__)
 
 __all__ = ["SweepError", "SweepReport", "Task", "backend", "load_sweep", "run_sweep"]
