@@ -132,6 +132,7 @@ class SecondOrderLowpass:
         if self.fast:
             x = np.asarray(x, dtype=float)
             _second_order(*self._flat, x.reshape(-1), self._coefficients)
+            assert self.rate is not None  # set with y by the first sample
             return self.y, self.rate
         p11, p12, g1, g2, p21, p22 = self._c
         y, v = self.y, self.rate

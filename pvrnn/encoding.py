@@ -16,6 +16,7 @@ rounding error. A round trip is exact to about 1e-12 of the range.
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from torobo.pvrnn.errors import DataError
 
@@ -31,7 +32,7 @@ class SoftmaxEncoding:
     n_soft: softmax units per joint; sigma: encoding width in normalised units squared.
     """
 
-    def __init__(self, ranges: np.ndarray, n_soft: int = 10, sigma: float = 0.05) -> None:
+    def __init__(self, ranges: ArrayLike, n_soft: int = 10, sigma: float = 0.05) -> None:
         self.ranges = np.asarray(ranges, dtype=float).reshape(-1, 2)
         self.n_soft = int(n_soft)
         self.sigma = float(sigma)

@@ -73,4 +73,4 @@ def save_generated(
         arrays["spec"] = np.array(json.dumps(model.spec))
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     with open(path, "wb") as f:
-        np.savez_compressed(f, **arrays)
+        np.savez_compressed(f, **arrays)  # type: ignore[arg-type]  # numpy's stub: a key could be allow_pickle

@@ -62,6 +62,7 @@ class ReferenceTraining:
             targets=self.targets,
         )
         F = free_energy(trace, self.cfg, mask=self.mask)
+        assert trace.e is not None  # given the targets
         grads = torch.autograd.grad(F.sum(), list(leaves.values()))
         with torch.no_grad():
             self._sums = (
@@ -140,6 +141,7 @@ class ReferenceWindow:
                 targets=torch.tensor(targets, dtype=self.params["output.b_o"].dtype),
             )
         first = lambda xs: [x[0].numpy() for x in xs]  # noqa: E731
+        assert t.e is not None  # given the targets
         return WindowTrace(
             prob=t.log_p[0].exp().numpy(),
             e=t.e[0].numpy(),

@@ -29,13 +29,18 @@ equal.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from torobo.pvrnn.checkpoint import PvrnnModel
 from torobo.pvrnn.errors import RegressionError
 from torobo.pvrnn.fast import DTYPES, ENGINES, FastWindow, WindowTrace, kl_weights, xlogx_sum
+
+if TYPE_CHECKING:  # the reference engine loads torch: imported where it is chosen
+    from torobo.pvrnn.reference import ReferenceWindow
 
 
 @dataclass(frozen=True)
@@ -138,6 +143,7 @@ class ErrorRegression:
         self.beta = self._per_layer(
             "beta", self.settings.beta, [la.beta for la in model.cfg.layers]
         )
+        self.engine: FastWindow | ReferenceWindow
         if self.settings.engine == "fast":
             self.engine = FastWindow(self.model, self.dtype)
         else:  # imported only here: the fast path never loads torch
@@ -180,6 +186,7 @@ class ErrorRegression:
             self.beta = self._per_layer("beta", beta, self.beta)
         if self._proposal is not None:
             r = self.settings.proposal
+            assert r is not None  # the proposal is made with its factor
             self._proposal.set_meta_priors([r * x for x in self.w], self.beta)
 
     def step(self, angles: np.ndarray) -> RegressionStep:
@@ -295,7 +302,9 @@ class ErrorRegression:
         self.A_mu = [np.concatenate([a[:, drop:], a[:, -1:]], axis=1) for a in self.A_mu]
         self.A_sigma = [np.concatenate([a[:, drop:], a[:, -1:]], axis=1) for a in self.A_sigma]
 
-    def _per_layer(self, name: str, values, default: list[float]) -> list[float]:
+    def _per_layer(
+        self, name: str, values: Sequence[float] | None, default: list[float]
+    ) -> list[float]:
         if values is None:
             return list(default)
         values = [float(v) for v in values]

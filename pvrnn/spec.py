@@ -96,7 +96,7 @@ def bump(phase: np.ndarray, start: float, end: float) -> np.ndarray:
     return np.where((s >= 0) & (s <= 1), 0.5 * (1.0 - np.cos(2.0 * np.pi * s)), 0.0)
 
 
-def _parse(data: dict) -> TeachingSpec:
+def _parse(data: object) -> TeachingSpec:
     if not isinstance(data, dict):
         raise DataError("a teaching spec is a mapping; see docs/pvrnn.md")
     if (

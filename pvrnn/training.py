@@ -12,6 +12,7 @@ from __future__ import annotations
 import time
 from concurrent.futures import Future
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -24,6 +25,9 @@ from torobo.pvrnn.encoding import SoftmaxEncoding
 from torobo.pvrnn.errors import CheckpointError, ModelConfigError
 from torobo.pvrnn.fast import DTYPES, ENGINES, FastTraining, second_thread
 from torobo.pvrnn.params import init_params
+
+if TYPE_CHECKING:  # the reference engine loads torch: imported where it is chosen
+    from torobo.pvrnn.reference import ReferenceTraining
 
 
 @dataclass(frozen=True)
@@ -114,6 +118,7 @@ class Trainer:
             self.epoch = resume.epoch
         self.adam_settings = AdamSettings(lr=settings.lr)
         self._next_noise: tuple[int, Future] | None = None
+        self._engine: FastTraining | ReferenceTraining
         if settings.engine == "fast":
             self._engine = FastTraining(cfg, targets, self.mask, dtype, settings.threads)
         else:  # imported only here: the fast path never loads torch

@@ -34,7 +34,7 @@ import zlib
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import IO, ClassVar
+from typing import IO, Any, ClassVar, Literal
 
 import numpy as np
 import yaml
@@ -94,7 +94,10 @@ _CORE_SCHEMA = [  # YAML 1.2's core schema, and the merge key `<<`
 ]
 
 
-class _StrictLoader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):
+_SafeLoader: Any = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
+class _StrictLoader(_SafeLoader):
     """PyYAML's safe loader (libyaml when present: it parses, the resolving and constructing
     below are Python in both) with YAML 1.2's core schema, refusing duplicate keys, a second
     merge key in one mapping and integers with a leading zero."""
@@ -302,7 +305,7 @@ def read_npy(
             shape, fortran, dtype = _read_header(fh, size, str(path), error, size)
             if not np.prod(shape):  # no rows yet: nothing to map
                 return np.empty(shape, dtype)
-            order = "F" if fortran else "C"
+            order: Literal["C", "F"] = "F" if fortran else "C"
             return np.memmap(path, dtype, "r", offset=fh.tell(), shape=shape, order=order)
     except OSError as exc:
         raise error(f"{path}: cannot read: {exc.strerror or exc}") from None
@@ -384,7 +387,7 @@ def _read_header(fh: IO[bytes], size: int, where: str, error: type[Exception], m
 
 def _numeric(dtype: np.dtype) -> bool:
     if dtype.names is not None:
-        return all(_numeric(dtype.fields[n][0]) for n in dtype.names)
+        return all(_numeric(dtype[n]) for n in dtype.names)
     if dtype.subdtype is not None:
         return _numeric(dtype.subdtype[0])
     return dtype.kind in "biufcSU"

@@ -69,9 +69,10 @@ def check_per_joint_bounds(section: Section, prefix: str) -> None:
         ValueError: naming the key (and joint) of the first value out of bounds.
     """
     for name, field in type(section).model_fields.items():
-        bounds = (field.json_schema_extra or {}).get("bounds")
+        extra = field.json_schema_extra  # a dict: set by per_joint_field
+        bounds = extra.get("bounds") if isinstance(extra, dict) else None
         value = getattr(section, name)
-        if bounds is None or value is None:
+        if not isinstance(bounds, list) or value is None:
             continue
         lo, hi = bounds
         values = value.items() if isinstance(value, dict) else [(None, value)]

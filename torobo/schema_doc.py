@@ -44,13 +44,15 @@ def _walk(model: type[BaseModel], prefix: str, rows: list[str]) -> None:
             rows.append(f"| `{key}` | section | | {field.description} |")
             _walk(section, f"{key}.", rows)
             continue
-        if _list_item_model(ann) is not None:
+        item = _list_item_model(ann)
+        if item is not None:
             rows.append(f"| `{key}` | list of sections | | {field.description} |")
-            _walk(_list_item_model(ann), f"{key}[].", rows)
+            _walk(item, f"{key}[].", rows)
             continue
-        if typing.get_origin(ann) is dict and _section_model(typing.get_args(ann)[1]):
+        value = _section_model(typing.get_args(ann)[1]) if typing.get_origin(ann) is dict else None
+        if value is not None:
             rows.append(f"| `{key}` | mapping name: section | | {field.description} |")
-            _walk(_section_model(typing.get_args(ann)[1]), f"{key}.<name>.", rows)
+            _walk(value, f"{key}.<name>.", rows)
             continue
         kind = _type_name(ann) + _bounds(field.metadata, field.json_schema_extra)
         rows.append(f"| `{key}` | {kind} | {_default(field)} | {field.description} |")

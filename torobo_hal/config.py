@@ -263,8 +263,9 @@ class MasterControllerLink(Section):
         0, description="udp, tcp: the controller's port (the vendor's: 50000, 50010, 50020)"
     )
     device: str = Field(
-        "", description="serial: the device path (`/dev/ttyUSB0`; the virtual controller "
-        "links its pseudo-terminal here)"
+        "",
+        description="serial: the device path (`/dev/ttyUSB0`; the virtual controller "
+        "links its pseudo-terminal here)",
     )
     baud_rate: Annotated[int, Field(ge=9600, le=12_000_000)] = Field(
         3_000_000,
@@ -433,7 +434,9 @@ class BackendConfig(Section):
         if self.type == "mujoco":
             return self.mujoco.pacing == "lockstep"
         if self.type == "master_controller":
+            assert self.master_controller is not None  # required with its type (_check)
             return self.master_controller.pacing == "lockstep"
+        assert self.can is not None  # the one type left, `can`, requires its section (_check)
         return self.can.pacing == "lockstep"
 
     @property
@@ -461,7 +464,7 @@ class BackendConfig(Section):
         """True when the device runs the compliance (the master controllers' external force
         following): the host then sends the planner's targets as the references."""
         mc = self.master_controller
-        return self.type == "master_controller" and mc.compliance == "device"
+        return self.type == "master_controller" and mc is not None and mc.compliance == "device"
 
 
 class ControlConfig(Section):
@@ -563,6 +566,7 @@ class HalConfig(Section):
         if len(set(self.planner_joints)) != len(self.planner_joints):
             raise ValueError("planner_joints: a joint is listed twice")
         if self.backend.type == "master_controller":
+            assert self.backend.master_controller is not None  # required with its type
             self.backend.master_controller.check(self.joint_names, self.control.rate_hz)
         ratio = self.control.rate_hz / self.control.planner_rate_hz
         if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:

@@ -28,11 +28,13 @@ def make_robot(config: HalConfig) -> Robot:
     if config.backend.type == "can":
         from torobo.hal.can import CanRobot
 
+        assert config.backend.can is not None  # the config requires the section of its type
         device = make_virtual_torobo(config) if config.backend.can.device == "virtual" else None
         return CanRobot(config, device=device)
     if config.backend.type == "master_controller":
         from torobo.hal.master_controller import MasterControllerRobot
 
+        assert config.backend.master_controller is not None  # required with its type
         virtual = config.backend.master_controller.device == "virtual"
         if virtual and config.backend.device_compliance:
             raise HalError(
@@ -70,12 +72,11 @@ def make_virtual_master_controllers(
     from torobo.hal.master_controller import VirtualMasterControllers
     from torobo.hal.mujoco import MujocoRobot
 
+    assert config.backend.master_controller is not None  # required with its type
     rate = config.backend.master_controller.device_rate_hz
     control = config.control.model_copy(update={"rate_hz": rate, "planner_rate_hz": rate})
     simulation = simulation_config(config).model_copy(update={"control": control})
-    return VirtualMasterControllers(
-        config, lambda: MujocoRobot(simulation), follower, **options
-    )
+    return VirtualMasterControllers(config, lambda: MujocoRobot(simulation), follower, **options)
 
 
 def simulation_config(config: HalConfig) -> HalConfig:

@@ -124,6 +124,8 @@ class LawParams:
                     f"the law has {getattr(self, name).size} {name} values for "
                     f"{self.planner_indices.size} planner joints"
                 )
+        assert self.assist is not None  # filled above, as the next
+        assert self.assist_limit is not None
         check_assist(self.assist, self.assist_limit)
         check_margin(self.lower, self.upper, self.margin, self.joint_names)
 

@@ -90,6 +90,7 @@ class SafetyLimiter:
             )
         if self.previous is None:
             self.reset(q)
+        assert self.previous is not None  # set by reset
         s, previous = self.stats, self.previous
         safe = _clip(target, previous - self.max_step, previous + self.max_step)
         s.speed += safe != target

@@ -43,6 +43,10 @@ class ReferenceLaw:
             p.planner_damping(),
         )
         n, i = p.n_joints, p.planner_indices
+        # LawParams fills the optional per-planner-joint arrays with zeros
+        assert p.assist is not None
+        assert p.assist_limit is not None
+        assert p.resonance_gain is not None
         self.assist = TorqueAssist(p.assist, p.assist_limit, i, n)
         self.resonance = ResonanceDamper(
             p.resonance_gain, p.resonance_hz, p.resonance_q, p.dt, i, n

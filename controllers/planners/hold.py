@@ -18,6 +18,7 @@ class HoldPlanner:
     def step(self, theta: np.ndarray) -> np.ndarray:
         if self._target is None:
             self.reset(theta)
+        assert self._target is not None  # set by reset
         return self._target.copy()
 
     def diagnostics(self) -> dict[str, float | np.ndarray]:

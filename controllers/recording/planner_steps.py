@@ -72,6 +72,7 @@ class PlannerTable:
         NaN."""
         if self._table is None:
             self._open(applied.step.diagnostics)
+        assert self._table is not None  # opened by the first step
         row = self._table.row()
         for columns, get in self._columns:
             row[columns] = get(applied)

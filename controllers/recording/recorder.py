@@ -115,7 +115,8 @@ class _NpyFile:
         """Append rows (a C-contiguous float64 array of shape (rows, columns), stored in the
         file's dtype), then make them visible in the header."""
         block = np.ascontiguousarray(block, dtype=self._row_dtype)
-        view = memoryview(block).cast("B")
+        # numpy's stub declares the buffer protocol from Python 3.12 on only
+        view = memoryview(block).cast("B")  # type: ignore[arg-type]
         written = 0
         while written < len(view):
             written += os.write(self._fd, view[written:])
@@ -389,14 +390,14 @@ def load_run(folder: str | Path, control: bool = False) -> Run:
     problem = _meta_problem(meta, control)
     if problem:
         raise RecordingError(f"{path}: {problem}; not a run's run.json")
-    tables = {}
+    tables: dict[str, np.ndarray | None] = {}
     for name, info in meta["tables"].items():
         table = folder / info["file"]
         if not table.is_file():
             tables[name] = None
             continue
-        tables[name] = read_npy(table, RecordingError, mmap=True)
-        problem = _table_problem(tables[name], info)
+        array = tables[name] = read_npy(table, RecordingError, mmap=True)
+        problem = _table_problem(array, info)
         if problem:
             raise RecordingError(f"{table}: {problem}, not the table run.json describes")
     return Run(folder, meta, tables)

@@ -195,6 +195,7 @@ class TickTable:
                 for name, value in values.items():
                     row[slices[name]] = value
         if self._fast:
+            assert self._kept is not None  # the fast path records a compact run
             row.take(self._kept, out=self._ticks.row(), mode="clip")  # valid: no buffer
         elif self._kept is not None:
             self._ticks.row()[:] = row[self._kept]

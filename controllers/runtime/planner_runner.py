@@ -166,6 +166,7 @@ class ThreadedRunner:
                     self._wake.wait()
                 if self._closed:
                     return
+                assert self._request is not None  # the wait ends on a request or on close
                 theta, tick = self._request
                 self._request = None
             step = run_step(self.planner, theta, tick)

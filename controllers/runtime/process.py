@@ -47,7 +47,7 @@ def _catch_stop_signals(request_stop: Callable[[str], None]) -> Callable[[], Non
     if threading.current_thread() is not threading.main_thread():
         return lambda: None
     previous = {s: signal.getsignal(s) for s in STOP_SIGNALS}
-    received = []
+    received: list[int] = []
 
     def handler(signum, frame):
         if received:

@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import tempfile
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -28,7 +29,7 @@ from torobo.build import build_estimator, build_loop
 from torobo.config import RobotConfig, load_robot_config
 from torobo.configs import DEFAULT_ROBOT
 from torobo.controllers.planners.hold import HoldPlanner
-from torobo.controllers.recording.recorder import load_run
+from torobo.controllers.recording.recorder import Signal, load_run
 from torobo.controllers.recording.ticks import Tick
 from torobo.hal.factory import make_robot
 from torobo.tools.bench.errors import BenchmarkError
@@ -77,13 +78,13 @@ class ProfilePush:
     """Tick hook: holds `profile` on a joint (torque, N m) or at a hand site (force along
     `direction`, N) for each control period, through the simulation's perturbation API."""
 
-    signals = ()
+    signals: Sequence[Signal] = ()
 
     def __init__(self, robot, target: str, values: np.ndarray, direction=None) -> None:
         self.robot, self.target, self.values = robot, target, values
         self.direction = None if direction is None else np.asarray(direction, float)
 
-    def __call__(self, tick: Tick):
+    def __call__(self, tick: Tick) -> None:
         k = tick.index
         value = float(self.values[k]) if k < len(self.values) else 0.0
         if value == 0.0:

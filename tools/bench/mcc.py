@@ -46,6 +46,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def _variant(config: RobotConfig, folder: Path, transport: str, pacing: str) -> RobotConfig:
     """`config` on loopback with its virtual controllers in this process: free ports (0), or
     pseudo-terminals in `folder`."""
+    assert config.path is not None  # set by the loader
     raw = yaml.safe_load(Path(config.path).read_text())
     raw["model"] = str(config.model_path)
     section = raw["backend"]["master_controller"]

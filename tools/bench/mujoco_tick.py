@@ -36,6 +36,15 @@ def _robot(config) -> MujocoRobot:
     return robot
 
 
+def _tick(robot: MujocoRobot, command: Command, hooked: bool = False) -> None:
+    """A tick's I/O: read the state, write the command (and, `hooked`, read the torque that
+    the wrench hooks applied)."""
+    robot.read()
+    robot.write(command)
+    if hooked:
+        _ = robot.external_torque
+
+
 def _time_blocks(tick, ticks: int, blocks: int) -> np.ndarray:
     """Seconds per tick of each block (one warm-up block first)."""
     out = []
@@ -82,16 +91,12 @@ def run(args: argparse.Namespace) -> dict:
 
     robot = _robot(config)
     gravity_hold = Command.torque(hold_torque)
-    cases["torque"] = _time_blocks(
-        lambda: (robot.read(), robot.write(gravity_hold)), args.ticks, args.blocks
-    )
+    cases["torque"] = _time_blocks(lambda: _tick(robot, gravity_hold), args.ticks, args.blocks)
     robot.close()
 
     robot = _robot(config)
     hold = Command.position(home)
-    cases["position"] = _time_blocks(
-        lambda: (robot.read(), robot.write(hold)), args.ticks, args.blocks
-    )
+    cases["position"] = _time_blocks(lambda: _tick(robot, hold), args.ticks, args.blocks)
     robot.close()
 
     robot = _robot(config)
@@ -105,7 +110,7 @@ def run(args: argparse.Namespace) -> dict:
 
     robot.add_wrench_hook(spring, site=robot.model.site(site).name)
     cases["torque+hook"] = _time_blocks(
-        lambda: (robot.read(), robot.write(gravity_hold), robot.external_torque),
+        lambda: _tick(robot, gravity_hold, hooked=True),
         args.ticks,
         args.blocks,
     )

@@ -26,6 +26,7 @@ import os
 import subprocess
 import sys
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -312,7 +313,7 @@ def _serve(conn, engine: str, model_path: str | None, pin: int | None) -> None:
         fill = timed(lambda: [er.step(x) for x in observed[1:window]])
         return {"first_step_s": first, "filling_window_s": fill}
 
-    calls = {
+    calls: dict[str, Callable[..., object]] = {
         "train_setup": train_setup,
         "train_epoch": lambda dtype: timed(trainers[dtype, 1].run_epoch),
         "train": train,

@@ -105,8 +105,8 @@ def add_session_arguments(p: argparse.ArgumentParser) -> None:
         ("--force-limit", d.force_limit, "experimenter force limit per hand [N]"),
         ("--release-force", d.release_force, "let go below this mean hand force [N]"),
     )
-    for flag, default, what in experimenter:
-        p.add_argument(flag, type=float, default=default, help=what)
+    for flag, value, what in experimenter:
+        p.add_argument(flag, type=float, default=value, help=what)
     p.add_argument(
         "--release-cycles",
         type=_at_least_one,

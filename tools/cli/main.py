@@ -145,7 +145,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
         kwargs.setdefault("description", summary)
         return add_parser(name, help=summary, **kwargs)
 
-    sub.add_parser = listed
+    sub.add_parser = listed  # type: ignore[method-assign]  # each subcommand's parser gets its help line
     for name, (module, _) in SUBCOMMANDS.items():
         if command is None or name == command:
             importlib.import_module(module).register(sub)

@@ -122,7 +122,7 @@ def run(args: argparse.Namespace) -> int:
     units = {**UNITS, **dict.fromkeys(kl, "nats")}
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     with open(args.out, "wb") as f:
-        np.savez_compressed(f, **arrays, units=np.array(json.dumps(units)))
+        np.savez_compressed(f, **arrays, units=np.array(json.dumps(units)))  # type: ignore[arg-type]  # numpy's stub: a key could be allow_pickle
     print(
         f"{len(angles)} steps in {seconds:.1f} s ({1e3 * seconds / len(angles):.1f} ms/step); "
         "one-step prediction "

@@ -64,11 +64,12 @@ def run(args: argparse.Namespace) -> int:
     from torobo.tools.interaction.experiments import stamped
     from torobo.tools.interaction.teaching import teach, teaching_seconds
 
-    spec = (
-        load_spec(args.spec)
-        if args.spec
-        else TeachingSpec.from_dict(load_model(DEFAULT_MODEL).spec)
-    )
+    if args.spec:
+        spec = load_spec(args.spec)
+    else:
+        bundled = load_model(DEFAULT_MODEL).spec
+        assert bundled is not None  # the bundled model carries the spec it was taught
+        spec = TeachingSpec.from_dict(bundled)
     out = Path(args.out) if args.out else stamped("teach").with_suffix(".npz")
     if out.suffix != ".npz":
         raise DataError(f"--out {out}: teaching data is an .npz file, e.g. {out}.npz")

@@ -91,5 +91,6 @@ class VideoRecorder:
         import imageio.v2 as imageio
 
         path.parent.mkdir(parents=True, exist_ok=True)
-        imageio.mimsave(path, self.frames, fps=self.fps, macro_block_size=8)
+        # imageio's stub asks for a list of ArrayLike where a list of arrays is one
+        imageio.mimsave(path, self.frames, fps=self.fps, macro_block_size=8)  # type: ignore[arg-type]
         return path

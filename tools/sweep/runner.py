@@ -79,7 +79,8 @@ class Serial:
 
     def next(self) -> Finished:
         task = self.queue.popleft()
-        hooks = (lambda r, e: self.extra_hooks(task, r, e)) if self.extra_hooks else None
+        extra = self.extra_hooks
+        hooks = (lambda r, e: extra(task, r, e)) if extra else None
         t0 = time.perf_counter()
         try:
             rows, seconds = run_task(task, str(self.out), hooks)
@@ -246,6 +247,7 @@ def run_sweep(
                     continue
                 results.record(task, rows, message, tries[task.key], seconds)
                 if message is None:
+                    assert rows is not None  # a task that did not fail has its rows
                     said = f": {describe(rows)}" if describe else ""
                     bar.console.print(f"{task.name} ({seconds:.0f} s){said}")
                 else:

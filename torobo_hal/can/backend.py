@@ -108,6 +108,8 @@ class CanRobot(Robot):
         codec: the protocol codec (default: the bundled description).
     """
 
+    stats: CanStats
+
     def __init__(
         self,
         config: HalConfig,
@@ -488,6 +490,7 @@ class CanRobot(Robot):
     def _send(self, b: int, frame, quiet: bool) -> bool:
         msg = self._codec.encode(frame)
         self._sent[b].append((msg.arbitration_id, bytes(msg.data)))
+        assert self._transport is not None  # open from connect to close
         try:
             self._transport.send(b, msg)
             return True
@@ -501,6 +504,7 @@ class CanRobot(Robot):
             raise
 
     def _recv(self, b: int, timeout: float, problems: list[Problem]) -> can.Message | None:
+        assert self._transport is not None  # open from connect to close
         try:
             return self._transport.recv(b, timeout)
         except BusError as exc:
@@ -532,7 +536,7 @@ class CanRobot(Robot):
         self.plausibility.reset()
         self._stale_counter: list[int | None] = [None] * self.n_joints
 
-    def _where(self, j: int) -> str:
+    def _where(self, j: int | np.integer) -> str:
         return f"{self.joint_names[j]} (node {self._node[j]} on {self._spec(int(self._bus_of[j]))})"
 
     def _spec(self, b: int) -> str:

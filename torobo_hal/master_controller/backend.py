@@ -118,6 +118,8 @@ class MasterControllerRobot(Robot):
             order, sent at activation.
     """
 
+    stats: MasterControllerStats
+
     def __init__(
         self,
         config: HalConfig,

@@ -43,7 +43,7 @@ def layout(fields: tuple[Field, ...]) -> str:
     return "".join(STRUCT_CODE[f.type] for f in fields)
 
 
-def _scales(units: tuple[str, ...]) -> tuple[float, float, float, float]:
+def _scales(units: tuple[str, ...]) -> tuple[float, ...]:
     """SI value of one wire unit for each of the four values (1 where unused)."""
     return tuple(UNIT_SI[u] for u in units) + (1.0,) * (4 - len(units))
 
@@ -114,7 +114,8 @@ class PacketCodec:
         arm_order = _ARM_ORDER.get(arm_code)
         if arm_order is None:
             raise PacketError("content", f"unknown arm order 0x{arm_code:02X}")
-        joints, arm_values = [], (0.0,) * 4
+        joints: list[JointCommand] = []
+        arm_values: tuple[float, ...] = (0.0,) * 4
         step = len(COMMAND_JOINT)
         for i in range(self.n_joints):
             jid, code, *raw = flat[4 + i * step : 4 + (i + 1) * step]

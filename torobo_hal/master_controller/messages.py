@@ -5,15 +5,25 @@ codec converts to the wire's degrees. Enumerations are built from the protocol's
 from __future__ import annotations
 
 import enum
-from typing import NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 from torobo.hal.master_controller.protocol import ARM_ORDERS, JOINT_ORDERS
 
-JointOrder = enum.IntEnum("JointOrder", {o.name.upper(): o.code for o in JOINT_ORDERS})
-"""A joint entry's command code (`protocol.JOINT_ORDERS`)."""
+if TYPE_CHECKING:  # the members come from the protocol's tables, which a checker cannot read
 
-ArmOrder = enum.IntEnum("ArmOrder", {o.name.upper(): o.code for o in ARM_ORDERS})
-"""A packet's arm order (`protocol.ARM_ORDERS`)."""
+    class _TableMembers(enum.EnumMeta):
+        def __getattr__(cls, name: str) -> Any: ...
+
+    class JointOrder(enum.IntEnum, metaclass=_TableMembers): ...
+
+    class ArmOrder(enum.IntEnum, metaclass=_TableMembers): ...
+
+else:
+    JointOrder = enum.IntEnum("JointOrder", {o.name.upper(): o.code for o in JOINT_ORDERS})
+    """A joint entry's command code (`protocol.JOINT_ORDERS`)."""
+
+    ArmOrder = enum.IntEnum("ArmOrder", {o.name.upper(): o.code for o in ARM_ORDERS})
+    """A packet's arm order (`protocol.ARM_ORDERS`)."""
 
 
 class ControlMode(enum.Enum):

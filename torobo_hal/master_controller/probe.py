@@ -96,6 +96,7 @@ def probe(config: HalConfig, packets: int = 5, timeout: float = 0.5) -> list[Con
     """Send `packets` empty packets to every controller of `config` and check the answers,
     waiting `timeout` s for each. Changes nothing on the controllers."""
     mc = config.backend.master_controller
+    assert mc is not None  # a master-controller robot's section (`torobo probe` checks)
     report = []
     for spec, c in zip(link_specs(mc), mc.controllers, strict=True):
         codec = PacketCodec(len(c.joints))

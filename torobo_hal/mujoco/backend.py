@@ -85,6 +85,8 @@ class MujocoRobot(Robot):
         fast: the fast read and write path (same numbers, same noise).
     """
 
+    stats: SimStats
+
     def __init__(self, config: HalConfig, *, fast: bool = True) -> None:
         super().__init__(config.joint_names)
         self.config = config

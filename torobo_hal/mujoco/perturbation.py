@@ -184,6 +184,7 @@ class Perturbations:
     def wrenches(self) -> tuple[AppliedWrench, ...]:
         """The wrenches behind the last step's `qfrc`."""
         self._make_wrenches()
+        assert self._wrenches is not None  # made just now
         return self._wrenches
 
     def _make_wrenches(self) -> None:
