@@ -198,5 +198,5 @@ def test_check_command_error_exit(write_config, robot_yaml, capsys):
 
 def test_schema_doc_is_current():
     """docs/robot-yaml.md is what `torobo check --schema` generates (docs match the code)."""
-    doc = (DEFAULT_ROBOT.parents[2] / "docs" / "robot-yaml.md").read_text()
+    doc = (DEFAULT_ROBOT.resolve().parents[2] / "docs" / "robot-yaml.md").read_text()
     assert doc == schema_markdown(), "regenerate: torobo check --schema > docs/robot-yaml.md"

@@ -70,7 +70,8 @@ class TickHook(Protocol):
     A hook may call `loop.request_stop()`. An exception in a hook faults the run.
     """
 
-    signals: Sequence[Signal]
+    @property
+    def signals(self) -> Sequence[Signal]: ...
 
     def __call__(self, tick: Tick) -> Mapping[str, float | np.ndarray] | None: ...
 

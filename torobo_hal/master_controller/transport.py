@@ -105,10 +105,16 @@ class Link:
     """One connection to a controller (host side) or to the host (device side)."""
 
     spec: LinkSpec
-    session = 0
-    """Device side: the session of the host served; it changes when a new host is served."""
-    foreign = 0
-    """Device side: packets (UDP) and connections (TCP) from other hosts, refused."""
+
+    @property
+    def session(self) -> int:
+        """Device side: the session of the host served; it changes when a new host is served."""
+        return 0
+
+    @property
+    def foreign(self) -> int:
+        """Device side: packets (UDP) and connections (TCP) from other hosts, refused."""
+        return 0
 
     def send(self, data: bytes) -> None:
         """Send one packet.
