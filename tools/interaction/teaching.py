@@ -120,6 +120,7 @@ def teach(
         sim.close()
     if result.status != "completed":
         raise DataError(f"teaching stopped early ({result.status}: {result.reason})")
+    assert result.folder is not None  # the loop recorded into `recording`
     theta = load_run(result.folder).signal("theta", "planner")
     first = round(LEAD_IN_S / step_s)
     taught = theta[first : first + len(patterns) * L]
@@ -129,6 +130,12 @@ def teach(
     labels = np.array([[names.index(p) for p in patterns]])
     states = np.array([[spec.pfsm.state_names.index(state_of[p]) for p in patterns]])
     data = TeachingData(
-        taught[None], [len(taught)], spec.joint_names, spec.joint_ranges, spec, labels, states
+        taught[None],
+        np.array([len(taught)]),
+        spec.joint_names,
+        spec.joint_ranges,
+        spec,
+        labels,
+        states,
     )
     return Taught(data, rms, result.folder)
