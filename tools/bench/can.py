@@ -52,6 +52,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _variant(config: RobotConfig, folder: Path, name: str, **can) -> RobotConfig:
     """`config` with `backend.can` fields replaced, written beside its model."""
+    assert config.path is not None  # set by the loader
     raw = yaml.safe_load(Path(config.path).read_text())
     raw["model"] = str(config.model_path)
     raw["backend"]["can"].update(can)
@@ -115,6 +116,7 @@ def _realtime(robot: CanRobot, config: RobotConfig, ticks: int) -> dict:
     robot.close()
     if fault is not None:
         raise BenchmarkError(f"the benchmark faulted: {fault}")
+    assert config.backend.can is not None  # a CAN robot's
     return {
         "round_trip": summarize_durations(trip),
         "host_cpu_per_tick": summarize_durations(cpu),
@@ -127,6 +129,7 @@ def run(args: argparse.Namespace) -> dict:
     config = load_robot_config(args.config)
     if config.backend.type != "can":
         raise ConfigError(f"{args.config}: the can benchmark needs a CAN robot YAML")
+    assert config.backend.can is not None  # the config requires the section of its type
     folder = Path(tempfile.mkdtemp(prefix="torobo-bench-can-"))
     tag = f"{random.randrange(1 << 30):x}"
     private = [
@@ -180,6 +183,7 @@ def run(args: argparse.Namespace) -> dict:
             stdout=subprocess.PIPE,
             text=True,
         )
+        assert device.stdout is not None  # a pipe
         try:
             device.stdout.readline()  # the device is on the bus
             cases["can_loopback"] = _realtime(CanRobot(loopback), loopback, args.ticks)

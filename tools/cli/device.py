@@ -35,6 +35,7 @@ def run(args: argparse.Namespace) -> int:
             f"{config.path}: backend.type: `torobo device` needs a `can` or "
             "`master_controller` robot"
         )
+    assert can is not None  # the config requires the section of its type
     if can.interface == "virtual":
         raise ConfigError(
             f"{config.path}: backend.can.interface: a `virtual` bus lives inside one process; "
