@@ -10,12 +10,14 @@ from torobo.estimators.errors import EstimatorError, EstimatorSettingError, Mode
 from torobo.estimators.estimator import ExcessTorqueEstimator
 from torobo.estimators.filters import FirstOrderLowpass, SecondOrderLowpass
 from torobo.estimators.momentum_observer import MomentumObserver
+from torobo.estimators.registry import ESTIMATORS, make_estimator
 from torobo.estimators.rnea_residual import RneaResidual
 from torobo.import_root import require_name
 
 require_name(__name__, "torobo.estimators")
 
 __all__ = [
+    "ESTIMATORS",
     "EstimatorError",
     "EstimatorSettingError",
     "ExcessTorqueEstimator",
@@ -25,4 +27,5 @@ __all__ = [
     "RigidBodyDynamics",
     "RneaResidual",
     "SecondOrderLowpass",
+    "make_estimator",
 ]

@@ -1,4 +1,4 @@
-"""The master-controller section of the robot YAML: the bundled robot, the factory, and
+"""The master-controller section of the robot YAML: the bundled robot, the registry, and
 every input it refuses, with the message."""
 
 from __future__ import annotations
@@ -9,14 +9,14 @@ import yaml
 from tests.mcc_tools import MCC_ROBOT
 from torobo.config import load_robot_config, override
 from torobo.configs import DEFAULT_ROBOT, ROBOTS_DIR
+from torobo.hal.backends import make_robot
 from torobo.hal.errors import ConfigError
-from torobo.hal.factory import make_robot
 from torobo.hal.master_controller import MasterControllerRobot
 
 
 def test_bundled_mcc_robot_is_the_default_robot_on_master_controllers():
     """torobo_mcc.yaml validates and differs from torobo.yaml only in `backend`; the vendor's
-    ports on loopback, three controllers of 7, 7 and 6 joints; the factory makes the host."""
+    ports on loopback, three controllers of 7, 7 and 6 joints; the registry makes the host."""
     config = load_robot_config(MCC_ROBOT)
     mcc = yaml.safe_load(MCC_ROBOT.read_text())
     default = yaml.safe_load(DEFAULT_ROBOT.read_text())

@@ -1,6 +1,6 @@
 """The paper's kinaesthetic interaction in simulation, as a library (no command line here):
-the experimenter's schedule and conduct, sessions, kinaesthetic teaching, the experiments,
-their metrics, statistics and figures, and a session's video. The names below load their
+the experimenter's schedule and conduct, sessions, kinaesthetic teaching, the sessions'
+metrics, statistics and figures, and a session's video. The names below load their
 module on first use (`torobo.lazy`): the command line's light commands import no torch."""
 
 from typing import TYPE_CHECKING
@@ -9,7 +9,6 @@ from torobo.lazy import exports
 
 if TYPE_CHECKING:
     from torobo.tools.interaction.errors import InteractionError
-    from torobo.tools.interaction.experiments import Condition, grid, model_names
     from torobo.tools.interaction.induction import Attempt, ExperimenterSignals, Inducer
     from torobo.tools.interaction.metrics import AttemptMeasures, measure
     from torobo.tools.interaction.schedule import Schedule, TransitionChooser, transitions
@@ -27,7 +26,6 @@ __getattr__ = exports(__name__, __file__)
 __all__ = [
     "Attempt",
     "AttemptMeasures",
-    "Condition",
     "ExperimenterSignals",
     "Inducer",
     "InteractionError",
@@ -36,10 +34,8 @@ __all__ = [
     "SessionSettings",
     "Taught",
     "TransitionChooser",
-    "grid",
     "load_session_model",
     "measure",
-    "model_names",
     "run_session",
     "summarize",
     "summary_text",

@@ -14,6 +14,7 @@ from torobo.config import RobotConfig, load_robot_config, load_settings, overrid
 from torobo.configs import DEFAULT_ROBOT, INTERACTION
 from torobo.controllers.runtime.loop import ControlLoop
 from torobo.controllers.runtime.statistics import RunResult
+from torobo.hal.backends import backend_entry
 from torobo.hal.mujoco import Effort, Experimenter, HandImpedance, MujocoRobot
 from torobo.pvrnn.checkpoint import PvrnnModel, load_model
 from torobo.pvrnn.planner import PvrnnPlanner
@@ -54,7 +55,10 @@ class SessionSettings:
             is making the movement itself; at 8 N the experimenter let go of arms that then
             went back to their pattern.
         release_cycles: guided cycles in a row, each below `release_force`, before the
-            experimenter lets go. Default 1 (our choice, the runs of the README).
+            experimenter lets go. Default 2 (our choice): the paper's experimenter guided
+            until the robot carried on by itself, and one light cycle does not show that
+            (with 1, 14 of the 27 failures at w^i 0.01 of the replicated Experiment 1 were
+            arms let go after one light cycle that then went back; with 2, 1 of 19).
         robot: robot YAML; overrides: dotted settings applied on top (the interaction's
             settings, configs/robots/interaction.yaml, first).
         record: `compact` (default: what the measures and figures need at the control rate,
@@ -78,7 +82,7 @@ class SessionSettings:
     damping: float = 15.0
     force_limit: float = 40.0
     release_force: float = 4.0
-    release_cycles: int = 1
+    release_cycles: int = 2
     experimenter: str = "person"
     robot: str = str(DEFAULT_ROBOT)
     overrides: dict = field(default_factory=dict)
@@ -207,7 +211,7 @@ def load_session_model(path: str, config: RobotConfig) -> tuple[PvrnnModel, Teac
     Raises:
         InteractionError: saying which of these does not hold.
     """
-    if config.backend.type != "mujoco":
+    if not backend_entry(config).simulates_person:
         raise InteractionError(
             f"{config.path}: the simulated experimenter needs the MuJoCo backend (backend.type "
             f"is {config.backend.type}); on the real robot a person does the guiding"
