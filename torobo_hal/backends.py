@@ -16,7 +16,7 @@ A new backend is its folder (its robot, its virtual device), its section in
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple, TypeVar
 
 from torobo.hal.config import (
     BackendSection,
@@ -146,14 +146,18 @@ def make_virtual_master_controllers(
     from torobo.hal.master_controller import VirtualMasterControllers
     from torobo.hal.mujoco import MujocoRobot
 
-    rate = config.backend.master_controller.device_rate_hz
+    rate = config.backend.section_as(MasterControllerBackend).device_rate_hz
     control = config.control.model_copy(update={"rate_hz": rate, "planner_rate_hz": rate})
     simulation = simulation_config(config).model_copy(update={"control": control})
     return VirtualMasterControllers(config, lambda: MujocoRobot(simulation), follower, **options)
 
 
-def simulation_config(config: HalConfig) -> HalConfig:
-    """`config` as a MuJoCo robot in lockstep: the simulation behind a virtual device."""
+_Config = TypeVar("_Config", bound=HalConfig)
+
+
+def simulation_config(config: _Config) -> _Config:
+    """`config` (of its class: the HAL's or the stack's) as a MuJoCo robot in lockstep: the
+    simulation behind a virtual device."""
     backend = config.backend
     mujoco = backend.mujoco.model_copy(update={"pacing": "lockstep"})
     return config.model_copy(
@@ -170,7 +174,11 @@ def _mujoco_robot(config: HalConfig) -> Robot:
 def _can_robot(config: HalConfig) -> Robot:
     from torobo.hal.can import CanRobot
 
-    device = make_virtual_torobo(config) if config.backend.can.device == "virtual" else None
+    device = (
+        make_virtual_torobo(config)
+        if config.backend.section_as(CanBackend).device == "virtual"
+        else None
+    )
     return CanRobot(config, device=device)
 
 
@@ -184,7 +192,7 @@ def _can_summary(config: HalConfig) -> str:
     """Interface, pacing and every bus with its worst-case load (docs/can.md)."""
     from torobo.hal.can.arrangement import bus_loads
 
-    can = config.backend.can
+    can = config.backend.section_as(CanBackend)
     lines = [f" ({can.interface}, {can.pacing}, device {can.device})"]
     for i, (bus, load) in enumerate(zip(can.buses, bus_loads(config), strict=True)):
         lines.append(
@@ -196,7 +204,7 @@ def _can_summary(config: HalConfig) -> str:
 
 
 def _can_remote(config: HalConfig) -> None:
-    if config.backend.can.interface == "virtual":
+    if config.backend.section_as(CanBackend).interface == "virtual":
         raise ConfigError(
             f"{config.path}: backend.can.interface: a `virtual` bus lives inside one process; "
             "use `udp_loopback` (or socketcan) to reach the device from another process, or "
@@ -205,7 +213,7 @@ def _can_remote(config: HalConfig) -> None:
 
 
 def _can_banner(config: HalConfig, device: VirtualTorobo) -> str:
-    can = config.backend.can
+    can = config.backend.section_as(CanBackend)
     buses = ", ".join(
         f"{b.channel}" + (f":{can.udp_port + i}" if can.interface == "udp_multicast" else "")
         for i, b in enumerate(can.buses)
@@ -219,7 +227,7 @@ def _can_banner(config: HalConfig, device: VirtualTorobo) -> str:
 def _mcc_robot(config: HalConfig) -> Robot:
     from torobo.hal.master_controller import MasterControllerRobot
 
-    virtual = config.backend.master_controller.device == "virtual"
+    virtual = config.backend.section_as(MasterControllerBackend).device == "virtual"
     if virtual and config.backend.device_compliance:
         raise HalError(
             f"{config.path or 'robot config'}: backend.master_controller: device-side "
@@ -233,7 +241,9 @@ def _mcc_robot(config: HalConfig) -> Robot:
 
 
 def _mcc_check(config: HalConfig) -> None:
-    config.backend.master_controller.check(config.joint_names, config.control.rate_hz)
+    config.backend.section_as(MasterControllerBackend).check(
+        config.joint_names, config.control.rate_hz
+    )
 
 
 def _mcc_summary(config: HalConfig) -> str:
@@ -242,7 +252,7 @@ def _mcc_summary(config: HalConfig) -> str:
     from torobo.hal.master_controller.protocol import UNVERIFIED
     from torobo.hal.master_controller.transport import link_specs
 
-    mc = config.backend.master_controller
+    mc = config.backend.section_as(MasterControllerBackend)
     lines = [f" ({mc.transport}, compliance {mc.compliance}, {mc.pacing}, device {mc.device})"]
     for spec, c in zip(link_specs(mc), mc.controllers, strict=True):
         lines.append(f"\n  controller {spec}: {len(c.joints)} joints")
@@ -252,7 +262,7 @@ def _mcc_summary(config: HalConfig) -> str:
 
 
 def _mcc_remote(config: HalConfig) -> None:
-    if config.backend.master_controller.device == "virtual":
+    if config.backend.section_as(MasterControllerBackend).device == "virtual":
         raise ConfigError(
             f"{config.path}: backend.master_controller.device: `virtual` starts the "
             "controllers inside the host; for a host in another process set `external`"
@@ -260,7 +270,7 @@ def _mcc_remote(config: HalConfig) -> None:
 
 
 def _mcc_banner(config: HalConfig, device: VirtualMasterControllers) -> str:
-    mc = config.backend.master_controller
+    mc = config.backend.section_as(MasterControllerBackend)
     links = "; ".join(str(link.spec) for link in device.links)
     return (
         f"virtual master controllers: {links}; {mc.pacing}, {mc.device_rate_hz:g} Hz, "

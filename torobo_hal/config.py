@@ -10,9 +10,10 @@ Joint order everywhere in the stack is the order of the `joints` mapping in the 
 
 from __future__ import annotations
 
+import builtins
 import math
 from pathlib import Path
-from typing import Annotated, Literal
+from typing import Annotated, Literal, TypeVar
 
 import numpy as np
 from pydantic import Field, model_validator
@@ -475,6 +476,9 @@ class MasterControllerBackend(BackendSection):
                     )
 
 
+_Section = TypeVar("_Section", bound=BackendSection)
+
+
 class BackendConfig(Section):
     """Which backend drives the robot, and each backend's section. A backend's section is a
     field named as the backend, and the name is one of `type`'s; its entry in
@@ -493,6 +497,19 @@ class BackendConfig(Section):
     def section(self) -> BackendSection:
         """The chosen backend's section (`backend.<type>`)."""
         return getattr(self, self.type)
+
+    def section_as(self, kind: builtins.type[_Section]) -> _Section:  # `type` is a field
+        """The chosen backend's section as its class `kind`, for a backend's own code: it runs
+        only for configs of its type, which the type checker cannot know from the optional
+        fields.
+
+        Raises:
+            TypeError: the config is of another backend (a caller's mistake).
+        """
+        section = self.section
+        if not isinstance(section, kind):
+            raise TypeError(f"backend.type `{self.type}`: its section is not a {kind.__name__}")
+        return section
 
     @property
     def lockstep(self) -> bool:

@@ -35,6 +35,7 @@ from torobo.controllers.runtime.statistics import summarize_durations
 from torobo.hal import Command
 from torobo.hal.backends import make_virtual_torobo, require_backend, simulation_config
 from torobo.hal.can import CanRobot
+from torobo.hal.config import CanBackend
 from torobo.hal.mujoco import MujocoRobot
 from torobo.tools.bench.errors import BenchmarkError
 
@@ -115,23 +116,21 @@ def _realtime(robot: CanRobot, config: RobotConfig, ticks: int) -> dict:
     robot.close()
     if fault is not None:
         raise BenchmarkError(f"the benchmark faulted: {fault}")
-    assert config.backend.can is not None  # a CAN robot's
     return {
         "round_trip": summarize_durations(trip),
         "host_cpu_per_tick": summarize_durations(cpu),
         "lost_statuses": int(stats.lost.sum()),
-        "status_timeout_s": config.backend.can.status_timeout,
+        "status_timeout_s": config.backend.section_as(CanBackend).status_timeout,
     }
 
 
 def run(args: argparse.Namespace) -> dict:
     config = load_robot_config(args.config)
     require_backend(config, "can", "the can benchmark")
+    can = config.backend.section_as(CanBackend)
     folder = Path(tempfile.mkdtemp(prefix="torobo-bench-can-"))
     tag = f"{random.randrange(1 << 30):x}"
-    private = [
-        {**b.model_dump(), "channel": f"{b.channel}_{tag}"} for b in config.backend.can.buses
-    ]
+    private = [{**b.model_dump(), "channel": f"{b.channel}_{tag}"} for b in can.buses]
     cases: dict[str, dict] = {}
 
     direct = simulation_config(config)
@@ -190,7 +189,7 @@ def run(args: argparse.Namespace) -> dict:
     return {
         "config": str(args.config),
         "joints": len(config.joints),
-        "buses": len(config.backend.can.buses),
+        "buses": len(can.buses),
         "ticks_per_case": args.ticks,
         "cases": cases,
         "can_lockstep_tick_vs_mujoco": cases["can_lockstep"]["per_tick"]["median_s"] / mujoco_tick,
