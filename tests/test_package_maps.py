@@ -14,17 +14,15 @@ import pytest
 from torobo.tools.bench.registry import BENCHMARKS
 
 ROOT = Path(__file__).resolve().parents[1]
-SETUPTOOLS = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
-FOLDERS = SETUPTOOLS["package-dir"]  # package: folder of the top-level ones
-PACKAGES = SETUPTOOLS["packages"]
+PACKAGES = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"]
 README = (ROOT / "README.md").read_text()
 
 
 def _folder(package: str) -> str:
-    """The folder of `package` from the repository root, with a trailing slash."""
-    top = max((p for p in FOLDERS if package == p or package.startswith(p + ".")), key=len)
-    rest = package.removeprefix(top).strip(".").replace(".", "/")
-    return "/".join(x for x in (FOLDERS[top], rest) if x) + "/"
+    """The folder of `package` from the repository root, with a trailing slash: its import
+    path followed through torobo/'s links to the top-level folders (torobo/hal ->
+    torobo_hal/)."""
+    return (ROOT / package.replace(".", "/")).resolve().relative_to(ROOT).as_posix() + "/"
 
 
 def _subpackages(package: str) -> list[str]:
