@@ -25,7 +25,12 @@ from torobo.controllers.runtime.loop import ControlLoop
 from torobo.controllers.runtime.watchdog import WatchdogLimits
 from torobo.estimators import ExcessTorqueEstimator, RigidBodyDynamics, make_estimator
 from torobo.hal.backends import backend_entry, make_device, make_virtual_master_controllers
-from torobo.hal.master_controller import UNVERIFIED, VirtualMasterControllers
+from torobo.hal.config import MasterControllerBackend
+from torobo.hal.master_controller import (
+    UNVERIFIED,
+    MasterControllerRobot,
+    VirtualMasterControllers,
+)
 from torobo.hal.robot import Robot
 from torobo.hal.simulated_device import SimulatedDevice
 
@@ -67,15 +72,15 @@ def build_law(config: RobotConfig) -> LawParams:
         k_r=k_r,
         k_p=config.per_joint(ctl.k_p, config.planner_joints),
         home=config.joint_array("home"),
-        lower=[j.position_limits[0] for j in joints],
-        upper=[j.position_limits[1] for j in joints],
+        lower=np.array([j.position_limits[0] for j in joints]),
+        upper=np.array([j.position_limits[1] for j in joints]),
         margin=safety.position_margin,
-        max_speed=[min(safety.max_target_speed, j.velocity_limit) for j in joints],
+        max_speed=np.array([min(safety.max_target_speed, j.velocity_limit) for j in joints]),
         max_tracking_error=safety.max_tracking_error,
-        kp=[j.pid.kp for j in joints],
-        ki=[j.pid.ki for j in joints],
-        kd=[j.pid.kd for j in joints],
-        i_limit=[j.pid.i_limit for j in joints],
+        kp=np.array([j.pid.kp for j in joints]),
+        ki=np.array([j.pid.ki for j in joints]),
+        kd=np.array([j.pid.kd for j in joints]),
+        i_limit=np.array([j.pid.i_limit for j in joints]),
         torque_limit=config.joint_array("torque_limit"),
         derivative_cutoff_hz=ctl.derivative_cutoff_hz,
         assist=config.per_joint(ctl.assist, config.planner_joints),
@@ -129,7 +134,7 @@ class DeviceLaw:
     """
 
     def __init__(self, config: RobotConfig) -> None:
-        rate = config.backend.master_controller.device_rate_hz
+        rate = config.backend.section_as(MasterControllerBackend).device_rate_hz
         device = override(config, {"control.rate_hz": rate})
         self._dynamics = build_dynamics(device)
         self._estimator = build_estimator(device, self._dynamics)
@@ -277,6 +282,8 @@ def build_loop(
         )
     ctl = config.controller
     if config.backend.device_compliance:  # the controllers' force following gets the law
+        # the one backend whose section may choose device-side compliance
+        assert isinstance(robot, MasterControllerRobot)
         robot.force_following = force_following_settings(build_law(config))
     law = build_host_law(config)
     feedforward = None
