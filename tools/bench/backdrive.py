@@ -179,6 +179,7 @@ def induce(
     period = 1.0 / config.control.planner_rate_hz
     if attempt.guide_start is None:
         raise BenchmarkError(f"backdrive: no transition could be induced ({attempt.note})")
+    assert attempt.release is not None  # the session runs past the attempt's end, its release
     start = attempt.guide_start * period + GRIP_S
     return {
         "transition": attempt.transition,
@@ -227,7 +228,8 @@ def run(args: argparse.Namespace) -> dict:
     following = interaction_config(args.config, overrides)
     spec = paper_spec()
     source = Partner(*SOURCE, rotational_scale=SOURCE[0] / HandImpedance().stiffness)
-    stiffnesses, dampings = STIFFNESSES, DAMPINGS
+    stiffnesses: tuple[float, ...] = STIFFNESSES
+    dampings: tuple[float, ...] = DAMPINGS
     if args.quick:
         stiffnesses, dampings = (STIFFNESSES[0], STIFFNESSES[-1]), (DAMPINGS[0], DAMPINGS[-1])
     with tempfile.TemporaryDirectory(prefix="torobo-backdrive-") as tmp:

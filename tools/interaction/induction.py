@@ -21,6 +21,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from torobo.controllers.planners.planner import PlannerStep
 from torobo.controllers.recording.recorder import Signal
 from torobo.controllers.recording.ticks import Tick
 from torobo.hal.mujoco import Experimenter, Mode
@@ -68,9 +69,11 @@ class ExperimenterSignals:
         self.experimenter = experimenter
         self.signals = [Signal(*s) for s in EXPERIMENTER_SIGNALS]
 
-    def __call__(self, tick: Tick) -> dict[str, np.ndarray]:
-        # copies: the loop records the tick after the physics step its write starts
-        return self.experimenter.values()
+    def __call__(self, tick: Tick) -> dict[str, float | np.ndarray]:
+        # copies: the loop records the tick after the physics step its write starts; a dict
+        # of its own type, which the inducer adds a float to
+        values: dict[str, float | np.ndarray] = {**self.experimenter.values()}
+        return values
 
 
 class Inducer(ExperimenterSignals):
@@ -130,19 +133,19 @@ class Inducer(ExperimenterSignals):
         """Planner steps observed so far (the index of the next one)."""
         return len(self._theta)
 
-    def __call__(self, tick: Tick) -> dict[str, np.ndarray]:
+    def __call__(self, tick: Tick) -> dict[str, float | np.ndarray]:
         self._force_sum += self.experimenter.mean_force
         if tick.planner_step is not None:
-            self._on_planner_step(tick)
+            self._on_planner_step(tick, tick.planner_step)
         values = super().__call__(tick)  # a new dict: the attempt joins it
         values["attempt"] = float(self._current.index) if self._current is not None else -1.0
         return values
 
     # -- per planner step ------------------------------------------------------------------
-    def _on_planner_step(self, tick: Tick) -> None:
+    def _on_planner_step(self, tick: Tick, planner_step: PlannerStep) -> None:
         self._step_force.append(self._force_sum / self.planner_every)
         self._force_sum = 0.0
-        self._theta.append(np.array(tick.planner_step.theta, dtype=float))
+        self._theta.append(np.array(planner_step.theta, dtype=float))
         k = self.step - 1  # the planner step just observed
         if self._current is not None:
             self._maybe_release(k)
@@ -186,6 +189,9 @@ class Inducer(ExperimenterSignals):
         or at the attempt's end. The force of guided cycle n (steps g + nL .. g + (n+1)L) is
         complete when step g + (n+1)L is observed."""
         attempt = self._current
+        # called with a current attempt, whose guidance start is set as it becomes current
+        assert attempt is not None
+        assert attempt.guide_start is not None
         L = self.spec.cycle_length
         guided = k - attempt.guide_start
         n = len(self._step_force)

@@ -121,6 +121,10 @@ def measure(
         success, follows, onsets = None, None, dict.fromkeys(ONSETS)
         guided = slice(0, 0)
         if a.transition is not None and a.release is not None:
+            # an attempt's source, target and guidance start are set with its transition
+            assert a.source is not None
+            assert a.target is not None
+            assert a.guide_start is not None
             after = classify(theta[a.release : end], spec, classifier)
             success = any(g.pattern == a.target for g in after)
             guided = slice(a.guide_start * every, a.release * every)

@@ -93,7 +93,7 @@ def summarize(rows: list[dict], factor: str) -> dict:
         }
         for model in models
     }
-    table = {}
+    table: dict[str, dict] = {}
     for lv, g in groups.items():
         table[str(lv)] = {
             "attempts": len(g),
@@ -421,7 +421,7 @@ def _intervals(made: list[dict], factor: str, levels: list, numeric: bool) -> di
         for m in names:
             v = cluster_bootstrap([clusters(a, m), clusters(b, m)], ratio_of)
             ratio[scope][m] = dict(zip(("ratio", "low", "high"), v, strict=True))
-            delta[scope][m] = cliffs_delta(np.array([r[m] for r in a]), [r[m] for r in b])
+            delta[scope][m] = cliffs_delta(np.array([r[m] for r in a]), np.array([r[m] for r in b]))
     out["contrast"] = {
         "levels": [str(lv) for lv in pair],
         "label": " / ".join(level_label(lv, factor) for lv in pair),
@@ -480,7 +480,8 @@ def _intervals_text(intervals: dict, factor: str) -> list[str]:
     sessions, the success rate [Wilson] and each measure's mean [bootstrap]; then a line per
     scope with the contrast's ratios [bootstrap] and Cliff's deltas."""
     levels = intervals["levels"]
-    first = next(iter(levels.values()), {}).get("pooled", {})
+    first_level: dict = next(iter(levels.values()), {})
+    first = first_level.get("pooled", {})
     shown = [m for m in first if isinstance(first[m], dict) and "mean" in first[m]]
     width = {m: max(28, len(label_of(m))) for m in shown}  # whole labels, columns aligned
     lines = [

@@ -109,7 +109,9 @@ def _distinct(values: list) -> list:
     return values
 
 
-def _grid_model(name: str, params: dict[str, tuple[object, object]], **fixed: Any) -> type:
+def _grid_model(
+    name: str, params: dict[str, tuple[object, object]], **fixed: Any
+) -> type[BaseModel]:
     """A pydantic model whose fields are `params`, each one value or a non-empty list of
     distinct values, plus the `fixed` fields (single values)."""
     fields = {
