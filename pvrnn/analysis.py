@@ -21,6 +21,7 @@ from __future__ import annotations
 import itertools
 import math
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
 
@@ -83,7 +84,7 @@ def classify(
     y = x - spec.rest
     cost = np.full((len(lengths), len(names), n_steps + 1), np.inf)  # [length, pattern, start]
     amp = np.ones_like(cost)
-    for a, length in enumerate(lengths):
+    for a, length in enumerate(lengths.tolist()):
         if length > n_steps:
             continue
         windows = np.lib.stride_tricks.sliding_window_view(y, length, axis=0)  # (S, J, L)
@@ -108,7 +109,7 @@ def classify(
         ok = starts >= 0
         if ok.any():
             cand = best[starts[ok], None] + cost[rows[ok], :, starts[ok]]  # (nL, P)
-            a, p = np.unravel_index(int(np.argmin(cand)), cand.shape)
+            a, p = (int(i) for i in np.unravel_index(int(np.argmin(cand)), cand.shape))
             if cand[a, p] < best[t]:
                 best[t] = cand[a, p]
                 choice[t] = (rows[ok][a], p)
@@ -116,7 +117,7 @@ def classify(
     segments: list[Segment] = []
     t = n_steps
     while t > 0:
-        a, p = choice[t]
+        a, p = (int(i) for i in choice[t])
         if a < 0:
             segments.append(Segment(t - 1, 1, None, float("nan")))
             t -= 1
@@ -196,7 +197,7 @@ def transition_table(counts: np.ndarray, spec: TeachingSpec) -> dict:
     method, two edges of one source covarying by -p_a p_b / n."""
     states = spec.pfsm.state_names
     totals = counts.sum(axis=1)
-    rows = []
+    rows: list[dict[str, Any]] = []
     for s, t, target in spec.pfsm.edges():
         i, j = states.index(s), states.index(t)
         p = counts[i, j] / totals[i] if totals[i] else float("nan")
@@ -211,7 +212,8 @@ def transition_table(counts: np.ndarray, spec: TeachingSpec) -> dict:
             }
         )
     known = [
-        (states.index(s), r) for (s, _, _), r in zip(spec.pfsm.edges(), rows, strict=True)
+        (states.index(s), r)
+        for (s, _, _), r in zip(spec.pfsm.edges(), rows, strict=True)
         if np.isfinite(r["estimate_pct"])
     ]
     errors = [abs(r["estimate_pct"] - r["target_pct"]) for _, r in known]
@@ -281,7 +283,7 @@ def analyze_sequences(
     """Every sequence analysed, the transition counts summed over all of them into one table;
     with labels, the classifier's accuracy against them."""
     per_seq = [analyze(x, spec, settings) for x in sequences]
-    counts = sum(np.array(r["transitions"]["counts"]["matrix"]) for r in per_seq)
+    counts = np.sum([r["transitions"]["counts"]["matrix"] for r in per_seq], axis=0)
     out = {
         "spec_patterns": list(spec.pattern_names),
         "settings": per_seq[0]["settings"],

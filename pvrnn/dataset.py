@@ -153,11 +153,14 @@ class TeachingData:
             "joint_ranges": self.joint_ranges,
         }
         if self.spec is not None:
+            # the indices come with the spec (__post_init__ holds it)
+            assert self.cycle_labels is not None
+            assert self.cycle_states is not None
             arrays["spec"] = np.array(json.dumps(self.spec.to_dict()))
             arrays["cycle_labels"] = self.cycle_labels
             arrays["cycle_states"] = self.cycle_states
         with path.open("wb") as f:
-            np.savez_compressed(f, **arrays)
+            np.savez_compressed(f, allow_pickle=True, **arrays)  # the default, named: not an array
         return path
 
 
@@ -190,7 +193,6 @@ def generate(
         cycle_labels=labels,
         cycle_states=states,
     )
-
 
 
 def stored_spec(arrays) -> TeachingSpec | None:
@@ -301,8 +303,8 @@ def _load_csv(path: Path) -> TeachingData:
     except ValueError as exc:
         raise DataError(f"non-numeric value: {exc}") from exc
     if has_seq and not np.all(values[:, 0] == np.round(values[:, 0])):
-        row = int(np.argmax(values[:, 0] != np.round(values[:, 0])))
-        raise DataError(f"data row {row + 1}: sequence id {values[row, 0]:g} is not an integer")
+        bad = int(np.argmax(values[:, 0] != np.round(values[:, 0])))
+        raise DataError(f"data row {bad + 1}: sequence id {values[bad, 0]:g} is not an integer")
     seq_ids = values[:, 0].astype(int) if has_seq else np.zeros(len(values), dtype=int)
     angles = values[:, 1:] if has_seq else values
     order = list(dict.fromkeys(seq_ids.tolist()))

@@ -193,10 +193,10 @@ def forward(
     h_seq = [torch.stack(x, dim=1) for x in hs] if steps else [s[:, None, :0] for s in state.h]
     o = d_seq[0] @ params["output.W_o"].T + params["output.b_o"]  # Eq. output
     log_p = torch.log_softmax(o.reshape(batch, steps, cfg.n_joints, cfg.n_soft), dim=-1)
-    mu_p = [torch.cat(x, dim=1) for x in mu_p]
-    ls_p = [torch.cat(x, dim=1) for x in ls_p]
-    kl = [
-        kl_gaussian(mu_q[i], ls_q[i], mu_p[i][:, :n_post], ls_p[i][:, :n_post]).sum(-1)  # Eq. KLD
+    mu_p_seq = [torch.cat(x, dim=1) for x in mu_p]
+    ls_p_seq = [torch.cat(x, dim=1) for x in ls_p]
+    kl = [  # Eq. KLD
+        kl_gaussian(mu_q[i], ls_q[i], mu_p_seq[i][:, :n_post], ls_p_seq[i][:, :n_post]).sum(-1)
         for i in range(n_layers)
     ]
     e = None
@@ -211,8 +211,8 @@ def forward(
         log_p=log_p,
         e=e,
         kl=kl,
-        mu_p=mu_p,
-        sigma_p=[torch.exp(x) for x in ls_p],
+        mu_p=mu_p_seq,
+        sigma_p=[torch.exp(x) for x in ls_p_seq],
         mu_q=mu_q,
         sigma_q=[torch.exp(x) for x in ls_q],
         z=[torch.cat(x, dim=1) for x in z],
