@@ -56,6 +56,7 @@ def ray_cluster(address: str | None, workers: int | None) -> Iterator[object]:
     if address is None:
         os.environ.update(WORKER_ENV)
     import ray
+
     if ray.is_initialized():
         raise SweepError("Ray is already initialised in this process; run the sweep in a new one")
     try:
@@ -69,8 +70,12 @@ def ray_cluster(address: str | None, workers: int | None) -> Iterator[object]:
                 configure_logging=False,
             )
         else:
-            joined = {"_node_ip_address": "127.0.0.1"} if local else {}
-            ray.init(address=address, log_to_driver=False, configure_logging=False, **joined)
+            ray.init(
+                address=address,
+                log_to_driver=False,
+                configure_logging=False,
+                _node_ip_address="127.0.0.1" if local else None,  # None: Ray's default
+            )
     except (ConnectionError, RuntimeError, ValueError) as exc:
         raise SweepError(f"Ray at {address or 'this machine'}: {exc}") from None
     try:
@@ -83,7 +88,6 @@ def ray_cluster(address: str | None, workers: int | None) -> Iterator[object]:
         yield ray
     finally:
         ray.shutdown()
-
 
 
 def _on_loopback(address: str) -> bool:

@@ -12,6 +12,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
@@ -22,6 +23,9 @@ from torobo.controllers.recording.recorder import Run, load_run
 from torobo.controllers.recording.ticks import Tick
 from torobo.errors import ToroboError
 from torobo.tools.view.series import planner_layers, series
+
+if TYPE_CHECKING:
+    import rerun as rr  # an extra (`view`): imported where used
 
 PORT = 9876
 """The viewer's gRPC port on 127.0.0.1."""
@@ -46,7 +50,7 @@ class ViewError(ToroboError, RuntimeError):
 class Stream:
     """A rerun recording stream and where it goes (a file, or the viewer's address)."""
 
-    rec: object
+    rec: rr.RecordingStream
     where: str
 
 
@@ -164,6 +168,7 @@ def log_run(stream: Stream, folder: str | Path) -> None:
         every = max(1, round(rate / SIGNAL_HZ)) if table == "ticks" else 1
         t = np.asarray(data["time"][::every], dtype=float)
         times = [rr.TimeColumn("time", duration=t)]
+        assert data.dtype.names is not None  # a table is a structured array
         for column in data.dtype.names:
             if column == "time":
                 continue
@@ -194,7 +199,7 @@ def _at(signal: tuple[np.ndarray, np.ndarray], t: float) -> np.ndarray:
     past its end. A compact run records the hands' forces at the control rate but where the
     hands are in its decimated table, so each series is looked up on its own times."""
     times, values = signal
-    return values[min(np.searchsorted(times, t), len(times) - 1)]
+    return values[min(int(np.searchsorted(times, t)), len(times) - 1)]
 
 
 def latent_pca(d: np.ndarray) -> np.ndarray:
@@ -208,11 +213,11 @@ def latent_pca(d: np.ndarray) -> np.ndarray:
 def _log_latent(rec, run: Run) -> None:
     import rerun as rr
 
-    t = run.signal("time", "planner") if run.has("time", "planner") else None
     for name in planner_layers(run, "d_layer"):
         path = run.signal(name, "planner")
         if path.ndim < 2 or len(path) < 3:
             continue
+        t = run.signal("time", "planner")  # there: planner_layers finds layers only beside it
         xyz = latent_pca(path)
         rec.log(f"pvrnn/{name}/path", rr.LineStrips3D([xyz], radii=0.01), static=True)
         rec.send_columns(
