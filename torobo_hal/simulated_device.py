@@ -15,11 +15,27 @@ import queue
 import threading
 import time
 from collections.abc import Callable
+from typing import Protocol
 
 from torobo.hal.pacing import Pacer
 
 STOP = object()  # inbox marker: leave the loop
 READ_POLL = 0.05  # s: how often a reader checks that the device still runs
+
+
+class _Reading(Protocol):
+    """What the running reads of the simulation's last reading."""
+
+    @property
+    def time(self) -> float:
+        """The simulation's time [s]."""
+        ...
+
+
+class _Stats(Protocol):
+    """What the running counts in a device's statistics."""
+
+    overruns: int
 
 
 class SimulatedDevice:
@@ -33,6 +49,9 @@ class SimulatedDevice:
         realtime: pace the simulation to the wall clock (else lockstep).
         period: the simulation's period [s].
     """
+
+    _reading: _Reading  # the simulation's last reading, set by `_open` and `_step`
+    stats: _Stats  # the device's counters, made by the subclass
 
     def __init__(self, name: str, realtime: bool, period: float) -> None:
         self._name = name
@@ -91,6 +110,21 @@ class SimulatedDevice:
             self._run_realtime() if self._realtime else self._run_lockstep()
         finally:
             self._close()
+
+    def _open(self) -> None:
+        raise NotImplementedError
+
+    def _close(self) -> None:
+        raise NotImplementedError
+
+    def _handle(self, item: object) -> None:
+        raise NotImplementedError
+
+    def _step(self) -> None:
+        raise NotImplementedError
+
+    def _run_lockstep(self) -> None:
+        raise NotImplementedError
 
     def _start_readers(self, n: int, read: Callable[[int], object | None]) -> None:
         """One thread per bus or link: `read(i)` waits up to READ_POLL for the next item

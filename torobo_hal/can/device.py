@@ -58,7 +58,7 @@ from torobo.hal.can.messages import (
 )
 from torobo.hal.can.transport import BusSpec, Transport, open_bus
 from torobo.hal.config import HalConfig
-from torobo.hal.robot import Command, CommandMode, LifecycleState, Robot
+from torobo.hal.robot import Command, CommandMode, JointState, LifecycleState, Robot
 from torobo.hal.simulated_device import READ_POLL, SimulatedDevice
 
 _RESTART = object()  # inbox marker: simulate a power cycle of every node
@@ -106,6 +106,9 @@ class VirtualTorobo(SimulatedDevice):
         open_bus: opens one bus (tests pass a wrapper that injects faults).
         codec: the protocol codec (default: the bundled description).
     """
+
+    _reading: JointState
+    stats: DeviceStats
 
     def __init__(
         self,

@@ -66,7 +66,7 @@ from torobo.hal.master_controller.messages import (
 from torobo.hal.master_controller.protocol import PARAMETERS, UNVERIFIED
 from torobo.hal.master_controller.trajectory import RUNNING, Trajectory, Via
 from torobo.hal.master_controller.transport import Link, link_specs, serve_link
-from torobo.hal.robot import Command, LifecycleState, Robot
+from torobo.hal.robot import Command, JointState, LifecycleState, Robot
 from torobo.hal.simulated_device import READ_POLL, SimulatedDevice
 
 STREAMING = (
@@ -154,6 +154,9 @@ class VirtualMasterControllers(SimulatedDevice):
         follower: makes the external-force-following law (None: the mode holds instead).
         wrap_link: wraps each served link (tests inject faults on the wire).
     """
+
+    _reading: JointState
+    stats: DeviceStats
 
     def __init__(
         self,
