@@ -35,6 +35,7 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import mujoco
 import numba
@@ -104,7 +105,7 @@ class MujocoRobot(Robot):
         self._model: mujoco.MjModel | None = None
         self._data: mujoco.MjData | None = None
         self._reading: JointState | None = None
-        self._viewer = None
+        self._viewer: Any = None  # MuJoCo's viewer handle while open
         self._viewer_synced = 0.0
         self._periods = 0  # control periods simulated since connect
 
@@ -134,9 +135,9 @@ class MujocoRobot(Robot):
                 )
             joints.append(jid)
             actuators.append(a)
-        joints = np.array(joints)
-        self._qadr = model.jnt_qposadr[joints].astype(np.intp)
-        self._dadr = model.jnt_dofadr[joints].astype(np.intp)
+        ids = np.array(joints)
+        self._qadr = model.jnt_qposadr[ids].astype(np.intp)
+        self._dadr = model.jnt_dofadr[ids].astype(np.intp)
         self._act = np.array(actuators)
         self._substeps = round(self.period / model.opt.timestep)
         if abs(self._substeps * model.opt.timestep - self.period) > 1e-9 or self._substeps < 1:
@@ -196,9 +197,9 @@ class MujocoRobot(Robot):
             self._viewer = None
 
     def _do_safe_stop(self) -> None:
-        hold = np.clip(self._data.qpos[self._qadr], self._position_lo, self._position_hi)
+        hold = np.clip(self._sim.qpos[self._qadr], self._position_lo, self._position_hi)
         self._actuators.servo_mode()
-        self._data.ctrl[self._act] = hold
+        self._sim.ctrl[self._act] = hold
 
     def _do_clear_fault(self) -> None:
         self._motors_off()
@@ -209,7 +210,7 @@ class MujocoRobot(Robot):
     def _motors_off(self) -> None:
         """Zero motor torque; the wall clock is re-anchored at the next paced step."""
         self._actuators.torque_mode()
-        self._data.ctrl[self._act] = 0.0
+        self._sim.ctrl[self._act] = 0.0
         self._pacer.reset()
 
     # -- I/O -------------------------------------------------------------------------------
@@ -220,10 +221,10 @@ class MujocoRobot(Robot):
                     self._qpos, self._qvel, self._qfrc_actuator, self._qadr, self._dadr
                 )
                 rows.setflags(write=False)  # and so the rows, views of it
-                self._reading = JointState(float(self._data.time), rows[0], rows[1], rows[2])
+                self._reading = JointState(float(self._sim.time), rows[0], rows[1], rows[2])
             else:
                 q, dq, tau = self._sensors.measure(*self._true_arrays())
-                self._reading = _frozen_state(float(self._data.time), q, dq, tau)
+                self._reading = _frozen_state(float(self._sim.time), q, dq, tau)
         return self._reading
 
     def write(self, command: Command) -> None:
@@ -259,7 +260,7 @@ class MujocoRobot(Robot):
         self._ctrl[self._act] = value
         self._run_period()
         if realtime:
-            self._pacer.wait_until(self._data.time)
+            self._pacer.wait_until(self._sim.time)
 
     # -- simulation-only API ---------------------------------------------------------------
     @property
@@ -281,12 +282,12 @@ class MujocoRobot(Robot):
     def time(self) -> float:
         """Simulated time [s]."""
         self._require_connected("time")
-        return float(self._data.time)
+        return float(self._sim.time)
 
     def true_state(self) -> JointState:
         """The noise-free joint state (ground truth; config order)."""
         self._require_connected("true_state")
-        return _frozen_state(float(self._data.time), *(a.copy() for a in self._true_arrays()))
+        return _frozen_state(float(self._sim.time), *(a.copy() for a in self._true_arrays()))
 
     def advance(self, duration: float) -> None:
         """Let `duration` [s] of simulated time pass (whole control periods, rounded) with the
@@ -347,14 +348,15 @@ class MujocoRobot(Robot):
             )
         kind, name = ("site", site) if site is not None else ("body", body)
         obj = mujoco.mjtObj.mjOBJ_SITE if kind == "site" else mujoco.mjtObj.mjOBJ_BODY
-        oid = mujoco.mj_name2id(self._model, obj, name)
+        model = self.model  # connected, as checked above
+        oid = mujoco.mj_name2id(model, obj, name)
         if oid < 0:
-            count = self._model.nsite if kind == "site" else self._model.nbody
-            known = [mujoco.mj_id2name(self._model, obj, i) for i in range(count)]
+            count = model.nsite if kind == "site" else model.nbody
+            known = [mujoco.mj_id2name(model, obj, i) for i in range(count)]
             raise SimulationRequestError(
                 f"no {kind} `{name}` in the model ({kind}s: {', '.join(map(str, known))})"
             )
-        body_id = int(self._model.site_bodyid[oid]) if kind == "site" else oid
+        body_id = int(model.site_bodyid[oid]) if kind == "site" else oid
         return self._perturbations.add(
             WrenchAt(
                 f"{kind}:{name}",
@@ -425,11 +427,11 @@ class MujocoRobot(Robot):
 
     # -- stepping --------------------------------------------------------------------------
     def _start(self, start: float | None) -> float:
-        return float(self._data.time) if start is None else float(start)
+        return float(self._sim.time) if start is None else float(start)
 
     def _catch_up(self) -> None:
         """Realtime: run the periods the caller missed with the current command held."""
-        missed = self._pacer.missed_periods(self._data.time)
+        missed = self._pacer.missed_periods(self._sim.time)
         if missed:
             self.stats.late_periods += missed
             for _ in range(missed):
@@ -439,11 +441,11 @@ class MujocoRobot(Robot):
         for _ in range(n):
             self._catch_up()
             self._run_period()
-            self._pacer.wait_until(self._data.time)
+            self._pacer.wait_until(self._sim.time)
 
     def _run_period(self) -> None:
         """One control period of physics: external forces are evaluated every step."""
-        model, data, perturbations = self._model, self._data, self._perturbations
+        model, data, perturbations = self._model, self._sim, self._perturbations
         resets = self._bad_acceleration.number
         servo = self._actuators.servo
         saturated = np.zeros(self.n_joints, dtype=bool) if servo else None
@@ -468,15 +470,23 @@ class MujocoRobot(Robot):
     def _sync_viewer(self) -> None:
         now = time.perf_counter()
         if now - self._viewer_synced >= VIEWER_PERIOD:
-            if not self._viewer.is_running():
+            viewer = self._viewer
+            assert viewer is not None  # synced while open
+            if not viewer.is_running():
                 self._viewer = None
                 return
-            self._viewer.sync()
+            viewer.sync()
             self._viewer_synced = now
 
     def _true_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        d = self._data
+        d = self._sim
         return d.qpos[self._qadr], d.qvel[self._dadr], d.qfrc_actuator[self._dadr]
+
+    @property
+    def _sim(self) -> mujoco.MjData:
+        """The data, in the code that runs connected (`_data` is None before connect)."""
+        assert self._data is not None
+        return self._data
 
     def _require_connected(self, what: str) -> None:
         if self._data is None:
