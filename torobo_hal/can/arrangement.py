@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from torobo.hal.can.bandwidth import BusLoad, bus_load
 from torobo.hal.can.codec import Codec
-from torobo.hal.config import HalConfig
+from torobo.hal.config import CanBackend, HalConfig
 from torobo.schema import check_missed_status
 
 
@@ -20,7 +20,7 @@ def check_arrangement(config: HalConfig) -> None:
     Raises:
         ValueError: naming the key of the first problem and what to change.
     """
-    can = config.backend.can
+    can = config.backend.section_as(CanBackend)
     names = set(config.joints)
     where: dict[str, int] = {}
     for i, bus in enumerate(can.buses):
@@ -70,7 +70,7 @@ def bus_loads(config: HalConfig) -> list[BusLoad]:
     Raises:
         ValueError: a bus with more joints than a command frame carries.
     """
-    can, codec = config.backend.can, Codec()
+    can, codec = config.backend.section_as(CanBackend), Codec()
     loads = []
     for i, bus in enumerate(can.buses):
         if len(bus.joints) > codec.max_slots:
