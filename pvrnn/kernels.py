@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import math
 from collections import namedtuple
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numba import njit, types
@@ -41,6 +42,9 @@ from numba.extending import intrinsic, overload
 
 from torobo.pvrnn.params import LOG_SIGMA_MAX, LOG_SIGMA_MIN
 
+if TYPE_CHECKING:
+    from numba.core.decorators import _JITOptions  # numba's type of its options (its stubs)
+
 # Of fast math only the flags that change no finite result (no NaN or infinity reaches these
 # loops, and the sign of a zero does not matter), and numpy's error model: a float division is
 # not checked for a zero divisor, which would keep every loop that divides from vectorizing.
@@ -48,9 +52,9 @@ from torobo.pvrnn.params import LOG_SIGMA_MAX, LOG_SIGMA_MIN
 # numbers, depended on how the kernels were built (a session just compiled and the same session
 # loaded from numba's cache differed from the first planner step on; the ray sweep's table
 # then differed from the serial one whenever one side compiled); they gained ~10 % per step.
-_FAST = {"fastmath": {"nnan", "ninf", "nsz"}, "error_model": "numpy"}
-_inline = njit(**_FAST, inline="always")
-_kernel = njit(**_FAST, cache=True, nogil=True)
+_FAST: _JITOptions = {"fastmath": {"nnan", "ninf", "nsz"}, "error_model": "numpy"}
+_inline = njit(**(_FAST | {"inline": "always"}))
+_kernel = njit(cache=True, **(_FAST | {"nogil": True}))
 
 
 def _strip(context, builder, typ, value):
