@@ -12,6 +12,9 @@ from torobo.estimators.filters import FirstOrderLowpass, SecondOrderLowpass
 from torobo.estimators.momentum_observer import MomentumObserver
 from torobo.estimators.registry import ESTIMATORS, make_estimator
 from torobo.estimators.rnea_residual import RneaResidual
+from torobo.import_root import require_name
+
+require_name(__name__, "torobo.estimators")
 
 __all__ = [
     "ESTIMATORS",

@@ -14,6 +14,7 @@ from collections.abc import Iterator
 from concurrent.futures import Future
 from contextlib import contextmanager
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 from threadpoolctl import threadpool_limits
@@ -27,6 +28,9 @@ from torobo.pvrnn.encoding import SoftmaxEncoding
 from torobo.pvrnn.errors import CheckpointError, ModelConfigError
 from torobo.pvrnn.fast import DTYPES, ENGINES, FastTraining, second_thread
 from torobo.pvrnn.params import init_params
+
+if TYPE_CHECKING:  # the reference engine loads torch: imported where it is chosen
+    from torobo.pvrnn.reference import ReferenceTraining
 
 
 @dataclass(frozen=True)
@@ -133,6 +137,7 @@ class Trainer:
             self.epoch = resume.epoch
         self.adam_settings = AdamSettings(lr=settings.lr)
         self._next_noise: tuple[int, Future] | None = None
+        self._engine: FastTraining | ReferenceTraining
         if settings.engine == "fast":
             self._engine = FastTraining(cfg, targets, self.mask, dtype, settings.threads)
         else:  # imported only here: the fast path never loads torch

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import ast
 import re
+import subprocess
 import sys
 import tomllib
 from pathlib import Path
@@ -16,7 +17,9 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 PYPROJECT = tomllib.loads((ROOT / "pyproject.toml").read_text())
-FOLDERS = PYPROJECT["tool"]["setuptools"]["package-dir"]  # package: folder
+# package: folder (the root package's own, and each folder linked into torobo/ as a subpackage)
+LINKS = sorted(p for p in (ROOT / "torobo").iterdir() if p.is_symlink())
+FOLDERS = {"torobo": "torobo"} | {f"torobo.{p.name}": str(p.readlink().name) for p in LINKS}
 OLD_NAMES = ("torobo_hal", "estimators", "controllers", "pvrnn", "tools", "configs")
 TEST_HELPERS = tuple(
     p.stem for p in (ROOT / "tests").glob("*.py") if not p.stem.startswith("test_")
@@ -25,7 +28,15 @@ TEST_HELPERS = tuple(
 # What each layer may import of ours (the root package's modules are layers of their own:
 # errors, schema, files and compiling at the bottom, config, build and schema_doc composing the
 # layers above).
-BASE = {"torobo.errors", "torobo.schema", "torobo.files", "torobo.lazy", "torobo.compiling"}
+# (import_root: the check of each top-level face that it is loaded by its `torobo.` name.)
+BASE = {
+    "torobo.errors",
+    "torobo.schema",
+    "torobo.files",
+    "torobo.lazy",
+    "torobo.compiling",
+    "torobo.import_root",
+}
 LIBRARY = {*BASE, "torobo.configs", "torobo.hal", "torobo.estimators", "torobo.controllers"}
 ALLOWED = {
     "torobo": {"torobo.errors"},
@@ -34,10 +45,17 @@ ALLOWED = {
     "torobo.files": {"torobo.errors"},
     "torobo.lazy": set(),
     "torobo.compiling": set(),
-    "torobo.configs": set(),
+    "torobo.import_root": set(),
+    "torobo.configs": {"torobo.import_root"},
     "torobo.hal": BASE,
     "torobo.estimators": BASE,
-    "torobo.pvrnn": {"torobo.errors", "torobo.files", "torobo.lazy", "torobo.compiling"},
+    "torobo.pvrnn": {
+        "torobo.errors",
+        "torobo.files",
+        "torobo.lazy",
+        "torobo.compiling",
+        "torobo.import_root",
+    },
     "torobo.controllers": {
         *BASE,
         "torobo.configs",
@@ -108,7 +126,10 @@ def _within(module: str, package: str) -> bool:
 
 
 def test_one_import_root():
-    """pyproject installs every package folder, each under `torobo` and nothing else."""
+    """pyproject installs every package folder, each under `torobo` and nothing else; each
+    folder is linked into torobo/ by a relative link to a top-level folder of the project."""
+    assert set(FOLDERS.values()) == {*OLD_NAMES, "torobo"}
+    assert all(not p.readlink().is_absolute() and p.resolve().parent == ROOT for p in LINKS)
     listed = set(PYPROJECT["tool"]["setuptools"]["packages"])
     packages = {m for m, p in MODULES.items() if p.name == "__init__.py"}
     assert listed == packages
@@ -130,13 +151,20 @@ def test_pvrnn_imports_no_robot_code():
     """Every pvrnn module imports only the standard library, numpy, torch, safetensors, numba
     (the compiled fast path), SciPy's BLAS (which numba's products call) and threadpoolctl
     (BLAS on the fast path's threads), pvrnn itself, the error root, the bounded file readers,
-    the lazy package face and the kernels' warm-up announcement (arrows point down)."""
+    the lazy package face, the kernels' warm-up announcement and the import root's check
+    (arrows point down)."""
     allowed = set(sys.stdlib_module_names) | {"numpy", "torch", "safetensors", "numba"}
     allowed |= {"scipy", "threadpoolctl"}
     for module, path in MODULES.items():
         if _within(module, "torobo.pvrnn"):
             for name in _imports(path):
-                base = ("torobo.errors", "torobo.files", "torobo.lazy", "torobo.compiling")
+                base = (
+                    "torobo.errors",
+                    "torobo.files",
+                    "torobo.lazy",
+                    "torobo.compiling",
+                    "torobo.import_root",
+                )
                 ours = _within(name, "torobo.pvrnn") or name in base
                 assert ours or name.split(".")[0] in allowed, f"{module} imports {name}"
 
@@ -299,3 +327,18 @@ def test_no_bare_top_level_import_of_ours():
         for name in OLD_NAMES:
             assert f'"-m", "{name}"' not in text, where
             assert f"-m {name} " not in text, where
+
+
+@pytest.mark.parametrize("folder", OLD_NAMES)
+def test_a_folder_by_its_own_name_is_refused(folder):
+    """From the project's root, where each folder is on the path, `import pvrnn` fails and
+    names the right import (it would load a second copy, whose classes are not ours)."""
+    home = next(package for package, f in FOLDERS.items() if f == folder)
+    run = subprocess.run(
+        [sys.executable, "-c", f"import {folder}"], cwd=ROOT, capture_output=True, text=True
+    )
+    assert run.returncode == 1
+    assert run.stderr.splitlines()[-1] == (
+        f"ImportError: {folder!r} is the folder of the package {home!r}: import {home} instead "
+        f"(as {folder!r} it would be a second copy, whose classes and errors are not torobo's)"
+    )

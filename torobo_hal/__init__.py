@@ -14,6 +14,9 @@ from torobo.hal.errors import (
     SimulationRequestError,
 )
 from torobo.hal.robot import Command, CommandMode, Fault, JointState, LifecycleState, Robot
+from torobo.import_root import require_name
+
+require_name(__name__, "torobo.hal")
 
 __all__ = [
     "Command",

@@ -70,7 +70,8 @@ class TickHook(Protocol):
     A hook may call `loop.request_stop()`. An exception in a hook faults the run.
     """
 
-    signals: Sequence[Signal]
+    @property
+    def signals(self) -> Sequence[Signal]: ...
 
     def __call__(self, tick: Tick) -> Mapping[str, float | np.ndarray] | None: ...
 
@@ -195,6 +196,7 @@ class TickTable:
                 for name, value in values.items():
                     row[slices[name]] = value
         if self._fast:
+            assert self._kept is not None  # the fast path records a compact run
             row.take(self._kept, out=self._ticks.row(), mode="clip")  # valid: no buffer
         elif self._kept is not None:
             self._ticks.row()[:] = row[self._kept]

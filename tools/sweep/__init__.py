@@ -6,18 +6,18 @@ names below load their module on first use (`torobo.lazy`), so that a task's mod
 alone (`training.py`) does not load the sessions' simulation (MuJoCo, Pinocchio, SciPy's
 signal processing: 180 MiB)."""
 
+from typing import TYPE_CHECKING
+
 from torobo.lazy import exports
 
-__getattr__ = exports(
-    __name__,
-    {
-        "errors": ("SweepError",),
-        "experiments": ("Condition", "grid", "model_names", "run_experiment"),
-        "runner": ("SweepReport", "backend", "run_sweep"),
-        "spec": ("load_sweep",),
-        "tasks": ("Task",),
-    },
-)
+if TYPE_CHECKING:
+    from torobo.tools.sweep.errors import SweepError
+    from torobo.tools.sweep.experiments import Condition, grid, model_names, run_experiment
+    from torobo.tools.sweep.runner import SweepReport, backend, run_sweep
+    from torobo.tools.sweep.spec import load_sweep
+    from torobo.tools.sweep.tasks import Task
+
+__getattr__ = exports(__name__, __file__)
 
 __all__ = [
     "Condition",

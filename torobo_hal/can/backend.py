@@ -81,6 +81,8 @@ class CanRobot(Robot):
         codec: the protocol codec (default: the bundled description).
     """
 
+    stats: CanStats
+
     def __init__(
         self,
         config: HalConfig,
@@ -278,6 +280,7 @@ class CanRobot(Robot):
     def _send(self, b: int, frame, quiet: bool) -> bool:
         msg = self._codec.encode(frame)
         self._inbox.sent(b, msg)
+        assert self._transport is not None  # open from connect to close
         try:
             self._transport.send(b, msg)
             return True

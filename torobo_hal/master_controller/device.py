@@ -69,7 +69,7 @@ from torobo.hal.master_controller.packet_order import Arrival, PacketOrder
 from torobo.hal.master_controller.protocol import UNVERIFIED
 from torobo.hal.master_controller.status_report import joint_statuses
 from torobo.hal.master_controller.transport import Link, link_specs, serve_link
-from torobo.hal.robot import Command, LifecycleState, Robot
+from torobo.hal.robot import Command, JointState, LifecycleState, Robot
 from torobo.hal.simulated_device import READ_POLL, SimulatedDevice
 
 
@@ -91,6 +91,9 @@ class VirtualMasterControllers(SimulatedDevice):
         follower: makes the external-force-following law (None: the mode holds instead).
         wrap_link: wraps each served link (tests inject faults on the wire).
     """
+
+    _reading: JointState
+    stats: DeviceStats
 
     def __init__(
         self,
