@@ -234,6 +234,7 @@ class CanRobot(Robot):
         c, self._pending = self._pending, None
         if c is None:
             return []
+        assert self._transport is not None  # open from connect to close
         return self._statuses.collect(
             self._transport,
             c,
@@ -248,6 +249,7 @@ class CanRobot(Robot):
         """Wait until every node has sent a heartbeat (connect)."""
         deadline = time.perf_counter() + self._can.connect_timeout
         problems: list[Problem] = []
+        assert self._transport is not None  # opened by connect before this
         for b, slots in enumerate(self._map.slots):
             while not self._nodes.heard[slots].all():
                 msg = self._inbox.recv(self._transport, b, deadline - time.perf_counter(), problems)

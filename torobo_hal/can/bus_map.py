@@ -9,7 +9,7 @@ import numpy as np
 
 from torobo.hal.can.codec import Codec
 from torobo.hal.can.transport import bus_specs
-from torobo.hal.config import HalConfig
+from torobo.hal.config import CanBackend, HalConfig
 
 
 class BusMap:
@@ -27,7 +27,7 @@ class BusMap:
     """
 
     def __init__(self, config: HalConfig, codec: Codec) -> None:
-        can = config.backend.can
+        can = config.backend.section_as(CanBackend)
         names = config.joint_names
         self.names = names
         self.slots = [np.array([names.index(j) for j in b.joints]) for b in can.buses]

@@ -102,7 +102,10 @@ class Inbox:
             frame = self._codec.decode(msg)
         except ProtocolError:
             return None
-        return self._of_node(b, frame) if isinstance(frame, Heartbeat) else None
+        if not isinstance(frame, Heartbeat):
+            return None
+        found = self._of_node(b, frame)
+        return None if found is None else (found[0], frame)
 
     def _of_node(self, b: int, frame: Status | Heartbeat) -> tuple[int, Status | Heartbeat] | None:
         j = self._map.joint_at(b, frame.node)

@@ -201,8 +201,8 @@ class StatusCollector:
                 problems.append(
                     (
                         self._map.names[j],
-                        f"no status from {self._map.where(j)} for {self._missed[j]} ticks in a "
-                        f"row (each waited {ms:g} ms){why}: the controller or its bus stopped "
+                        f"no status from {self._map.where(int(j))} for {self._missed[j]} ticks "
+                        f"in a row (each waited {ms:g} ms){why}: the controller or its bus stopped "
                         "answering",
                     )
                 )

@@ -36,16 +36,10 @@ def settings(
     steps: list[Step] = []
     for order, gain in _GAINS:
         values = np.array([getattr(j.pid, gain) for j in joints])
-        steps.append((order.name.lower(), lambda c, o=order, v=values: controllers.each(c, o, v)))
+        steps.append((order.name.lower(), _entries(controllers, order, values)))
     for number, values in (force_following or {}).items():
-        steps.append(
-            (
-                f"force-following parameter {number}",
-                lambda c, n=number, v=values: controllers.each(
-                    c, JointOrder.ARBITRARY_PARAMETER, v, first=float(n)
-                ),
-            )
-        )
+        entries = _entries(controllers, JointOrder.ARBITRARY_PARAMETER, values, float(number))
+        steps.append((f"force-following parameter {number}", entries))
     code = float(MODE_CODE[mode])
     steps.append(
         (
@@ -54,3 +48,10 @@ def settings(
         )
     )
     return steps
+
+
+def _entries(
+    controllers: ControllerMap, order: JointOrder, values: np.ndarray, first: float | None = None
+) -> Callable[[int], tuple[JointCommand, ...]]:
+    """The joint entries of controller c for one order (bound here, not in a loop's lambda)."""
+    return lambda c: controllers.each(c, order, values, first=first)

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from torobo.hal.config import HalConfig
+from torobo.hal.config import HalConfig, MasterControllerBackend
 from torobo.hal.master_controller.codec import PacketCodec
 from torobo.hal.master_controller.messages import CommandPacket, JointCommand, JointOrder
 from torobo.hal.master_controller.transport import LinkSpec
@@ -25,7 +25,7 @@ class ControllerMap:
     """
 
     def __init__(self, config: HalConfig) -> None:
-        mc = config.backend.master_controller
+        mc = config.backend.section_as(MasterControllerBackend)
         names = config.joint_names
         self.names = tuple(c.name for c in mc.controllers)
         self.slots = [np.array([names.index(j) for j in c.joints]) for c in mc.controllers]

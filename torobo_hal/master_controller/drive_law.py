@@ -10,7 +10,7 @@ from typing import Protocol
 
 import numpy as np
 
-from torobo.hal.config import HalConfig
+from torobo.hal.config import HalConfig, MasterControllerBackend
 from torobo.hal.master_controller.joint_drives import JointDrives
 from torobo.hal.master_controller.messages import ControlMode
 from torobo.hal.master_controller.trajectory import RUNNING
@@ -46,7 +46,7 @@ class DriveLaw:
     """
 
     def __init__(self, config: HalConfig, period: float, follower: ForceFollowing | None) -> None:
-        mc = config.backend.master_controller
+        mc = config.backend.section_as(MasterControllerBackend)
         self._kt = config.per_joint(mc.torque_constant, config.joint_names)
         self._torque_limit = config.joint_array("torque_limit")
         limits = np.array([j.position_limits for j in config.joints.values()], dtype=float)

@@ -50,7 +50,8 @@ class PacketOrder:
         if timestamp == self._last_ts[c]:
             self._stats.resends[c] += 1
             return Arrival.RESEND
-        if self._last_ts[c] is not None and timestamp < self._last_ts[c]:
+        last = self._last_ts[c]
+        if last is not None and timestamp < last:
             self._stats.replayed[c] += 1
             return Arrival.REPLAYED
         self._last_ts[c] = timestamp

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from torobo.hal.config import HalConfig
+from torobo.hal.config import HalConfig, MasterControllerBackend
 from torobo.hal.master_controller.messages import JointOrder
 from torobo.hal.robot import Command, CommandMode
 
@@ -20,7 +20,7 @@ class References:
     """
 
     def __init__(self, config: HalConfig) -> None:
-        mc = config.backend.master_controller
+        mc = config.backend.section_as(MasterControllerBackend)
         self._kt = config.per_joint(mc.torque_constant, config.joint_names)
         self._torque_limit = config.joint_array("torque_limit")
         limits = np.array([j.position_limits for j in config.joints.values()], dtype=float)
@@ -30,6 +30,7 @@ class References:
         """(the joint order, the references [A or rad], which joints were outside their
         limits and clipped)."""
         value = command.value
+        scale: np.ndarray | float
         if command.mode is CommandMode.TORQUE:
             lo, hi, order, scale = (
                 -self._torque_limit,
