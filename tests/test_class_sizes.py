@@ -20,7 +20,6 @@ MAX_ATTRIBUTES = 20
 # this list when it is split, and an entry that is within the limits fails, so the list only
 # shrinks. Nothing else may join it.
 NOT_YET_SPLIT = {
-    "torobo.hal.mujoco.backend.MujocoRobot",
     "torobo.hal.mujoco.experimenter.Experimenter",
 }
 

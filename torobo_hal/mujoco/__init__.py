@@ -1,6 +1,13 @@
 """The MuJoCo backend: the robot simulated behind the HAL interface, with the simulation-only
 extras (perturbations and their ground truth, offscreen frames, the simulated experimenter) for
-tests and experiments."""
+tests and experiments.
+
+`MujocoRobot` (`backend.py`, the robot interface) is built from parts, one concern each:
+`joint_map.py` (the model loaded and its joints mapped), `actuators.py`, `command_bounds.py`,
+`data_views.py`, `physics_period.py` (one control period of physics), `sensors.py`; its
+simulation-only surface is `SimulationApi` (`simulation_api.py`), with `perturbation.py`,
+`viewer_sync.py` and `render.py` (docs/hal.md).
+"""
 
 from torobo.hal.mujoco.backend import MujocoRobot, SimStats
 from torobo.hal.mujoco.effort import Cocontraction, Effort

@@ -17,6 +17,8 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from torobo.hal.config import HalConfig
+
 
 class JointActuators:
     """Mode switching of the joint motors.
@@ -48,6 +50,19 @@ class JointActuators:
         model.actuator_gaintype[actuators] = mujoco.mjtGain.mjGAIN_FIXED
         self.servo = False
         self.torque_mode()
+
+    @classmethod
+    def for_config(cls, model: mujoco.MjModel, actuators: np.ndarray, config: HalConfig):
+        """The motors of `config`'s joints (`actuators`, config order) with its torque limits
+        and servo gains."""
+        pid = [j.pid for j in config.joints.values()]
+        return cls(
+            model,
+            actuators,
+            config.joint_array("torque_limit"),
+            kp=np.array([g.kp for g in pid]),
+            kd=np.array([g.kd for g in pid]),
+        )
 
     def torque_mode(self) -> None:
         """ctrl is the joint torque [N m]."""

@@ -146,6 +146,36 @@ def constant(force: np.ndarray, torque: np.ndarray | None = None) -> WrenchHook:
     return lambda model, data: wrench
 
 
+def named_wrench(
+    model: mujoco.MjModel,
+    hook: WrenchHook,
+    *,
+    site: str | None,
+    body: str | None,
+    start: float,
+    duration: float,
+) -> WrenchAt:
+    """`hook`'s wrench at the site's position or the body's centre of mass of that name (give
+    exactly one); a name the model does not have is a SimulationRequestError listing those it
+    has."""
+    if (site is None) == (body is None):
+        raise SimulationRequestError(
+            "give exactly one of site= or body= for the point of application"
+        )
+    kind, name = ("site", site) if site is not None else ("body", body)
+    obj = mujoco.mjtObj.mjOBJ_SITE if kind == "site" else mujoco.mjtObj.mjOBJ_BODY
+    oid = mujoco.mj_name2id(model, obj, name)
+    if oid < 0:
+        count = model.nsite if kind == "site" else model.nbody
+        known = [mujoco.mj_id2name(model, obj, i) for i in range(count)]
+        raise SimulationRequestError(
+            f"no {kind} `{name}` in the model ({kind}s: {', '.join(map(str, known))})"
+        )
+    body_id = int(model.site_bodyid[oid]) if kind == "site" else oid
+    site_id = oid if kind == "site" else None
+    return WrenchAt(f"{kind}:{name}", body_id, site_id, hook, start, duration)
+
+
 class Perturbations:
     """The set of perturbations acting on one simulation, applied once per physics step.
 
