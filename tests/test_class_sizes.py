@@ -9,19 +9,10 @@ from __future__ import annotations
 
 import ast
 
-import pytest
-
 from tests.test_layers import MODULES
 
 MAX_LINES = 250
 MAX_ATTRIBUTES = 20
-
-# Over the limits today, each to be cut into parts like the others (issue 24): a class leaves
-# this list when it is split, and an entry that is within the limits fails, so the list only
-# shrinks. Nothing else may join it.
-NOT_YET_SPLIT = {
-    "torobo.hal.mujoco.experimenter.Experimenter",
-}
 
 
 def _attributes(cls: ast.ClassDef) -> set[str]:
@@ -64,18 +55,11 @@ def _over(size: tuple[int, int]) -> bool:
 
 
 def test_no_class_over_the_limits():
-    """Every class is at most 250 lines and 20 instance attributes (but those not yet split)."""
-    over = {name: size for name, size in SIZES.items() if _over(size) and name not in NOT_YET_SPLIT}
+    """Every class is at most 250 lines and 20 instance attributes."""
+    over = {name: size for name, size in SIZES.items() if _over(size)}
     assert not over, "over 250 lines or 20 attributes (lines, attributes): " + ", ".join(
         f"{name} {size}" for name, size in sorted(over.items())
     )
-
-
-@pytest.mark.parametrize("name", sorted(NOT_YET_SPLIT))
-def test_the_list_of_classes_not_yet_split_only_shrinks(name):
-    """A class on the list exists and is still over the limits: once split, it leaves it."""
-    assert name in SIZES, f"{name} is gone: take it off NOT_YET_SPLIT"
-    assert _over(SIZES[name]), f"{name} {SIZES[name]} is within the limits: take it off"
 
 
 def test_the_measure_counts_lines_and_attributes():

@@ -6,7 +6,10 @@ tests and experiments.
 `joint_map.py` (the model loaded and its joints mapped), `actuators.py`, `command_bounds.py`,
 `data_views.py`, `physics_period.py` (one control period of physics), `sensors.py`; its
 simulation-only surface is `SimulationApi` (`simulation_api.py`), with `perturbation.py`,
-`viewer_sync.py` and `render.py` (docs/hal.md).
+`viewer_sync.py` and `render.py` (docs/hal.md). The `Experimenter` (`experimenter.py`) is
+built from `guidance.py` (follow, guide, release), `hand_state.py` (the hands' last step,
+shared by its two grips), `grip_kernel.py` (the compiled grip), `reference_grip.py` (the
+Python one) and `rotations.py` (docs/experimenter.md).
 """
 
 from torobo.hal.mujoco.backend import MujocoRobot, SimStats

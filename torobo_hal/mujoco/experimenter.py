@@ -41,7 +41,6 @@ Hand paths of joint trajectories: `HandKinematics` (forward kinematics on its ow
 
 from __future__ import annotations
 
-import enum
 import itertools
 import math
 from collections.abc import Sequence
@@ -56,7 +55,11 @@ from torobo.hal.errors import ConfigError, ExperimenterError, SimulationRequestE
 from torobo.hal.mujoco import grip_kernel as kernel
 from torobo.hal.mujoco.backend import MujocoRobot
 from torobo.hal.mujoco.effort import Cocontraction, Effort
-from torobo.hal.mujoco.perturbation import AppliedWrench, Perturbation, Wrench
+from torobo.hal.mujoco.guidance import Guidance, Mode
+from torobo.hal.mujoco.hand_state import HandState
+from torobo.hal.mujoco.perturbation import AppliedWrench, Perturbation
+from torobo.hal.mujoco.reference_grip import HandSpring, ReferenceGrip
+from torobo.hal.mujoco.rotations import rotation_matrix, rotation_vector
 
 HANDS: tuple[str, str] = ("left_arm/hand", "right_arm/hand")
 """The robot hand sites the experimenter holds; axis 1 of every (…, 2, 3) array, in this order."""
@@ -85,14 +88,6 @@ hand, the anchor and the hand site position [m]; per hand whether the force limi
 force (0/1); the grip weight w; the mode (`Mode` code); per hand the grip's stiffness K [N/m]
 (the relaxed one, or as the effort raised it). All of the last physics step. A control loop's
 recorder signal is `Signal(*entry)` of each entry."""
-
-
-class Mode(enum.IntEnum):
-    """What the experimenter does (the int is the recorded code)."""
-
-    FOLLOW = 0  # hands go along with the robot's: no force
-    GUIDE = 1  # guiding: grip ramping up or firm, along or holding the path (or awaiting its start)
-    RELEASE = 2  # letting go: grip ramping down to follow
 
 
 def _real(value: object, what: str, unit: str, bound: str = "") -> float:
@@ -251,24 +246,6 @@ class CartesianPath:
         return frames, turn / self.step_period
 
 
-def rotation_vector(r: np.ndarray) -> np.ndarray:
-    """The rotation vector [rad] (axis times angle, angle in [0, pi]) of a rotation matrix."""
-    quaternion = np.zeros(4)
-    mujoco.mju_mat2Quat(quaternion, np.ascontiguousarray(r, dtype=float).reshape(9))
-    out = np.zeros(3)
-    mujoco.mju_quat2Vel(out, quaternion, 1.0)
-    return out
-
-
-def rotation_matrix(v: np.ndarray) -> np.ndarray:
-    """The rotation matrix of a rotation vector [rad]."""
-    quaternion, out = np.zeros(4), np.zeros(9)
-    angle = float(np.linalg.norm(v))
-    mujoco.mju_axisAngle2Quat(quaternion, v / angle if angle > 0 else np.array([1.0, 0, 0]), angle)
-    mujoco.mju_quat2Mat(out, quaternion)
-    return out.reshape(3, 3)
-
-
 def _rotations(orientations: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
     r = np.array(orientations, dtype=float)
     if r.shape != (shape[0], 2, 3, 3) or not np.isfinite(r).all():
@@ -281,28 +258,6 @@ def _rotations(orientations: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
         raise ExperimenterError("experimenter: hand orientations must be rotation matrices")
     r.flags.writeable = False
     return r
-
-
-@dataclass(frozen=True)
-class _Ramp:
-    """The grip weight w(t): from `w_from` at `start` to `w_to` over `duration` [s]."""
-
-    start: float
-    duration: float
-    w_from: float
-    w_to: float
-
-    @property
-    def end(self) -> float:
-        return self.start + self.duration
-
-    def at(self, t: float) -> float:
-        if t >= self.end:
-            return self.w_to
-        if t <= self.start:
-            return self.w_from
-        u = (t - self.start) / self.duration
-        return self.w_from + (self.w_to - self.w_from) * u * u * (3.0 - 2.0 * u)  # Eq. GripBlend
 
 
 class Experimenter:
@@ -319,7 +274,7 @@ class Experimenter:
         effort: how the grip firms up while the robot lags and loosens when it shakes
             (`Effort`, Eq. Effort); None: the constant impedance of `impedance`.
         fast: both hands' per-physics-step work in one compiled kernel (`grip_kernel`, equal
-            bit for bit); False: one Python spring-damper per hand (`_HandSpring`), the
+            bit for bit); False: one Python spring-damper per hand (`reference_grip`), the
             reference.
     """
 
@@ -342,50 +297,29 @@ class Experimenter:
                 f"got {impedance!r}"
             )
         self.impedance: tuple[HandImpedance, HandImpedance] = pair
-        self.blend_time = _real(blend_time, "blend_time", "s", ">= 0")
+        self._guidance = Guidance(_real(blend_time, "blend_time", "s", ">= 0"))
         self._robot = robot
-        model = robot.model
-        sites = []
-        for name in HANDS:
-            sid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, name)
-            if sid < 0:
-                known = [model.site(i).name for i in range(model.nsite)]
-                raise ExperimenterError(
-                    f"experimenter: the model has no hand site `{name}` to hold (sites: "
-                    f"{', '.join(known) or 'none'}); add it to the MJCF"
-                )
-            sites.append(sid)
-        self._path: CartesianPath | None = None
-        self._ramp: _Ramp | None = None
-        self._release_at_end = False
+        sites = _hand_sites(robot.model)
         self._kinematics: HandKinematics | None = None
-        # ground truth of the last physics step, per hand (rows: HANDS order)
-        self._force = np.zeros((2, 3))
-        self._torque = np.zeros((2, 3))
-        self._hand = np.zeros((2, 3))
-        self._hand_velocity = np.zeros((2, 3))
-        self._saturated = np.zeros(2, dtype=bool)
-        self._grip = 0.0
-        self._mode = Mode.FOLLOW
-        self._step_time = math.nan  # sim time of the physics step the values below belong to
-        self._lag = np.zeros(2)  # how far each hand was behind the path in that step [m]
-        self._effort_time = math.nan  # sim time of the step `_lag` belongs to
+        self._state = HandState()  # ground truth of the last physics step
         relaxed = np.array([h.stiffness for h in pair])
         self._cocontraction = (
             None if effort is None else Cocontraction(effort, relaxed, robot.model.opt.timestep)
         )
-        self._target = np.zeros((2, 3))  # path position p [m] and velocity v_p [m/s] then
-        self._target_velocity = np.zeros((2, 3))
-        self._target_frame: np.ndarray | None = None  # and orientation, angular velocity
-        self._target_spin = np.zeros((2, 3))
         self._grip_kernel = _Grip(self, robot, sites) if fast else None
         if self._grip_kernel is not None:
             self._handles: list[Perturbation] = [robot.add_perturbation(self._grip_kernel)]
         else:
+            grip = ReferenceGrip(self._state, self._guidance, pair, self._cocontraction)
             self._handles = [
-                robot.add_wrench_hook(_HandSpring(self, i, sid), site=name)
+                robot.add_wrench_hook(HandSpring(grip, i, sid), site=name)
                 for i, (name, sid) in enumerate(zip(HANDS, sites, strict=True))
             ]
+
+    @property
+    def blend_time(self) -> float:
+        """Duration [s] of the grip ramps when guidance starts and when it is released."""
+        return self._guidance.blend_time
 
     # -- behaviour -------------------------------------------------------------------------
     def guide(
@@ -419,7 +353,7 @@ class Experimenter:
         if not self._handles:
             raise ExperimenterError("experimenter: guide() after detach(); make a new Experimenter")
         now = self._robot.time
-        mode = self._update(now)
+        mode = self._guidance.update(now)
         if mode is not Mode.FOLLOW:
             raise ExperimenterError(
                 f"experimenter: guide() at t = {now:.4f} s while in mode {mode.name.lower()}; "
@@ -427,19 +361,17 @@ class Experimenter:
             )
         start = now if start_time is None else start_time
         timed = CartesianPath(path, start, step_period, orientations)
-        self._path = timed
-        self._ramp = _Ramp(max(now, timed.start_time), self.blend_time, 0.0, 1.0)
-        self._release_at_end = bool(release_at_end)
-        self._step_time = math.nan
+        self._guidance.guide(timed, now, release_at_end)
+        self._state.step_time = math.nan
         return timed
 
     def follow(self) -> None:
         """Release now: the grip ramps down to 0 over `blend_time`, then the experimenter
         follows the robot's hands (no force). No effect when already following or releasing."""
         now = self._robot.time
-        if self._update(now) is Mode.GUIDE:
-            self._release(now)
-            self._step_time = math.nan
+        if self._guidance.update(now) is Mode.GUIDE:
+            self._guidance.release(now)
+            self._state.step_time = math.nan
 
     def instrument(self, wrap) -> None:
         """Time the experimenter's work per physics step and its per-tick values as the part
@@ -453,25 +385,21 @@ class Experimenter:
         for handle in self._handles:
             self._robot.remove_perturbation(handle)
         self._handles = []
-        self._path, self._ramp = None, None
-        self._force[:] = 0.0
-        self._torque[:] = 0.0
-        self._saturated[:] = False
-        self._grip, self._mode = 0.0, Mode.FOLLOW
-        self._step_time = math.nan
+        self._guidance.stop()
+        self._state.let_go()
         if self._grip_kernel is not None:
             self._grip_kernel.let_go()
 
     @property
     def mode(self) -> Mode:
         """The behaviour at the current sim time (what the next physics step does)."""
-        return self._update(self._robot.time)
+        return self._guidance.update(self._robot.time)
 
     @property
     def path(self) -> CartesianPath | None:
         """The path being guided along or released from; None when following."""
-        self._update(self._robot.time)
-        return self._path
+        self._guidance.update(self._robot.time)
+        return self._guidance.path
 
     @property
     def kinematics(self) -> HandKinematics:
@@ -484,55 +412,51 @@ class Experimenter:
     @property
     def forces(self) -> np.ndarray:
         """(2, 3) force [N] on each robot hand, world frame, during the last physics step."""
-        return self._force.copy()
+        return self._state.force.copy()
 
     @property
     def torques(self) -> np.ndarray:
         """(2, 3) torque [N m] on each robot hand, world frame, during the last physics step
         (zero unless the path has orientations)."""
-        return self._torque.copy()
+        return self._state.torque.copy()
 
     @property
     def anchors(self) -> np.ndarray:
         """(2, 3) anchor positions x_a = x_h + w (p - x_h) [m] (the experimenter's hands) of
         the last physics step; the hands themselves when following."""
-        if self._grip == 0.0:
-            return self._hand.copy()
-        return self._hand + self._grip * (self._target - self._hand)
+        return self._state.anchors()
 
     @property
     def anchor_velocities(self) -> np.ndarray:
         """(2, 3) anchor velocities v_a = v_h + w (v_p - v_h) [m/s] of the last physics step."""
-        if self._grip == 0.0:
-            return self._hand_velocity.copy()
-        return self._hand_velocity + self._grip * (self._target_velocity - self._hand_velocity)
+        return self._state.anchor_velocities()
 
     @property
     def hands(self) -> np.ndarray:
         """(2, 3) robot hand site positions x_h [m] at the last physics step."""
-        return self._hand.copy()
+        return self._state.hand.copy()
 
     @property
     def hand_velocities(self) -> np.ndarray:
         """(2, 3) robot hand site linear velocities v_h [m/s] at the last physics step."""
-        return self._hand_velocity.copy()
+        return self._state.hand_velocity.copy()
 
     @property
     def saturated(self) -> np.ndarray:
         """(2,) whether F_max clipped each hand's force in the last physics step."""
-        return self._saturated.copy()
+        return self._state.saturated.copy()
 
     @property
     def grip(self) -> float:
         """Grip weight w in [0, 1] of the last physics step."""
-        return self._grip
+        return self._state.grip
 
     @property
     def mean_force(self) -> float:
         """The mean over both hands of the force's norm [N] in the last physics step."""
         if self._grip_kernel is not None:
             return float(self._grip_kernel.scalars[kernel.MEAN_FORCE])
-        return float(np.linalg.norm(self._force, axis=1).mean())
+        return float(np.linalg.norm(self._state.force, axis=1).mean())
 
     def values(self) -> dict[str, np.ndarray]:
         """The last physics step's ground truth by `SIGNALS` name (flat arrays, float64; the
@@ -540,14 +464,15 @@ class Experimenter:
         describes the forces that acted during that period's last physics step."""
         if self._grip_kernel is not None:
             return {name: v.copy() for name, v in self._grip_kernel.values.items()}
+        s = self._state
         return {
-            "experimenter.force": self._force.reshape(6).copy(),
-            "experimenter.torque": self._torque.reshape(6).copy(),
-            "experimenter.anchor": self.anchors.reshape(6),
-            "experimenter.hand": self._hand.reshape(6).copy(),
-            "experimenter.saturated": self._saturated.astype(float),
-            "experimenter.grip": np.array(self._grip),
-            "experimenter.mode": np.array(float(self._mode)),
+            "experimenter.force": s.force.reshape(6).copy(),
+            "experimenter.torque": s.torque.reshape(6).copy(),
+            "experimenter.anchor": s.anchors().reshape(6),
+            "experimenter.hand": s.hand.reshape(6).copy(),
+            "experimenter.saturated": s.saturated.astype(float),
+            "experimenter.grip": np.array(s.grip),
+            "experimenter.mode": np.array(float(s.mode)),
             "experimenter.stiffness": self.stiffness,
         }
 
@@ -560,139 +485,32 @@ class Experimenter:
             return np.array([h.stiffness for h in self.impedance])
         return self._cocontraction.stiffness.copy()
 
-    # -- internals -------------------------------------------------------------------------
-    def _release(self, t: float) -> None:
-        w = self._ramp.at(t)
-        self._ramp = _Ramp(t, self.blend_time, w, 0.0)
-        self._release_at_end = False
 
-    def _update(self, t: float) -> Mode:
-        """Apply the time-driven transitions due by sim time `t`; return the mode at `t`."""
-        if self._path is None:
-            return Mode.FOLLOW
-        if self._ramp.w_to == 1.0:
-            if self._release_at_end and t >= self._path.end_time:
-                self._release(max(self._path.end_time, self._ramp.start))
-                return self._update(t)
-            return Mode.GUIDE
-        if t >= self._ramp.end or self._ramp.w_from == 0.0:
-            self._path, self._ramp = None, None
-            return Mode.FOLLOW
-        return Mode.RELEASE
-
-    def _begin_step(self, t: float) -> None:
-        """Mode, grip and path point of the physics step at sim time `t`, for both hands; the
-        effort advanced by the step before."""
-        if self._cocontraction is not None and t != self._effort_time:
-            if not math.isnan(self._effort_time):
-                self._cocontraction.advance(self._lag, self._hand_velocity)
-            self._effort_time = t
-            self._lag = np.zeros(2)
-        self._begin_grip(t)
-        self._target_frame = None
-        if self._grip != 0.0:
-            self._target, self._target_velocity = self._path.at(t)
-            if self._path.orientations is not None:
-                self._target_frame, self._target_spin = self._path.turn_at(t)
-
-    def _begin_grip(self, t: float) -> None:
-        """Mode and grip weight of the physics step at sim time `t` (both implementations)."""
-        self._step_time = t
-        self._mode = self._update(t)
-        self._grip = self._ramp.at(t) if self._path is not None else 0.0
-
-    def _record(
-        self,
-        i: int,
-        t: float,
-        x: np.ndarray,
-        v: np.ndarray,
-        frame: np.ndarray,
-        spin: np.ndarray,
-    ) -> Wrench | None:
-        """Hand i's wrench at sim time t for hand position x [m], velocity v [m/s],
-        orientation `frame` (3, 3) and angular velocity `spin` [rad/s] (None: no force),
-        recorded with the hand's state."""
-        if t != self._step_time:  # the first hand of this physics step
-            self._begin_step(t)
-        self._hand[i] = x
-        self._hand_velocity[i] = v
-        w = self._grip
-        if w == 0.0:
-            self._force[i] = 0.0
-            self._torque[i] = 0.0
-            self._saturated[i] = False
-            return None
-        gains = self.impedance[i]
-        p, v_p = self._target[i], self._target_velocity[i]
-        scale = 1.0
-        if self._cocontraction is not None:
-            scale = self._cocontraction.scale()[i]
-            self._lag[i] = w * math.dist(p, x)
-        force = w * scale * (gains.stiffness * (p - x) + gains.damping * (v_p - v))
-        force = _clip_norm(force, gains.force_limit)  # Eq. HandCoupling
-        force, self._saturated[i] = force
-        torque = np.zeros(3)
-        if self._target_frame is not None:  # Eq. HandCoupling, rotational
-            turn = rotation_vector(self._target_frame[i] @ frame.T)
-            torque = (
-                w
-                * scale
-                * (
-                    gains.rotational_stiffness * turn
-                    + gains.rotational_damping * (self._target_spin[i] - spin)
-                )
+def _hand_sites(model: mujoco.MjModel) -> list[int]:
+    """The site id of each of `HANDS`; a model without them is an ExperimenterError."""
+    sites = []
+    for name in HANDS:
+        sid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, name)
+        if sid < 0:
+            known = [model.site(i).name for i in range(model.nsite)]
+            raise ExperimenterError(
+                f"experimenter: the model has no hand site `{name}` to hold (sites: "
+                f"{', '.join(known) or 'none'}); add it to the MJCF"
             )
-            torque = _clip_norm(torque, gains.torque_limit)[0]
-        self._force[i] = force
-        self._torque[i] = torque
-        return Wrench(force, torque)
-
-
-def _clip_norm(vector: np.ndarray, limit: float) -> tuple[np.ndarray, bool]:
-    """`vector` scaled down to the norm `limit` if it is longer, and whether it was."""
-    norm = math.sqrt(float(vector.dot(vector)))
-    if norm > limit:
-        return vector * (limit / norm), True
-    return vector, False
-
-
-class _HandSpring:
-    """The wrench hook of one hand (index `i` in `HANDS`, MuJoCo site id `site`)."""
-
-    def __init__(self, experimenter: Experimenter, i: int, site: int) -> None:
-        self._experimenter = experimenter
-        self._i = i
-        self._site = site
-        self._velocity = np.zeros(6)
-
-    def __call__(self, model: mujoco.MjModel, data: mujoco.MjData) -> Wrench | None:
-        # rot:lin velocity of the site, world orientation, about the site's own position
-        mujoco.mj_objectVelocity(
-            model, data, mujoco.mjtObj.mjOBJ_SITE, self._site, self._velocity, 0
-        )
-        frame = data.site_xmat[self._site].reshape(3, 3)
-        return self._experimenter._record(
-            self._i,
-            float(data.time),
-            data.site_xpos[self._site],
-            self._velocity[3:],
-            frame,
-            self._velocity[:3],
-        )
+        sites.append(sid)
+    return sites
 
 
 class _Grip(Perturbation):
     """Both hands' spring-dampers as one perturbation: `grip_kernel.grip_step` once per physics
-    step on preallocated arrays (`Experimenter(fast=True)`; `_HandSpring` is the reference).
+    step on preallocated arrays (`Experimenter(fast=True)`; `reference_grip` is the reference).
 
-    The experimenter's ground-truth arrays (`_force`, `_hand`, ...) are views of this one's,
-    so its properties read the same way in both modes."""
+    The shared `HandState`'s arrays (`force`, `hand`, ...) are views of this one's, so the
+    experimenter's properties read the same way in both modes."""
 
     def __init__(self, experimenter: Experimenter, robot: MujocoRobot, sites: list[int]) -> None:
         super().__init__(", ".join(f"wrench at site:{h}" for h in HANDS), robot.time, math.inf)
         model, data = robot.model, robot.data
-        self._experimenter = experimenter
         ids = np.zeros((2, 4 + model.nv), dtype=np.int64)  # site, body, root, n, dof chain
         for i, site in enumerate(sites):
             body = int(model.site_bodyid[site])
@@ -709,12 +527,13 @@ class _Grip(Perturbation):
         self.scalars = np.array([math.nan, 0.0, 0.0, 0.0, 0.0])  # see grip_kernel
         frames = np.zeros((2, 3, 3))
         r = self.record
-        e = experimenter
-        e._force = r[kernel.FORCE : kernel.TORQUE].reshape(2, 3)
-        e._torque = r[kernel.TORQUE : kernel.ANCHOR].reshape(2, 3)
-        e._hand = r[kernel.HAND : kernel.SATURATED].reshape(2, 3)
-        e._saturated = self.saturated
-        e._hand_velocity, e._target, e._target_velocity, e._target_spin = self.state
+        self._hands = s = experimenter._state
+        self._guidance = experimenter._guidance
+        s.force = r[kernel.FORCE : kernel.TORQUE].reshape(2, 3)
+        s.torque = r[kernel.TORQUE : kernel.ANCHOR].reshape(2, 3)
+        s.hand = r[kernel.HAND : kernel.SATURATED].reshape(2, 3)
+        s.saturated = self.saturated
+        s.hand_velocity, s.target, s.target_velocity, s.target_spin = self.state
         self.values = {
             name: r[slice(*span)].reshape(()) if span[1] - span[0] == 1 else r[slice(*span)]
             for (name, _, _), span in zip(SIGNALS, _spans(), strict=True)
@@ -738,20 +557,21 @@ class _Grip(Perturbation):
             compile_for(kernel.grip_step, 0.0, 0.0, 0.0, False, data.qfrc_applied, *self._arguments)
 
     def apply(self, model, data, qfrc):
-        e = self._experimenter
+        s = self._hands
         t = float(data.time)
-        begin = t != e._step_time
-        if begin:  # as `Experimenter._begin_step`; the kernel does the rest
-            e._begin_grip(t)
-            if e._path is not self._path and e._path is not None:
-                self._load(e._path)
-        status = kernel.grip_step(t, e._grip, float(e._mode), begin, qfrc, *self._arguments)
+        begin = t != s.step_time
+        if begin:  # as `ReferenceGrip._begin_step`; the kernel does the rest
+            s.begin(self._guidance, t)
+            path = self._guidance.path
+            if path is not self._path and path is not None:
+                self._load(path)
+        status = kernel.grip_step(t, s.grip, float(s.mode), begin, qfrc, *self._arguments)
         if status == 0:
             return None
         if status < 0:
             raise SimulationRequestError(
                 f"{self.label}: the experimenter's wrench is not finite (forces "
-                f"{e._force.tolist()}, torques {e._torque.tolist()})"
+                f"{s.force.tolist()}, torques {s.torque.tolist()})"
             )
         return self._wrenches
 
@@ -763,9 +583,9 @@ class _Grip(Perturbation):
         self.scalars[kernel.MEAN_FORCE] = 0.0
 
     def _wrenches(self) -> tuple[AppliedWrench, ...]:
-        e = self._experimenter
+        s = self._hands
         return tuple(
-            AppliedWrench(f"site:{h}", e._hand[i].copy(), e._force[i].copy(), e._torque[i].copy())
+            AppliedWrench(f"site:{h}", s.hand[i].copy(), s.force[i].copy(), s.torque[i].copy())
             for i, h in enumerate(HANDS)
         )
 

@@ -132,7 +132,7 @@ def _dist(p, q):
 
 @_inline
 def rotation_vector(m, out):
-    """`experimenter.rotation_vector` of a 3 x 3 rotation matrix into `out` (3,)."""
+    """`rotations.rotation_vector` of a 3 x 3 rotation matrix into `out` (3,)."""
     q = np.empty(4)
     if m[0, 0] + m[1, 1] + m[2, 2] > 0:  # mju_mat2Quat
         q[0] = 0.5 * math.sqrt(1 + m[0, 0] + m[1, 1] + m[2, 2])
@@ -176,7 +176,7 @@ def rotation_vector(m, out):
 
 @_inline
 def rotation_matrix(v0, v1, v2, out):
-    """`experimenter.rotation_matrix` of the rotation vector (v0, v1, v2) into `out` (3, 3)."""
+    """`rotations.rotation_matrix` of the rotation vector (v0, v1, v2) into `out` (3, 3)."""
     angle = _norm3(v0, v1, v2)
     if angle > 0:
         x, y, z = v0 / angle, v1 / angle, v2 / angle
@@ -289,7 +289,7 @@ def _path_turn(t, start, period, orientations, turns, frames, spin):
 
 @_inline
 def _clip(v, limit):
-    """`experimenter._clip_norm` in place; whether it clipped."""
+    """`reference_grip.clip_norm` in place; whether it clipped."""
     norm = _norm3(v[0], v[1], v[2])
     if norm > limit:
         scale = limit / norm
