@@ -1,7 +1,7 @@
 """Rigid-body dynamics of the robot from its MJCF, with Pinocchio, in config joint order.
 
 The same MJCF drives MuJoCo; Pinocchio reads its joint armature, so with zero joint damping
-and friction (our model) the two agree on inverse dynamics (tests/test_configs.py). Every
+and friction (our model) the two agree on inverse dynamics (tests/configs/test_configs.py). Every
 method takes and returns arrays in the joint order given at construction, SI units.
 """
 

@@ -4,7 +4,7 @@
 A filter starts at its first input (no start-up transient) and works on arrays of any shape,
 element by element. The two-pole filter's fast path (`fast=True`) runs its update in one
 compiled kernel, operation for operation as the numpy code beside it: the same float64
-numbers (tests/test_filters.py).
+numbers (tests/estimators/test_filters.py).
 """
 
 from __future__ import annotations

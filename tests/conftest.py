@@ -1,9 +1,12 @@
 """Shared fixtures: the bundled robot config and helpers to write broken copies of it.
 
-The tests mirror the packages: tests/test_<module>.py tests one module, named with its
+The tests mirror the packages: tests/<package>/test_<module>.py tests one module of
+torobo.<package> (hal, controllers, estimators, pvrnn, configs, tools), named with its
 subpackage where module names repeat (test_can_backend.py, test_mujoco_backend.py), and
 test_<module>_<aspect>.py where one module's tests fill several files (test_loop_can.py: the
-loop over the CAN bus); test_layers.py checks the layering, test_docs.py the docs' examples.
+loop over the CAN bus); the folders have no __init__.py, so every test file's name is unique.
+At the top: the root package's modules and the whole project's checks (test_layers.py the
+layering, test_class_sizes.py the classes' sizes, test_docs.py the docs' examples).
 Shared helpers (not tests) are imported as `tests.<module>`. No test talks past this machine
 (`loopback_only/`).
 """

@@ -6,7 +6,7 @@ kernel.
 Run one after the other, the reference classes (`reference.py`) cost about forty numpy calls
 per tick (about 15 us for 20 joints); this kernel does the same arithmetic, operation for
 operation, in one call of about 1 us. It is built from the same `LawParams` and keeps its own
-state; tests hold the two equal tick by tick (tests/test_law.py).
+state; tests hold the two equal tick by tick (tests/controllers/test_law.py).
 """
 
 from __future__ import annotations

@@ -6,7 +6,7 @@ At the `compact` level, the fast path (`TickTable(..., fast=True)`) fills, in th
 no decimated row samples (nine in ten at 100 Hz of a 1 kHz loop), only the control-rate
 columns, straight into their row, and copies a sampled row's without a new array; the
 reference fills a whole scratch row every tick and picks from it. Both record the same
-numbers (tests/test_recording_ticks.py)."""
+numbers (tests/controllers/test_recording_ticks.py)."""
 
 from __future__ import annotations
 

@@ -20,7 +20,7 @@ The fast path (`fast=True`) evaluates a segment once, when it is applied, for ev
 it, in one compiled kernel (`_samples`), and checks its speed in another (`_search`): each
 tick then takes its row of that table instead of some thirty numpy calls. The kernels do the
 reference's arithmetic operation for operation (no fast-math reassociation or contraction), so
-both paths give the same float64 numbers (tests/test_reference.py).
+both paths give the same float64 numbers (tests/controllers/test_reference.py).
 """
 
 from __future__ import annotations

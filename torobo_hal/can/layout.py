@@ -4,7 +4,7 @@
 The codec runs about forty frames per control tick through this; cantools' general encoder
 (range checks through signal lookups, per-call format handling) costs several times more per
 frame. The compiled layout does only the bit packing and the same arithmetic as cantools'
-conversions (scaling and rounding), so values agree exactly; `tests/test_can_codec.py`
+conversions (scaling and rounding), so values agree exactly; `tests/hal/test_can_codec.py`
 holds the two equal on every message of the description. Messages it cannot compile
 (big-endian or floating-point signals, multiplexing) are left to cantools.
 """

@@ -2,7 +2,7 @@
 command code, and the details the vendor has not published, marked unverified.
 
 This file is the protocol's one description (as `torobo.dbc` is for the CAN backend): the
-codec compiles its byte layouts from these tables, and `tests/test_mcc_codec.py` holds the
+codec compiles its byte layouts from these tables, and `tests/hal/test_mcc_codec.py` holds the
 codec equal to them field by field. The facts come from the public headers of the vendor's
 ROS driver (`MasterControllerClient/Communication/Packet/*.h`, reference:
 shared facts `torobo_master_controller.md`); joint ids counting from 0 in controller order, the

@@ -23,7 +23,7 @@ Semantics (docs/hal.md has the full page):
 The fast path (`MujocoRobot(config, fast=True)`, the default) gathers and measures the
 joints in one sensor call (`JointSensors.measure_at`) and clips and counts a command in one
 compiled kernel; `fast=False` runs the numpy code beside it. Both give the same numbers and
-draw the same noise (tests/test_sensors.py).
+draw the same noise (tests/hal/test_sensors.py).
 
 Simulation only (never to be used by the stack above the HAL, which must run unchanged on the
 real robot): perturbations and their ground truth, `true_state()`, `model`/`data`, `render()`.

@@ -8,7 +8,7 @@ with zero noise draws nothing), so a seed and a sequence of readings give identi
 The fast path (`fast=True`) draws a reading's noise in one call of the generator (the same
 numbers, in the same order, as the channel-by-channel draws) and adds and quantizes it in one
 compiled kernel, operation for operation as the numpy code: the same float64 readings
-(tests/test_sensors.py).
+(tests/hal/test_sensors.py).
 """
 
 from __future__ import annotations

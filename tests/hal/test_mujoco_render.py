@@ -15,7 +15,7 @@ from torobo.configs import DEFAULT_ROBOT
 from torobo.hal import RenderingUnavailableError
 from torobo.hal.mujoco import MujocoRobot
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_render_gives_a_frame_of_the_robot():

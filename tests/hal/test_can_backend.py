@@ -27,7 +27,7 @@ from torobo.hal.errors import LifecycleError
 from torobo.hal.mujoco import MujocoRobot
 from torobo.hal.robot import Command, LifecycleState
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 TORQUE_TOLERANCE = 1e-4  # rad: two encoder steps of the simulated 17-bit encoder (4.8e-5 rad)
 POSITION_TOLERANCE = 2e-3  # rad: the device's servo runs once per period, MuJoCo's implicitly
 

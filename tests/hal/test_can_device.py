@@ -28,7 +28,7 @@ from torobo.hal.robot import LifecycleState
 
 pytestmark = pytest.mark.integration
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 # A host that holds the home posture with position commands until it is killed.
 HOST = """

@@ -17,7 +17,7 @@ import pytest
 from torobo.controllers.errors import RecordingError
 from torobo.controllers.recording.recorder import Recorder, Signal, load_run
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_table_round_trip_and_one_line_load(tmp_path):

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from numba import njit
 
-from tests.test_mujoco_experimenter import CONFIG, HOME, KD, KP, PLANNER
+from tests.hal.test_mujoco_experimenter import CONFIG, HOME, KD, KP, PLANNER
 from torobo.hal import Command
 from torobo.hal.mujoco import Effort, MujocoRobot
 from torobo.hal.mujoco import grip_kernel as kernel

@@ -14,7 +14,7 @@ import pytest
 
 pytestmark = pytest.mark.integration
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 SCRIPT = """
 mount -t tmpfs -o size=4m tmpfs "$1" || exit 99

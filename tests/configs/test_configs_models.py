@@ -64,7 +64,7 @@ def test_prior_generation_plays_the_four_patterns():
     assert sum(1 for n in result["cycles_per_pattern"].values() if n > 0) >= 2
 
 
-TRAINED = sorted((Path(__file__).resolve().parents[1] / "trained" / "paper").glob("model*"))
+TRAINED = sorted((Path(__file__).resolve().parents[2] / "trained" / "paper").glob("model*"))
 
 
 @pytest.mark.parametrize("folder", TRAINED, ids=lambda f: f.name)

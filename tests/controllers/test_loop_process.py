@@ -25,7 +25,7 @@ from torobo.hal.testing import NullRobot
 
 pytestmark = pytest.mark.integration
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_realtime_clock_starts_after_the_garbage_collection(monkeypatch):

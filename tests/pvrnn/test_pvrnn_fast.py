@@ -195,7 +195,7 @@ def test_the_one_thread_limit_reaches_the_blas_numba_calls():
 
 _BUILD_AND_RUN = """
 import hashlib, numpy as np
-from tests.test_pvrnn_fast import SHAPES, _config, _params
+from tests.pvrnn.test_pvrnn_fast import SHAPES, _config, _params
 from torobo.pvrnn.checkpoint import PvrnnModel
 from torobo.pvrnn.regression import ErrorRegression, RegressionSettings
 cfg = _config(SHAPES["paper"], joints=4)

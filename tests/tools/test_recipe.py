@@ -14,7 +14,7 @@ from torobo.tools.cli import main
 
 pytestmark = pytest.mark.integration
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+README = Path(__file__).resolve().parents[2] / "README.md"
 SMALL = {  # the recipe's commands on sizes a test can afford
     "dataset --spec": ["--sequences", "2", "--cycles", "8"],
     "train": ["--epochs", "3", "--checkpoint-every", "3", "--quiet"],

@@ -154,7 +154,7 @@ def test_sessions_on_two_ray_workers_give_the_serial_table(tmp_path):
     """4 sessions on a local Ray of 2 workers: the attempts table of the same sweep run one
     by one here; every socket on loopback; nothing left running. (Interrupting and resuming
     on Ray is in the slow set: when the Ctrl-C lands depends on the machine's load; the
-    resume itself is tested in process, tests/test_sweep.py.)"""
+    resume itself is tested in process, tests/tools/test_sweep.py.)"""
     sweep = tmp_path / "sweep.yaml"
     sweep.write_text(yaml.safe_dump({"sessions": GRID}))
     serial, parallel = tmp_path / "serial", tmp_path / "ray"

@@ -13,8 +13,8 @@ behaviour rather than the least they share:
   the device going silent (a pulled cable), which faults after `max_missed_status` ticks;
 - a link the host can no longer send on: CAN enters FAULT (a state, as the interface says);
   the master-controller backend raises `NotConfirmedError` from `write()` and stays ACTIVE
-  (the loop records it as the run's fault, tests/test_loop_mcc.py), and the other two have no
-  link.
+  (the loop records it as the run's fault, tests/controllers/test_loop_mcc.py), and the other
+  two have no link.
 
 Deterministic: every backend runs in lockstep (time advances one control period per
 `write()`, never with the wall clock); what a device thread does is waited for by the host's
