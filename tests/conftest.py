@@ -6,7 +6,7 @@ subpackage where module names repeat (test_can_backend.py, test_mujoco_backend.p
 test_<module>_<aspect>.py where one module's tests fill several files (test_loop_can.py: the
 loop over the CAN bus); the folders have no __init__.py, so every test file's name is unique.
 At the top: the root package's modules and the whole project's checks (test_layers.py the
-layering, test_class_sizes.py the classes' sizes, test_docs.py the docs' examples).
+layering, the backend registry rule and the classes' sizes; test_docs.py the docs' examples).
 Shared helpers (not tests) are imported as `tests.<module>`. No test talks past this machine
 (`loopback_only/`).
 """
